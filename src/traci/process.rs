@@ -1,0 +1,398 @@
+//! SUMO process lifecycle: find the binary, start it on a port no other instance can take from us,
+//! report its stderr when it dies early, and kill and reap it on drop (never an orphan or a zombie).
+//!
+//! Picking a free port and then starting SUMO on it is not atomic, so two instances can race for a
+//! port. Three things make that safe: ports handed out in this process are leased until the instance
+//! is dropped; the client connects only once the listening socket on the port belongs to *our* child
+//! (checked through `/proc`), so it can never attach to another program's SUMO; and a child that
+//! fails to bind is restarted on a fresh port, a bounded number of times.
+
+use super::error::TraciError;
+use std::collections::HashSet;
+use std::io::Read;
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Where to find the SUMO binaries, as one line for the user.
+pub const INSTALL_HINT: &str =
+    "install SUMO with `sudo apt-get install sumo sumo-tools` (or run .ci/setup), \
+     or set SUMO_HOME to a SUMO installation";
+
+/// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`.
+pub fn find_sumo_tool(name: &str) -> Result<PathBuf, TraciError> {
+    let home = std::env::var_os("SUMO_HOME").map(|h| PathBuf::from(h).join("bin").join(name));
+    let on_path = std::env::var_os("PATH")
+        .map(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join(name))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    home.into_iter()
+        .chain(on_path)
+        .find(|p| is_executable(p))
+        .ok_or_else(|| {
+            TraciError::Start(format!(
+                "`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}"
+            ))
+        })
+}
+
+/// Debian installs binaries in /usr/bin and data in /usr/share/sumo; a SUMO build keeps `bin/` beside its data.
+pub fn default_sumo_home(binary: &Path) -> Option<PathBuf> {
+    let bin_dir = std::fs::canonicalize(binary).ok()?.parent()?.to_path_buf();
+    let prefix = bin_dir.parent()?;
+    [prefix.join("share/sumo"), prefix.to_path_buf()]
+        .into_iter()
+        .find(|h| h.join("data/xsd").is_dir())
+}
+
+fn is_executable(p: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    p.metadata()
+        .map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+        .unwrap_or(false)
+}
+
+/// How to start SUMO.
+#[derive(Debug, Clone)]
+pub struct SumoConfig {
+    /// `sumo` (looked up with [`find_sumo_tool`]) or a path to the binary.
+    pub binary: String,
+    /// Everything but `--remote-port`, e.g. `["-n", "x.net.xml", "--step-length", "0.1"]`.
+    pub args: Vec<String>,
+    /// How often to restart on a new port when SUMO could not bind its port.
+    pub port_attempts: u32,
+    /// Deadline for SUMO to load and listen.
+    pub start_timeout: Duration,
+    /// Deadline for every exchange once connected.
+    pub command_timeout: Duration,
+}
+
+impl Default for SumoConfig {
+    fn default() -> Self {
+        Self {
+            binary: "sumo".into(),
+            args: Vec::new(),
+            port_attempts: 8,
+            start_timeout: Duration::from_secs(30),
+            command_timeout: Duration::from_secs(60),
+        }
+    }
+}
+
+impl SumoConfig {
+    pub fn new<S: Into<String>>(args: impl IntoIterator<Item = S>) -> Self {
+        Self {
+            args: args.into_iter().map(Into::into).collect(),
+            ..Self::default()
+        }
+    }
+}
+
+static LEASED_PORTS: Mutex<Option<HashSet<u16>>> = Mutex::new(None);
+
+/// A port reserved for one SUMO instance of this process until dropped.
+struct PortLease(u16);
+
+impl PortLease {
+    fn acquire() -> std::io::Result<Self> {
+        for _ in 0..64 {
+            let port = TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+            let mut leased = LEASED_PORTS.lock().unwrap_or_else(|e| e.into_inner());
+            if leased.get_or_insert_with(HashSet::new).insert(port) {
+                return Ok(PortLease(port));
+            }
+        }
+        Err(std::io::Error::new(
+            std::io::ErrorKind::AddrInUse,
+            "no free port after 64 tries",
+        ))
+    }
+}
+
+impl Drop for PortLease {
+    fn drop(&mut self) {
+        let mut leased = LEASED_PORTS.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(set) = leased.as_mut() {
+            set.remove(&self.0);
+        }
+    }
+}
+
+/// The last bytes SUMO wrote to stderr, kept for error messages.
+#[derive(Clone, Default)]
+struct StderrTail(Arc<Mutex<Vec<u8>>>);
+
+const STDERR_KEEP: usize = 16 << 10;
+
+impl StderrTail {
+    fn drain_from(&self, mut pipe: impl Read + Send + 'static) {
+        let tail = self.clone();
+        // A thread, not a task: the pipe must be drained even when no runtime is polling, or SUMO
+        // blocks on a full pipe.
+        std::thread::spawn(move || {
+            let mut chunk = [0u8; 4096];
+            while let Ok(n @ 1..) = pipe.read(&mut chunk) {
+                let mut buf = tail.0.lock().unwrap_or_else(|e| e.into_inner());
+                buf.extend_from_slice(&chunk[..n]);
+                if buf.len() > STDERR_KEEP {
+                    let cut = buf.len() - STDERR_KEEP;
+                    buf.drain(..cut);
+                }
+            }
+        });
+    }
+
+    fn text(&self) -> String {
+        let buf = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        String::from_utf8_lossy(&buf).trim().to_string()
+    }
+}
+
+/// A running SUMO child. Dropping it kills and reaps the process.
+pub struct SumoProcess {
+    child: Child,
+    stderr: StderrTail,
+    _lease: PortLease,
+}
+
+enum Launch {
+    Listening(SumoProcess),
+    PortTaken,
+}
+
+impl SumoProcess {
+    /// Starts SUMO and waits until it listens; returns the process and its port.
+    pub fn start(config: &SumoConfig) -> Result<SumoProcess, TraciError> {
+        let binary = match config.binary.contains('/') {
+            true => PathBuf::from(&config.binary),
+            false => find_sumo_tool(&config.binary)?,
+        };
+        let deadline = Instant::now() + config.start_timeout;
+        for _ in 0..config.port_attempts.max(1) {
+            if let Launch::Listening(p) = Self::launch(&binary, config, deadline)? {
+                return Ok(p);
+            }
+        }
+        Err(TraciError::Start(format!(
+            "SUMO could not bind a TraCI port in {} attempts (ports taken by other programs)",
+            config.port_attempts
+        )))
+    }
+
+    fn launch(binary: &Path, config: &SumoConfig, deadline: Instant) -> Result<Launch, TraciError> {
+        let lease = PortLease::acquire()
+            .map_err(|e| TraciError::Start(format!("no free TCP port: {e}")))?;
+        let mut cmd = Command::new(binary);
+        cmd.args(&config.args)
+            .args(["--remote-port", &lease.0.to_string()])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        if std::env::var_os("SUMO_HOME").is_none() {
+            // Without SUMO_HOME, SUMO warns and cannot find its XML schemas for validation.
+            if let Some(home) = default_sumo_home(binary) {
+                cmd.env("SUMO_HOME", home);
+            }
+        }
+        detach_and_tie_to_parent(&mut cmd);
+        let mut child = cmd.spawn().map_err(|e| {
+            TraciError::Start(format!(
+                "cannot run {}: {e}; {INSTALL_HINT}",
+                binary.display()
+            ))
+        })?;
+        let stderr = StderrTail::default();
+        if let Some(pipe) = child.stderr.take() {
+            stderr.drain_from(pipe);
+        }
+        let mut process = SumoProcess {
+            child,
+            stderr,
+            _lease: lease,
+        };
+        loop {
+            if let Some(status) = process.try_exit()? {
+                let text = process.stderr_after_exit();
+                if text.contains("bind") || text.contains("in use") {
+                    return Ok(Launch::PortTaken);
+                }
+                return Err(TraciError::Start(format!(
+                    "SUMO exited during startup: SUMO {status}: {}",
+                    last_lines(&text)
+                )));
+            }
+            match listener_owned_by(process.child.id(), process.port()) {
+                // Without /proc (not Linux) the client's connect retries take over.
+                Some(true) | None => return Ok(Launch::Listening(process)),
+                Some(false) if Instant::now() > deadline => {
+                    return Err(TraciError::Start(format!(
+                        "SUMO did not listen on port {} within the start timeout; its stderr: {}",
+                        process.port(),
+                        last_lines(&process.stderr.text())
+                    )))
+                }
+                _ => std::thread::sleep(Duration::from_millis(5)),
+            }
+        }
+    }
+
+    pub fn port(&self) -> u16 {
+        self._lease.0
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    fn try_exit(&mut self) -> Result<Option<ExitStatus>, TraciError> {
+        self.child
+            .try_wait()
+            .map_err(|e| TraciError::Start(format!("cannot wait for SUMO: {e}")))
+    }
+
+    /// After an exit, give the drain thread a moment to collect SUMO's last words.
+    fn stderr_after_exit(&self) -> String {
+        std::thread::sleep(Duration::from_millis(20));
+        self.stderr.text()
+    }
+
+    /// `Some("SUMO exited with ...: <stderr>")` if SUMO has exited or does so within a moment, for
+    /// fatal-error messages. (A dying process closes its sockets before it can be reaped, so a lost
+    /// connection is seen slightly before the exit.)
+    pub fn exit_report(&mut self) -> Option<String> {
+        let deadline = Instant::now() + Duration::from_millis(300);
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    return Some(format!(
+                        "SUMO {status}: {}",
+                        last_lines(&self.stderr_after_exit())
+                    ))
+                }
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(5))
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// Waits up to `timeout` for SUMO to exit on its own (after `close`), then kills it.
+    pub fn wait_or_kill(mut self, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+impl Drop for SumoProcess {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+fn last_lines(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let tail = &lines[lines.len().saturating_sub(3)..];
+    if tail.is_empty() {
+        "(no output)".into()
+    } else {
+        tail.join(" | ")
+    }
+}
+
+/// Own process group (a Ctrl-C in the terminal reaches us, not SUMO, so we can shut down in order)
+/// and SIGKILL when the parent dies, so even `kill -9` of dqgat leaves no SUMO behind. Linux's
+/// parent-death signal follows the spawning *thread*: spawn from threads that outlive the child.
+fn detach_and_tie_to_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::setpgid(0, 0);
+            #[cfg(target_os = "linux")]
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+}
+
+/// Whether process `pid` holds the listening TCP socket on `port`; `None` if `/proc` cannot tell.
+fn listener_owned_by(pid: u32, port: u16) -> Option<bool> {
+    let inodes = listening_inodes(port)?;
+    if inodes.is_empty() {
+        return Some(false);
+    }
+    let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?;
+    let owned = fds.flatten().any(|fd| {
+        let target = std::fs::read_link(fd.path()).unwrap_or_default();
+        let target = target.to_string_lossy();
+        let inode = target
+            .strip_prefix("socket:[")
+            .and_then(|s| s.strip_suffix(']'));
+        inode.is_some_and(|i| inodes.iter().any(|x| x == i))
+    });
+    Some(owned)
+}
+
+/// Inodes of sockets in state LISTEN (0A) on `port`, from /proc/net/tcp and tcp6.
+fn listening_inodes(port: u16) -> Option<Vec<String>> {
+    let want = format!(":{port:04X}");
+    let mut found = None;
+    for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
+        let Ok(text) = std::fs::read_to_string(table) else {
+            continue;
+        };
+        let list = found.get_or_insert_with(Vec::new);
+        for line in text.lines().skip(1) {
+            let cols: Vec<&str> = line.split_whitespace().collect();
+            if cols.len() > 9 && cols[1].ends_with(&want) && cols[3] == "0A" {
+                list.push(cols[9].to_string());
+            }
+        }
+    }
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_tool_names_the_fix() {
+        let err = find_sumo_tool("sumo-does-not-exist")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sumo-does-not-exist") && err.contains("apt-get install sumo"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn leased_ports_are_distinct() {
+        let leases: Vec<PortLease> = (0..32).map(|_| PortLease::acquire().unwrap()).collect();
+        let ports: HashSet<u16> = leases.iter().map(|l| l.0).collect();
+        assert_eq!(ports.len(), 32);
+    }
+
+    #[test]
+    fn our_own_listener_is_recognised() {
+        let l = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = l.local_addr().unwrap().port();
+        assert_eq!(listener_owned_by(std::process::id(), port), Some(true));
+        assert_eq!(listener_owned_by(1, port), Some(false));
+    }
+}
