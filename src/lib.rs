@@ -1,1 +1,9 @@
+//! dqgat: train and evaluate DQ-GAT driving agents in SUMO.
+//!
+//! Layers, each depending only on those above it in this list: [`traci`] (the SUMO protocol and
+//! process), then the applications ([`demo`], [`bench`]).
+
+pub mod bench;
+pub mod bundled;
+pub mod demo;
 pub mod traci;

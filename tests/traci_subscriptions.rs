@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::start;
+use common::{start, start_dense};
 use dqgat::traci::constants as c;
 use dqgat::traci::filter::{add_filter, Filter};
 use dqgat::traci::vehicle::Departure;
@@ -59,7 +59,7 @@ fn context_ids(subs: &[SubscriptionResponse]) -> BTreeSet<String> {
 
 #[tokio::test]
 async fn context_subscription_returns_exactly_the_vehicles_within_the_radius() {
-    let mut client = start(7, true).await;
+    let mut client = start_dense(7).await;
     client.step_to(60.0).await.unwrap();
     spawn_ego(&mut client, 100.0).await;
     client.exec(vehicle::set_speed("ego", 2.0)).await.unwrap();
@@ -198,7 +198,7 @@ async fn every_context_filter_of_sumo_1_15_is_accepted_and_narrows_the_result() 
         Filter::FieldOfVision(90.0),
         Filter::LateralDistance(5.0),
     ];
-    let mut client = start(7, true).await;
+    let mut client = start_dense(7).await;
     // Waiting 15 m before the junction, where the major road's traffic is in range, while traffic builds up.
     let stop = client
         .exec(dqgat::traci::lane::length("S2C_0"))
@@ -228,26 +228,36 @@ async fn every_context_filter_of_sumo_1_15_is_accepted_and_narrows_the_result() 
         assert!(in_range.len() > 5, "traffic around the ego: {in_range:?}");
         let filtered = context_ids(&client.step().await.unwrap());
         let in_range_after = within_radius(&mut client).await;
-        assert!(
-            filtered.is_subset(&in_range_after),
-            "{filter:?}: {filtered:?} vs {in_range_after:?}"
-        );
+        let all: BTreeSet<String> = client
+            .exec(vehicle::ids())
+            .await
+            .unwrap()
+            .into_iter()
+            .collect();
+        assert!(filtered.is_subset(&all), "{filter:?}: {filtered:?}");
+        // Road-network filters measure the range along the lanes; the others keep the circle.
         match filter {
             Filter::VType(_) => assert!(
                 filtered.iter().all(|id| id == "ego"),
                 "unknown type: {filtered:?}"
             ),
             Filter::VClass(_) => assert_eq!(filtered, in_range_after, "all traffic is passenger"),
-            Filter::Lanes(_)
-            | Filter::LeadFollow(_)
-            | Filter::Turn(_)
-            | Filter::LateralDistance(_) => {
+            // SUMO 1.15 ignores no-opposite on a geographic range (it warns: combine it with lanes).
+            Filter::NoOpposite => assert_eq!(filtered, in_range_after),
+            Filter::FieldOfVision(_) => {
                 assert!(
-                    filtered.len() < in_range_after.len(),
-                    "{filter:?} narrows: {filtered:?}"
+                    filtered.is_subset(&in_range_after) && filtered.len() < in_range_after.len(),
+                    "{filtered:?}"
                 )
             }
-            _ => {}
+            Filter::LeadFollow(_) => assert!(
+                filtered.len() <= 5,
+                "leader and follower on two lanes: {filtered:?}"
+            ),
+            _ => assert!(
+                filtered != in_range_after,
+                "{filter:?} changes the selection: {filtered:?}"
+            ),
         }
         // Filters accumulate on a subscription: end it so the next filter starts from a fresh one.
         client

@@ -11,6 +11,11 @@ pub fn net_dir() -> PathBuf {
 
 /// SUMO arguments for the small test junction (priority junction, collisions checked inside it).
 pub fn sumo_args(seed: u64, with_traffic: bool) -> Vec<String> {
+    sumo_args_with_routes(seed, with_traffic.then_some("cross.rou.xml"))
+}
+
+/// As [`sumo_args`] with a route file of tests/nets/cross (`dense.rou.xml`: heavy traffic).
+pub fn sumo_args_with_routes(seed: u64, routes: Option<&str>) -> Vec<String> {
     let dir = net_dir();
     let mut args = vec![
         "-n".to_string(),
@@ -25,11 +30,8 @@ pub fn sumo_args(seed: u64, with_traffic: bool) -> Vec<String> {
         "--collision.action".into(),
         "warn".into(),
     ];
-    if with_traffic {
-        args.extend([
-            "-r".to_string(),
-            dir.join("cross.rou.xml").display().to_string(),
-        ]);
+    if let Some(routes) = routes {
+        args.extend(["-r".to_string(), dir.join(routes).display().to_string()]);
     }
     args
 }
@@ -43,6 +45,17 @@ pub fn config(seed: u64, with_traffic: bool) -> SumoConfig {
 
 pub async fn start(seed: u64, with_traffic: bool) -> Client {
     Client::start(&config(seed, with_traffic))
+        .await
+        .expect("SUMO must start (run .ci/setup to install it)")
+}
+
+/// SUMO on the test junction in heavy traffic.
+pub async fn start_dense(seed: u64) -> Client {
+    let cfg = SumoConfig {
+        command_timeout: Duration::from_secs(20),
+        ..SumoConfig::new(sumo_args_with_routes(seed, Some("dense.rou.xml")))
+    };
+    Client::start(&cfg)
         .await
         .expect("SUMO must start (run .ci/setup to install it)")
 }

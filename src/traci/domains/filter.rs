@@ -10,7 +10,7 @@ use crate::traci::value::Value;
 pub enum Filter {
     /// Only vehicles on these lanes relative to the ego's (0 = ego lane, -1 right, +1 left).
     Lanes(Vec<i8>),
-    /// Drop vehicles on opposite-direction lanes.
+    /// Drop vehicles on opposite-direction lanes (SUMO ignores it unless a lanes filter is also set).
     NoOpposite,
     /// Only vehicles up to this distance ahead along the road network, m.
     DownstreamDistance(f64),

@@ -1,0 +1,14 @@
+//! Benchmarks behind `dqgat bench …`: measured on the machine at hand, reported, never asserted.
+
+pub mod traci;
+
+/// Why a benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Traci(#[from] crate::traci::TraciError),
+    #[error("the Python reference run failed: {0}")]
+    Python(String),
+    #[error("cannot write the bundled net to a temporary folder: {0}")]
+    Io(#[from] std::io::Error),
+}

@@ -1,0 +1,260 @@
+//! `dqgat bench traci`: steps/s of simulationStep + one context subscription around an ego + setSpeed,
+//! through our client and through SUMO's official Python client, and SUMO alone (the same steps as a
+//! single `simulationStep(t)` with no client work), all on the same scene in the same run.
+
+use super::BenchError;
+use crate::bundled::BundledNet;
+use crate::traci::constants as c;
+use crate::traci::vehicle::{self, Departure};
+use crate::traci::{lane, route, simulation, Client, Pipeline, SumoConfig};
+use serde::Serialize;
+use std::time::Instant;
+
+const PYTHON_LOOP: &str = include_str!("traci_python.py");
+const VARS: [u8; 6] = [
+    c::VAR_POSITION,
+    c::VAR_ANGLE,
+    c::VAR_SPEED,
+    c::VAR_ACCELERATION,
+    c::VAR_LENGTH,
+    c::VAR_WIDTH,
+];
+
+#[derive(Debug, Clone)]
+pub struct TraciBench {
+    pub steps: usize,
+    /// Simulated seconds before measuring, so that traffic has built up around the ego.
+    pub warmup_s: f64,
+    /// Context subscription radius, m.
+    pub radius: f64,
+    pub seed: u64,
+}
+
+impl Default for TraciBench {
+    fn default() -> Self {
+        Self {
+            steps: 3000,
+            warmup_s: 120.0,
+            radius: 50.0,
+            seed: 1,
+        }
+    }
+}
+
+/// One measured loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopTime {
+    pub seconds: f64,
+    /// Mean number of vehicles the context subscription returned per step.
+    pub in_view: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TraciReport {
+    pub steps: usize,
+    pub sumo_version: String,
+    pub ours: LoopTime,
+    pub python: LoopTime,
+    pub sumo_alone_seconds: f64,
+}
+
+impl TraciReport {
+    fn per_step_us(seconds: f64, steps: usize) -> f64 {
+        seconds * 1e6 / steps as f64
+    }
+
+    /// Client overhead per step, µs: a loop's time per step minus SUMO alone's.
+    pub fn overhead_us(&self, seconds: f64) -> f64 {
+        Self::per_step_us(seconds - self.sumo_alone_seconds, self.steps)
+    }
+
+    pub fn markdown(&self) -> String {
+        let row = |name: &str, s: f64, in_view: Option<f64>, overhead: Option<f64>| {
+            format!(
+                "| {name} | {:.0} | {:.1} | {} | {} |\n",
+                self.steps as f64 / s,
+                Self::per_step_us(s, self.steps),
+                overhead
+                    .map(|o| format!("{o:.1}"))
+                    .unwrap_or_else(|| "–".into()),
+                in_view
+                    .map(|v| format!("{v:.1}"))
+                    .unwrap_or_else(|| "–".into()),
+            )
+        };
+        let mut out = String::from(
+            "| loop | steps/s | µs/step | client overhead µs/step | vehicles in view |\n",
+        );
+        out.push_str("|---|---:|---:|---:|---:|\n");
+        out += &row(
+            "dqgat (Rust, pipelined)",
+            self.ours.seconds,
+            Some(self.ours.in_view),
+            Some(self.overhead_us(self.ours.seconds)),
+        );
+        out += &row(
+            "SUMO's Python traci",
+            self.python.seconds,
+            Some(self.python.in_view),
+            Some(self.overhead_us(self.python.seconds)),
+        );
+        out += &row(
+            "SUMO alone (no client)",
+            self.sumo_alone_seconds,
+            None,
+            None,
+        );
+        let ratio = self.overhead_us(self.ours.seconds) / self.overhead_us(self.python.seconds);
+        out += &format!(
+            "\nOur overhead is {:.2}× the Python client's ({} steps, {}).\n",
+            ratio, self.steps, self.sumo_version
+        );
+        out
+    }
+}
+
+impl TraciBench {
+    fn sumo_args(&self, net: &BundledNet) -> Vec<String> {
+        let args = [
+            "-n",
+            &net.path("cross.net.xml"),
+            "-r",
+            &net.path("dense.rou.xml"),
+            "--step-length",
+            "0.1",
+        ];
+        let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        args.extend([
+            "--seed".into(),
+            self.seed.to_string(),
+            "--no-step-log".into(),
+            "--no-warnings".into(),
+        ]);
+        args
+    }
+
+    /// The ego waits 10 m before the minor road's stop line while traffic builds up around it.
+    async fn scene(&self, net: &BundledNet) -> Result<Client, BenchError> {
+        let mut client = Client::start(&SumoConfig::new(self.sumo_args(net))).await?;
+        let stop = client.exec(lane::length("S2C_0")).await? - 10.0;
+        client
+            .exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()]))
+            .await?;
+        let d = Departure {
+            depart_pos: stop.to_string(),
+            ..Departure::on_route("ego_route")
+        };
+        client.exec(vehicle::add("ego", &d)).await?;
+        client.step().await?;
+        client.exec(vehicle::set_speed("ego", 0.0)).await?;
+        client.step_to(self.warmup_s).await?;
+        Ok(client)
+    }
+
+    async fn ours(&self, net: &BundledNet) -> Result<(LoopTime, String), BenchError> {
+        let mut client = self.scene(net).await?;
+        client
+            .exec(vehicle::subscribe_context(
+                "ego",
+                c::CMD_GET_VEHICLE_VARIABLE,
+                self.radius,
+                &VARS,
+            ))
+            .await?;
+        let mut pipeline = Pipeline::new();
+        let mut in_view = 0usize;
+        let start = Instant::now();
+        for _ in 0..self.steps {
+            pipeline.clear();
+            let set = pipeline.push(vehicle::set_speed("ego", 0.0));
+            let step = pipeline.push(simulation::step());
+            let mut replies = client.run(&mut pipeline).await?;
+            replies.take(set)?;
+            let subs = replies.take(step)?;
+            in_view += subs
+                .first()
+                .and_then(|s| s.context_objects())
+                .map_or(0, |o| o.len());
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        let version = client.version().1.to_string();
+        client.close().await?;
+        Ok((
+            LoopTime {
+                seconds,
+                in_view: in_view as f64 / self.steps as f64,
+            },
+            version,
+        ))
+    }
+
+    async fn sumo_alone(&self, net: &BundledNet) -> Result<f64, BenchError> {
+        let mut client = self.scene(net).await?;
+        let start = Instant::now();
+        client
+            .step_to(self.warmup_s + self.steps as f64 * 0.1)
+            .await?;
+        let seconds = start.elapsed().as_secs_f64();
+        client.close().await?;
+        Ok(seconds)
+    }
+
+    fn python(&self, net: &BundledNet) -> Result<LoopTime, BenchError> {
+        let script = net.dir().join("traci_python.py");
+        std::fs::write(&script, PYTHON_LOOP)?;
+        let sumo = crate::traci::find_sumo_tool("sumo")?;
+        let home = std::env::var_os("SUMO_HOME").map(std::path::PathBuf::from);
+        let home = home
+            .or_else(|| crate::traci::process::default_sumo_home(&sumo))
+            .unwrap_or_default();
+        let out = std::process::Command::new("/usr/bin/python3")
+            .arg(&script)
+            .arg(serde_json::to_string(&self.sumo_args(net)).expect("strings serialise"))
+            .args([
+                self.warmup_s.to_string(),
+                self.steps.to_string(),
+                self.radius.to_string(),
+            ])
+            .env("SUMO_HOME", home)
+            .output()
+            .map_err(|e| {
+                BenchError::Python(format!("cannot run /usr/bin/python3: {e} (run .ci/setup)"))
+            })?;
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            return Err(BenchError::Python(
+                err.lines().last().unwrap_or("no output").to_string(),
+            ));
+        }
+        let text = String::from_utf8_lossy(&out.stdout);
+        let line = text
+            .lines()
+            .rev()
+            .find(|l| l.starts_with('{'))
+            .unwrap_or("");
+        let v: serde_json::Value =
+            serde_json::from_str(line).map_err(|e| BenchError::Python(format!("{e}: {line}")))?;
+        let num = |k: &str| {
+            v[k].as_f64()
+                .ok_or_else(|| BenchError::Python(format!("no {k} in {line}")))
+        };
+        Ok(LoopTime {
+            seconds: num("seconds")?,
+            in_view: num("in_view")?,
+        })
+    }
+
+    pub async fn run(&self) -> Result<TraciReport, BenchError> {
+        let net = BundledNet::write()?;
+        let sumo_alone_seconds = self.sumo_alone(&net).await?;
+        let (ours, sumo_version) = self.ours(&net).await?;
+        let python = self.python(&net)?;
+        Ok(TraciReport {
+            steps: self.steps,
+            sumo_version,
+            ours,
+            python,
+            sumo_alone_seconds,
+        })
+    }
+}

@@ -1,0 +1,187 @@
+//! `dqgat demo`: the built-in default run until training and evaluation exist. Starts SUMO on the
+//! bundled junction with seeded traffic, drives an ego from the minor road across the major road at
+//! a target speed (SUMO's junction model decides when it may go), and reports what it measured.
+
+use crate::bundled::BundledNet;
+use crate::traci::constants as c;
+use crate::traci::vehicle::{self, Departure};
+use crate::traci::{route, simulation, Client, Pipeline, Position2D, SumoConfig, TraciError};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+pub struct Demo {
+    pub seed: u64,
+    /// Simulated seconds of traffic before the ego departs.
+    pub warmup_s: f64,
+    /// Target speed of the ego, m/s.
+    pub target_speed: f64,
+    /// Give up after this many 0.1 s steps.
+    pub max_steps: usize,
+}
+
+impl Default for Demo {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            warmup_s: 60.0,
+            target_speed: 10.0,
+            max_steps: 3000,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct DemoReport {
+    pub sumo_version: String,
+    pub seed: u64,
+    pub steps: usize,
+    /// Simulated seconds from departure to arrival (or to giving up).
+    pub ego_time_s: f64,
+    pub ego_distance_m: f64,
+    pub ego_mean_speed_kmh: f64,
+    pub ego_waited_s: f64,
+    pub arrived: bool,
+    pub collisions: usize,
+    pub mean_in_view: f64,
+    pub max_in_view: usize,
+    pub nearest_vehicle_m: f64,
+    pub wall_s: f64,
+    pub steps_per_s: f64,
+}
+
+impl Demo {
+    pub async fn run(&self) -> Result<DemoReport, TraciError> {
+        let net = BundledNet::write()
+            .map_err(|e| TraciError::Start(format!("cannot write the bundled net: {e}")))?;
+        let args = [
+            "-n",
+            &net.path("cross.net.xml"),
+            "-r",
+            &net.path("cross.rou.xml"),
+            "--step-length",
+            "0.1",
+            "--no-step-log",
+            "--collision.check-junctions",
+            "true",
+            "--collision.action",
+            "warn",
+        ];
+        let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        args.extend(["--seed".into(), self.seed.to_string()]);
+        let mut client = Client::start(&SumoConfig::new(args)).await?;
+        client.step_to(self.warmup_s).await?;
+        client
+            .exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()]))
+            .await?;
+        client
+            .exec(vehicle::add(
+                "ego",
+                &Departure {
+                    depart_pos: "20".into(),
+                    ..Departure::on_route("ego_route")
+                },
+            ))
+            .await?;
+        let report = self.drive(&mut client).await?;
+        client.close().await?;
+        Ok(report)
+    }
+
+    async fn drive(&self, client: &mut Client) -> Result<DemoReport, TraciError> {
+        let vars = [c::VAR_POSITION, c::VAR_SPEED, c::VAR_DISTANCE];
+        let started = Instant::now();
+        let (mut steps, mut on_road, mut waited, mut distance) = (0usize, 0usize, 0usize, 0.0);
+        let (mut in_view_sum, mut max_in_view, mut nearest, mut collisions, mut arrived) =
+            (0, 0, f64::INFINITY, 0, false);
+        let mut subscribed = false;
+        let mut p = Pipeline::new();
+        while steps < self.max_steps && !arrived {
+            p.clear();
+            let step = p.push(simulation::step());
+            let arrivals = p.push(simulation::arrived_ids());
+            let crashes = p.push(simulation::collisions());
+            let mut r = client.run(&mut p).await?;
+            let subs = r.take(step)?;
+            arrived = r.take(arrivals)?.iter().any(|id| id == "ego");
+            collisions += r
+                .take(crashes)?
+                .iter()
+                .filter(|col| col.collider == "ego" || col.victim == "ego")
+                .count();
+            steps += 1;
+            if !subscribed {
+                if client
+                    .exec(vehicle::ids())
+                    .await?
+                    .iter()
+                    .any(|id| id == "ego")
+                {
+                    client
+                        .exec(vehicle::set_speed("ego", self.target_speed))
+                        .await?;
+                    client
+                        .exec(vehicle::subscribe_context(
+                            "ego",
+                            c::CMD_GET_VEHICLE_VARIABLE,
+                            50.0,
+                            &vars,
+                        ))
+                        .await?;
+                    subscribed = true;
+                }
+                continue;
+            }
+            let Some(objects) = subs.first().and_then(|s| s.context_objects()) else {
+                continue;
+            };
+            let Some(ego) = objects.iter().find(|(id, _)| id == "ego").map(|(_, v)| v) else {
+                continue;
+            };
+            let ego_pos: Position2D = ego
+                .get(c::VAR_POSITION)
+                .and_then(Result::ok)
+                .unwrap_or_default();
+            distance = ego
+                .get(c::VAR_DISTANCE)
+                .and_then(Result::ok)
+                .unwrap_or(distance);
+            waited += usize::from(
+                ego.get::<f64>(c::VAR_SPEED)
+                    .and_then(Result::ok)
+                    .unwrap_or(0.0)
+                    < 0.1,
+            );
+            on_road += 1;
+            in_view_sum += objects.len() - 1;
+            max_in_view = max_in_view.max(objects.len() - 1);
+            for (_, v) in objects.iter().filter(|(id, _)| id != "ego") {
+                if let Some(Ok(p)) = v.get::<Position2D>(c::VAR_POSITION) {
+                    nearest = nearest.min((p.x - ego_pos.x).hypot(p.y - ego_pos.y));
+                }
+            }
+        }
+        let wall_s = started.elapsed().as_secs_f64();
+        let ego_time_s = on_road as f64 * 0.1;
+        Ok(DemoReport {
+            sumo_version: client.version().1.to_string(),
+            seed: self.seed,
+            steps,
+            ego_time_s,
+            ego_distance_m: distance,
+            ego_mean_speed_kmh: if ego_time_s > 0.0 {
+                distance / ego_time_s * 3.6
+            } else {
+                0.0
+            },
+            ego_waited_s: waited as f64 * 0.1,
+            arrived,
+            collisions,
+            mean_in_view: in_view_sum as f64 / on_road.max(1) as f64,
+            max_in_view,
+            nearest_vehicle_m: nearest,
+            wall_s,
+            steps_per_s: steps as f64 / wall_s,
+        })
+    }
+}
