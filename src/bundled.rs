@@ -4,18 +4,9 @@
 use std::path::{Path, PathBuf};
 
 const FILES: [(&str, &str); 3] = [
-    (
-        "cross.net.xml",
-        include_str!("../tests/nets/cross/cross.net.xml"),
-    ),
-    (
-        "cross.rou.xml",
-        include_str!("../tests/nets/cross/cross.rou.xml"),
-    ),
-    (
-        "dense.rou.xml",
-        include_str!("../tests/nets/cross/dense.rou.xml"),
-    ),
+    ("cross.net.xml", include_str!("../tests/nets/cross/cross.net.xml")),
+    ("cross.rou.xml", include_str!("../tests/nets/cross/cross.rou.xml")),
+    ("dense.rou.xml", include_str!("../tests/nets/cross/dense.rou.xml")),
 ];
 
 /// The bundled files written to a fresh temporary folder; removed on drop.
@@ -25,8 +16,7 @@ pub struct BundledNet {
 
 impl BundledNet {
     pub fn write() -> std::io::Result<Self> {
-        let dir =
-            std::env::temp_dir().join(format!("dqgat-net-{}-{}", std::process::id(), unique()));
+        let dir = std::env::temp_dir().join(format!("dqgat-net-{}-{}", std::process::id(), unique()));
         std::fs::create_dir_all(&dir)?;
         for (name, text) in FILES {
             std::fs::write(dir.join(name), text)?;

@@ -22,12 +22,7 @@ pub struct Demo {
 
 impl Default for Demo {
     fn default() -> Self {
-        Self {
-            seed: 1,
-            warmup_s: 60.0,
-            target_speed: 10.0,
-            max_steps: 3000,
-        }
+        Self { seed: 1, warmup_s: 60.0, target_speed: 10.0, max_steps: 3000 }
     }
 }
 
@@ -52,8 +47,7 @@ pub struct DemoReport {
 
 impl Demo {
     pub async fn run(&self) -> Result<DemoReport, TraciError> {
-        let net = BundledNet::write()
-            .map_err(|e| TraciError::Start(format!("cannot write the bundled net: {e}")))?;
+        let net = BundledNet::write().map_err(|e| TraciError::Start(format!("cannot write the bundled net: {e}")))?;
         let args = [
             "-n",
             &net.path("cross.net.xml"),
@@ -71,17 +65,9 @@ impl Demo {
         args.extend(["--seed".into(), self.seed.to_string()]);
         let mut client = Client::start(&SumoConfig::new(args)).await?;
         client.step_to(self.warmup_s).await?;
+        client.exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()])).await?;
         client
-            .exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()]))
-            .await?;
-        client
-            .exec(vehicle::add(
-                "ego",
-                &Departure {
-                    depart_pos: "20".into(),
-                    ..Departure::on_route("ego_route")
-                },
-            ))
+            .exec(vehicle::add("ego", &Departure { depart_pos: "20".into(), ..Departure::on_route("ego_route") }))
             .await?;
         let report = self.drive(&mut client).await?;
         client.close().await?;
@@ -104,30 +90,12 @@ impl Demo {
             let mut r = client.run(&mut p).await?;
             let subs = r.take(step)?;
             arrived = r.take(arrivals)?.iter().any(|id| id == "ego");
-            collisions += r
-                .take(crashes)?
-                .iter()
-                .filter(|col| col.collider == "ego" || col.victim == "ego")
-                .count();
+            collisions += r.take(crashes)?.iter().filter(|col| col.collider == "ego" || col.victim == "ego").count();
             steps += 1;
             if !subscribed {
-                if client
-                    .exec(vehicle::ids())
-                    .await?
-                    .iter()
-                    .any(|id| id == "ego")
-                {
-                    client
-                        .exec(vehicle::set_speed("ego", self.target_speed))
-                        .await?;
-                    client
-                        .exec(vehicle::subscribe_context(
-                            "ego",
-                            c::CMD_GET_VEHICLE_VARIABLE,
-                            50.0,
-                            &vars,
-                        ))
-                        .await?;
+                if client.exec(vehicle::ids()).await?.iter().any(|id| id == "ego") {
+                    client.exec(vehicle::set_speed("ego", self.target_speed)).await?;
+                    client.exec(vehicle::subscribe_context("ego", c::CMD_GET_VEHICLE_VARIABLE, 50.0, &vars)).await?;
                     subscribed = true;
                 }
                 continue;
@@ -138,20 +106,9 @@ impl Demo {
             let Some(ego) = objects.iter().find(|(id, _)| id == "ego").map(|(_, v)| v) else {
                 continue;
             };
-            let ego_pos: Position2D = ego
-                .get(c::VAR_POSITION)
-                .and_then(Result::ok)
-                .unwrap_or_default();
-            distance = ego
-                .get(c::VAR_DISTANCE)
-                .and_then(Result::ok)
-                .unwrap_or(distance);
-            waited += usize::from(
-                ego.get::<f64>(c::VAR_SPEED)
-                    .and_then(Result::ok)
-                    .unwrap_or(0.0)
-                    < 0.1,
-            );
+            let ego_pos: Position2D = ego.get(c::VAR_POSITION).and_then(Result::ok).unwrap_or_default();
+            distance = ego.get(c::VAR_DISTANCE).and_then(Result::ok).unwrap_or(distance);
+            waited += usize::from(ego.get::<f64>(c::VAR_SPEED).and_then(Result::ok).unwrap_or(0.0) < 0.1);
             on_road += 1;
             in_view_sum += objects.len() - 1;
             max_in_view = max_in_view.max(objects.len() - 1);
@@ -169,11 +126,7 @@ impl Demo {
             steps,
             ego_time_s,
             ego_distance_m: distance,
-            ego_mean_speed_kmh: if ego_time_s > 0.0 {
-                distance / ego_time_s * 3.6
-            } else {
-                0.0
-            },
+            ego_mean_speed_kmh: if ego_time_s > 0.0 { distance / ego_time_s * 3.6 } else { 0.0 },
             ego_waited_s: waited as f64 * 0.1,
             arrived,
             collisions,

@@ -42,15 +42,8 @@ fn peak_during(f: impl FnOnce()) -> usize {
 }
 
 fn expectations() -> Vec<(u8, Expect)> {
-    let get = Expect::Get {
-        response: c::RESPONSE_GET_VEHICLE_VARIABLE,
-        var: c::VAR_SPEED,
-        object: "ego".into(),
-    };
-    let sub = Expect::Subscribe {
-        response: c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT,
-        object: "ego".into(),
-    };
+    let get = Expect::Get { response: c::RESPONSE_GET_VEHICLE_VARIABLE, var: c::VAR_SPEED, object: "ego".into() };
+    let sub = Expect::Subscribe { response: c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT, object: "ego".into() };
     vec![
         (c::CMD_GET_VEHICLE_VARIABLE, get),
         (c::CMD_SIMSTEP, Expect::Step),
@@ -71,26 +64,13 @@ fn valid_reply() -> Vec<u8> {
     status(&mut w, c::CMD_GET_VEHICLE_VARIABLE);
     let mut g = Writer::new();
     g.u8(c::VAR_SPEED).string("ego");
-    Value::Compound(vec![
-        Value::Int(1),
-        Value::StringList(vec!["a".into(), "b".into()]),
-    ])
-    .encode(&mut g);
+    Value::Compound(vec![Value::Int(1), Value::StringList(vec!["a".into(), "b".into()])]).encode(&mut g);
     w.command(c::RESPONSE_GET_VEHICLE_VARIABLE, g.as_bytes());
     let mut ctx = Writer::new();
-    ctx.string("ego")
-        .u8(c::CMD_GET_VEHICLE_VARIABLE)
-        .u8(2)
-        .i32(3);
+    ctx.string("ego").u8(c::CMD_GET_VEHICLE_VARIABLE).u8(2).i32(3);
     for i in 0..3 {
-        ctx.string(&format!("v{i}"))
-            .u8(c::VAR_POSITION)
-            .u8(c::RTYPE_OK);
-        Value::Pos2D(dqgat::traci::Position2D {
-            x: i as f64,
-            y: 1.0,
-        })
-        .encode(&mut ctx);
+        ctx.string(&format!("v{i}")).u8(c::VAR_POSITION).u8(c::RTYPE_OK);
+        Value::Pos2D(dqgat::traci::Position2D { x: i as f64, y: 1.0 }).encode(&mut ctx);
         ctx.u8(c::VAR_SHAPE).u8(c::RTYPE_OK);
         Value::Polygon(vec![Default::default(); 3]).encode(&mut ctx);
     }
@@ -102,8 +82,7 @@ fn valid_reply() -> Vec<u8> {
     w.command(c::CMD_GETVERSION, v.as_bytes());
     status(&mut w, c::CMD_SET_VEHICLE_VARIABLE);
     status(&mut w, c::CMD_SIMSTEP);
-    w.i32(1)
-        .command(c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT, ctx.as_bytes());
+    w.i32(1).command(c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT, ctx.as_bytes());
     w.into_bytes()
 }
 

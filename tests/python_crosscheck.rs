@@ -17,25 +17,16 @@ async fn our_run(client: &mut Client) -> Vec<Vec<Row>> {
     let mut out = Vec::with_capacity(STEPS);
     for step in 0..STEPS {
         if step == 50 {
-            client
-                .exec(route::add("probe_route", vec!["S2C".into(), "C2E".into()]))
-                .await
-                .unwrap();
-            let d = Departure {
-                depart_pos: "20".into(),
-                depart_speed: "5".into(),
-                ..Departure::on_route("probe_route")
-            };
+            client.exec(route::add("probe_route", vec!["S2C".into(), "C2E".into()])).await.unwrap();
+            let d =
+                Departure { depart_pos: "20".into(), depart_speed: "5".into(), ..Departure::on_route("probe_route") };
             client.exec(vehicle::add("probe", &d)).await.unwrap();
         }
         if step == 100 {
             client.exec(vehicle::set_speed("probe", 3.0)).await.unwrap();
         }
         if step == 200 {
-            client
-                .exec(vehicle::set_speed("probe", -1.0))
-                .await
-                .unwrap();
+            client.exec(vehicle::set_speed("probe", -1.0)).await.unwrap();
         }
         client.step().await.unwrap();
         let mut ids = client.exec(vehicle::ids()).await.unwrap();
@@ -52,23 +43,15 @@ async fn our_run(client: &mut Client) -> Vec<Vec<Row>> {
 }
 
 fn python_run() -> Vec<Vec<Row>> {
-    let script =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/crosscheck.py");
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/crosscheck.py");
     let out = Command::new("/usr/bin/python3")
         .arg(script)
         .arg(serde_json::to_string(&sumo_args(SEED, true)).unwrap())
         .arg(STEPS.to_string())
-        .env(
-            "SUMO_HOME",
-            std::env::var("SUMO_HOME").unwrap_or_else(|_| "/usr/share/sumo".into()),
-        )
+        .env("SUMO_HOME", std::env::var("SUMO_HOME").unwrap_or_else(|_| "/usr/share/sumo".into()))
         .output()
         .expect("/usr/bin/python3 must exist (run .ci/setup)");
-    assert!(
-        out.status.success(),
-        "python traci failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "python traci failed: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout)
         .unwrap()
         .lines()
@@ -85,14 +68,8 @@ async fn same_commands_give_the_same_trajectories_as_sumos_python_client() {
     client.close().await.unwrap();
     assert_eq!(reference.len(), STEPS);
     let vehicles: usize = ours.iter().map(Vec::len).sum();
-    assert!(
-        vehicles > 5_000,
-        "enough traffic to compare: {vehicles} vehicle-steps"
-    );
-    assert!(
-        ours[STEPS - 1].iter().any(|r| r.0 == "probe")
-            || ours.iter().any(|s| s.iter().any(|r| r.0 == "probe"))
-    );
+    assert!(vehicles > 5_000, "enough traffic to compare: {vehicles} vehicle-steps");
+    assert!(ours[STEPS - 1].iter().any(|r| r.0 == "probe") || ours.iter().any(|s| s.iter().any(|r| r.0 == "probe")));
     for (step, (a, b)) in ours.iter().zip(&reference).enumerate() {
         assert_eq!(a, b, "step {step} differs");
     }

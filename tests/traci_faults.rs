@@ -17,22 +17,10 @@ async fn sumo_killed_mid_run_is_a_fatal_error_without_hang() {
     assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
     assert!(err.is_fatal(), "{err}");
     let text = err.to_string();
-    assert!(
-        text.contains("simulation.step") && text.contains("SUMO"),
-        "{text}"
-    );
+    assert!(text.contains("simulation.step") && text.contains("SUMO"), "{text}");
     // Every later command fails at once, naming the first failure.
     let again = client.exec(simulation::time()).await.unwrap_err();
-    assert!(
-        matches!(
-            again,
-            TraciError::Fatal {
-                reason: Fatal::Broken(_),
-                ..
-            }
-        ),
-        "{again}"
-    );
+    assert!(matches!(again, TraciError::Fatal { reason: Fatal::Broken(_), .. }), "{again}");
 }
 
 #[tokio::test]
@@ -46,20 +34,8 @@ async fn hung_sumo_surfaces_as_timeout_within_the_deadline() {
     let err = client.step().await.unwrap_err();
     let waited = t.elapsed();
     unsafe { libc::kill(pid, libc::SIGCONT) };
-    assert!(
-        matches!(
-            err,
-            TraciError::Fatal {
-                reason: Fatal::Timeout(_),
-                ..
-            }
-        ),
-        "{err}"
-    );
-    assert!(
-        waited >= Duration::from_millis(500) && waited < Duration::from_secs(3),
-        "{waited:?}"
-    );
+    assert!(matches!(err, TraciError::Fatal { reason: Fatal::Timeout(_), .. }), "{err}");
+    assert!(waited >= Duration::from_millis(500) && waited < Duration::from_secs(3), "{waited:?}");
 }
 
 #[tokio::test]
@@ -69,29 +45,14 @@ async fn bad_arguments_report_sumos_stderr() {
     let err = Client::start(&cfg).await.err().expect("must fail");
     assert!(t.elapsed() < Duration::from_secs(10));
     let text = err.to_string();
-    assert!(
-        err.is_fatal()
-            && text.contains("SUMO exited during startup")
-            && text.contains("nonexistent"),
-        "{text}"
-    );
+    assert!(err.is_fatal() && text.contains("SUMO exited during startup") && text.contains("nonexistent"), "{text}");
 }
 
 #[tokio::test]
 async fn missing_binary_names_the_install_command() {
-    let cfg = SumoConfig {
-        binary: "sumo-not-installed".into(),
-        ..SumoConfig::new(["-n", "x"])
-    };
-    let text = Client::start(&cfg)
-        .await
-        .err()
-        .expect("must fail")
-        .to_string();
-    assert!(
-        text.contains("sumo-not-installed") && text.contains("apt-get install sumo"),
-        "{text}"
-    );
+    let cfg = SumoConfig { binary: "sumo-not-installed".into(), ..SumoConfig::new(["-n", "x"]) };
+    let text = Client::start(&cfg).await.err().expect("must fail").to_string();
+    assert!(text.contains("sumo-not-installed") && text.contains("apt-get install sumo"), "{text}");
 }
 
 #[test]
@@ -102,10 +63,7 @@ fn sixteen_parallel_instances_repeatedly_with_zero_failures() {
         let threads: Vec<_> = (0..INSTANCES)
             .map(|i| {
                 std::thread::spawn(move || {
-                    let rt = tokio::runtime::Builder::new_current_thread()
-                        .enable_all()
-                        .build()
-                        .unwrap();
+                    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
                     rt.block_on(async move {
                         let mut client = Client::start(&config(100 + i as u64, true)).await?;
                         for _ in 0..50 {
@@ -119,18 +77,11 @@ fn sixteen_parallel_instances_repeatedly_with_zero_failures() {
             })
             .collect();
         for (i, t) in threads.into_iter().enumerate() {
-            let time = t
-                .join()
-                .expect("no panic")
-                .unwrap_or_else(|e| panic!("round {round} instance {i}: {e}"));
+            let time = t.join().expect("no panic").unwrap_or_else(|e| panic!("round {round} instance {i}: {e}"));
             assert!((time - 5.0).abs() < 1e-9);
         }
     }
-    assert!(
-        sumo_children().is_empty(),
-        "no orphan or zombie sumo: {:?}",
-        sumo_children()
-    );
+    assert!(sumo_children().is_empty(), "no orphan or zombie sumo: {:?}", sumo_children());
 }
 
 #[tokio::test]

@@ -6,24 +6,13 @@ use common::{start, sumo_args};
 use dqgat::traci::constants as c;
 use dqgat::traci::vehicle::Departure;
 use dqgat::traci::{
-    edge, junction, lane, route, simulation, vehicle, vehicletype, Client, Color, Pipeline,
-    TraciError,
+    edge, junction, lane, route, simulation, vehicle, vehicletype, Client, Color, Pipeline, TraciError,
 };
 
 async fn add_vehicle(client: &mut Client, id: &str, edges: &[&str], depart_pos: &str, speed: &str) {
     let route_id = format!("r_{id}");
-    client
-        .exec(route::add(
-            &route_id,
-            edges.iter().map(|e| e.to_string()).collect(),
-        ))
-        .await
-        .unwrap();
-    let d = Departure {
-        depart_pos: depart_pos.into(),
-        depart_speed: speed.into(),
-        ..Departure::on_route(route_id)
-    };
+    client.exec(route::add(&route_id, edges.iter().map(|e| e.to_string()).collect())).await.unwrap();
+    let d = Departure { depart_pos: depart_pos.into(), depart_speed: speed.into(), ..Departure::on_route(route_id) };
     client.exec(vehicle::add(id, &d)).await.unwrap();
 }
 
@@ -48,26 +37,14 @@ async fn added_vehicle_reads_back() {
     let mut client = start(1, false).await;
     add_vehicle(&mut client, "probe", &["S2C", "C2N"], "10", "5").await;
     client.step().await.unwrap();
-    assert_eq!(
-        client.exec(simulation::departed_ids()).await.unwrap(),
-        vec!["probe"]
-    );
+    assert_eq!(client.exec(simulation::departed_ids()).await.unwrap(), vec!["probe"]);
     assert_eq!(client.exec(vehicle::ids()).await.unwrap(), vec!["probe"]);
     assert_eq!(client.exec(vehicle::road_id("probe")).await.unwrap(), "S2C");
-    assert_eq!(
-        client.exec(vehicle::lane_id("probe")).await.unwrap(),
-        "S2C_0"
-    );
+    assert_eq!(client.exec(vehicle::lane_id("probe")).await.unwrap(), "S2C_0");
     assert_eq!(client.exec(vehicle::lane_index("probe")).await.unwrap(), 0);
-    assert_eq!(
-        client.exec(vehicle::route("probe")).await.unwrap(),
-        vec!["S2C", "C2N"]
-    );
+    assert_eq!(client.exec(vehicle::route("probe")).await.unwrap(), vec!["S2C", "C2N"]);
     assert_eq!(client.exec(vehicle::route_index("probe")).await.unwrap(), 0);
-    assert_eq!(
-        client.exec(vehicle::type_id("probe")).await.unwrap(),
-        "DEFAULT_VEHTYPE"
-    );
+    assert_eq!(client.exec(vehicle::type_id("probe")).await.unwrap(), "DEFAULT_VEHTYPE");
     assert_eq!(client.exec(vehicle::length("probe")).await.unwrap(), 5.0);
     assert_eq!(client.exec(vehicle::width("probe")).await.unwrap(), 1.8);
     // Northbound on the minor road: heading 0° (north), x on the right-hand lane centre.
@@ -80,68 +57,30 @@ async fn added_vehicle_reads_back() {
     assert!(lane_pos >= 10.0, "{lane_pos}");
 
     // Setters take effect and read back.
-    client
-        .exec(vehicle::set_speed_mode("probe", 0))
-        .await
-        .unwrap();
+    client.exec(vehicle::set_speed_mode("probe", 0)).await.unwrap();
     assert_eq!(client.exec(vehicle::speed_mode("probe")).await.unwrap(), 0);
-    let red = Color {
-        r: 255,
-        g: 0,
-        b: 0,
-        a: 255,
-    };
+    let red = Color { r: 255, g: 0, b: 0, a: 255 };
     client.exec(vehicle::set_color("probe", red)).await.unwrap();
     assert_eq!(client.exec(vehicle::color("probe")).await.unwrap(), red);
     client.exec(vehicle::set_speed("probe", 3.0)).await.unwrap();
     client.step().await.unwrap();
     assert!((client.exec(vehicle::speed("probe")).await.unwrap() - 3.0).abs() < 1e-9);
-    client
-        .exec(vehicle::set_speed("probe", -1.0))
-        .await
-        .unwrap();
-    client
-        .exec(vehicle::set_acceleration("probe", 1.0, 1.0))
-        .await
-        .unwrap();
+    client.exec(vehicle::set_speed("probe", -1.0)).await.unwrap();
+    client.exec(vehicle::set_acceleration("probe", 1.0, 1.0)).await.unwrap();
     client.step().await.unwrap();
     // SUMO blends the commanded acceleration into the step's speed update: close to, not exactly, 1.
     let accel = client.exec(vehicle::acceleration("probe")).await.unwrap();
     assert!(accel > 0.5 && accel <= 1.0 + 1e-9, "{accel}");
-    client
-        .exec(vehicle::slow_down("probe", 1.0, 0.5))
-        .await
-        .unwrap();
+    client.exec(vehicle::slow_down("probe", 1.0, 0.5)).await.unwrap();
     let d0 = client.exec(vehicle::distance("probe")).await.unwrap();
     client.step().await.unwrap();
     assert!(client.exec(vehicle::distance("probe")).await.unwrap() > d0);
-    client
-        .exec(vehicle::change_target("probe", "C2E"))
-        .await
-        .unwrap();
-    assert_eq!(
-        client.exec(vehicle::route("probe")).await.unwrap(),
-        vec!["S2C", "C2E"]
-    );
-    client
-        .exec(vehicle::set_route(
-            "probe",
-            vec!["S2C".into(), "C2W".into()],
-        ))
-        .await
-        .unwrap();
-    assert_eq!(
-        client.exec(vehicle::route("probe")).await.unwrap(),
-        vec!["S2C", "C2W"]
-    );
-    client
-        .exec(vehicle::set_type("probe", "DEFAULT_VEHTYPE"))
-        .await
-        .unwrap();
-    client
-        .exec(vehicle::remove("probe", c::REMOVE_VAPORIZED as i8))
-        .await
-        .unwrap();
+    client.exec(vehicle::change_target("probe", "C2E")).await.unwrap();
+    assert_eq!(client.exec(vehicle::route("probe")).await.unwrap(), vec!["S2C", "C2E"]);
+    client.exec(vehicle::set_route("probe", vec!["S2C".into(), "C2W".into()])).await.unwrap();
+    assert_eq!(client.exec(vehicle::route("probe")).await.unwrap(), vec!["S2C", "C2W"]);
+    client.exec(vehicle::set_type("probe", "DEFAULT_VEHTYPE")).await.unwrap();
+    client.exec(vehicle::remove("probe", c::REMOVE_VAPORIZED as i8)).await.unwrap();
     client.step().await.unwrap();
     assert_eq!(client.exec(vehicle::count()).await.unwrap(), 0);
     client.close().await.unwrap();
@@ -155,62 +94,25 @@ async fn network_getters() {
     assert!(length > 180.0 && length < 200.0, "{length}");
     let shape = client.exec(lane::shape("S2C_0")).await.unwrap();
     assert_eq!(shape.len(), 2);
-    assert!(
-        (shape[0].x - 1.75).abs() < 0.01 && shape[0].y < -190.0,
-        "{shape:?}"
-    );
+    assert!((shape[0].x - 1.75).abs() < 0.01 && shape[0].y < -190.0, "{shape:?}");
     assert_eq!(client.exec(lane::edge_id("W2C_1")).await.unwrap(), "W2C");
-    assert!(
-        client
-            .exec(lane::allowed("S2C_0"))
-            .await
-            .unwrap()
-            .is_empty(),
-        "all classes allowed"
-    );
+    assert!(client.exec(lane::allowed("S2C_0")).await.unwrap().is_empty(), "all classes allowed");
     // The minor approach yields: none of its links has priority; the major approach's do.
     let minor = client.exec(lane::links("S2C_0")).await.unwrap();
     assert_eq!(minor.len(), 3, "{minor:?}");
-    assert!(
-        minor
-            .iter()
-            .all(|l| !l.has_priority && l.via_lane.starts_with(":C_")),
-        "{minor:?}"
-    );
+    assert!(minor.iter().all(|l| !l.has_priority && l.via_lane.starts_with(":C_")), "{minor:?}");
     let major = client.exec(lane::links("W2C_0")).await.unwrap();
-    assert!(
-        major.iter().any(|l| l.has_priority && l.direction == "s"),
-        "{major:?}"
-    );
+    assert!(major.iter().any(|l| l.has_priority && l.direction == "s"), "{major:?}");
     assert_eq!(client.exec(edge::lane_number("W2C")).await.unwrap(), 2);
-    let edge_lane = client
-        .exec(lane::shape(edge::lane_id("W2C", 1)))
-        .await
-        .unwrap();
+    let edge_lane = client.exec(lane::shape(edge::lane_id("W2C", 1))).await.unwrap();
     assert_eq!(edge_lane.len(), 2);
     let jshape = client.exec(junction::shape("C")).await.unwrap();
     assert!(jshape.len() >= 4, "{jshape:?}");
     let centre = client.exec(junction::position("C")).await.unwrap();
     assert!(centre.x.abs() < 1e-6 && centre.y.abs() < 1e-6, "{centre:?}");
-    assert!(client
-        .exec(junction::ids(""))
-        .await
-        .unwrap()
-        .contains(&"C".to_string()));
-    assert_eq!(
-        client
-            .exec(vehicletype::length("DEFAULT_VEHTYPE"))
-            .await
-            .unwrap(),
-        5.0
-    );
-    assert_eq!(
-        client
-            .exec(vehicletype::vehicle_class("DEFAULT_VEHTYPE"))
-            .await
-            .unwrap(),
-        "passenger"
-    );
+    assert!(client.exec(junction::ids("")).await.unwrap().contains(&"C".to_string()));
+    assert_eq!(client.exec(vehicletype::length("DEFAULT_VEHTYPE")).await.unwrap(), 5.0);
+    assert_eq!(client.exec(vehicletype::vehicle_class("DEFAULT_VEHTYPE")).await.unwrap(), "passenger");
     let bbox = client.exec(simulation::net_boundary()).await.unwrap();
     assert_eq!(bbox.len(), 2);
     client.close().await.unwrap();
@@ -222,10 +124,7 @@ async fn refused_command_keeps_connection_usable() {
     let err = client.exec(vehicle::speed("nobody")).await.unwrap_err();
     assert!(!err.is_fatal(), "{err}");
     let text = err.to_string();
-    assert!(
-        text.contains("vehicle.speed(\"nobody\")") && text.contains("nobody"),
-        "{text}"
-    );
+    assert!(text.contains("vehicle.speed(\"nobody\")") && text.contains("nobody"), "{text}");
     assert!(matches!(err, TraciError::Command { .. }));
     client.step().await.unwrap();
     assert!(client.exec(simulation::time()).await.unwrap() > 0.0);
@@ -246,26 +145,17 @@ async fn pipeline_is_one_round_trip_in_order() {
     let before = client.exec(vehicle::speed("probe")).await.unwrap();
     let mut replies = client.run(&mut p).await.unwrap();
     replies.take(set).unwrap();
-    assert!(
-        replies.take(step).unwrap().is_empty(),
-        "no subscriptions yet"
-    );
+    assert!(replies.take(step).unwrap().is_empty(), "no subscriptions yet");
     // SUMO runs a message's other commands first and its step last, whatever the order sent.
     assert_eq!(replies.take(speed).unwrap(), before);
     assert!((replies.take(time).unwrap() - 0.1).abs() < 1e-9);
     assert!((client.exec(simulation::time()).await.unwrap() - 0.2).abs() < 1e-9);
-    assert!(
-        (client.exec(vehicle::speed("probe")).await.unwrap() - 2.0).abs() < 1e-9,
-        "the setter acted on the step"
-    );
+    assert!((client.exec(vehicle::speed("probe")).await.unwrap() - 2.0).abs() < 1e-9, "the setter acted on the step");
     // Two steps in one message are refused before anything is sent (SUMO would answer only one).
     p.clear();
     let _ = p.push(simulation::step());
     let _ = p.push(simulation::step());
-    assert!(matches!(
-        client.run(&mut p).await,
-        Err(TraciError::Command { .. })
-    ));
+    assert!(matches!(client.run(&mut p).await, Err(TraciError::Command { .. })));
 
     // A refused command in the middle: SUMO reports it; what follows is reported too.
     p.clear();
@@ -274,10 +164,7 @@ async fn pipeline_is_one_round_trip_in_order() {
     let mut replies = client.run(&mut p).await.unwrap();
     assert!(matches!(replies.take(bad), Err(TraciError::Command { .. })));
     let after = replies.take(after);
-    assert!(
-        after.is_ok() || matches!(after, Err(TraciError::Command { .. })),
-        "{after:?}"
-    );
+    assert!(after.is_ok() || matches!(after, Err(TraciError::Command { .. })), "{after:?}");
     assert!(client.exec(simulation::time()).await.is_ok());
     client.close().await.unwrap();
 }
@@ -303,11 +190,7 @@ async fn load_restarts_with_a_new_seed() {
     let second = record(&mut client).await;
     assert_ne!(first, second, "another seed gives other traffic");
     client.load(&sumo_args(1, true)).await.unwrap();
-    assert_eq!(
-        record(&mut client).await,
-        first,
-        "the same seed gives the same traffic"
-    );
+    assert_eq!(record(&mut client).await, first, "the same seed gives the same traffic");
     client.close().await.unwrap();
 }
 
@@ -317,22 +200,8 @@ async fn forced_collision_at_priority_junction_is_reported() {
     // Both 30 m before the junction at 10 m/s with every safety check off (speed mode 32): they meet inside it.
     let major_len = client.exec(lane::length("W2C_0")).await.unwrap();
     let minor_len = client.exec(lane::length("S2C_0")).await.unwrap();
-    add_vehicle(
-        &mut client,
-        "major",
-        &["W2C", "C2E"],
-        &format!("{}", major_len - 30.0),
-        "10",
-    )
-    .await;
-    add_vehicle(
-        &mut client,
-        "minor",
-        &["S2C", "C2N"],
-        &format!("{}", minor_len - 30.0),
-        "10",
-    )
-    .await;
+    add_vehicle(&mut client, "major", &["W2C", "C2E"], &format!("{}", major_len - 30.0), "10").await;
+    add_vehicle(&mut client, "minor", &["S2C", "C2N"], &format!("{}", minor_len - 30.0), "10").await;
     client.step().await.unwrap();
     for id in ["major", "minor"] {
         client.exec(vehicle::set_speed_mode(id, 32)).await.unwrap();
@@ -344,10 +213,7 @@ async fn forced_collision_at_priority_junction_is_reported() {
         let collisions = client.exec(simulation::collisions()).await.unwrap();
         if !collisions.is_empty() {
             let ids = client.exec(simulation::colliding_ids()).await.unwrap();
-            assert_eq!(
-                client.exec(simulation::colliding_number()).await.unwrap() as usize,
-                ids.len()
-            );
+            assert_eq!(client.exec(simulation::colliding_number()).await.unwrap() as usize, ids.len());
             found = collisions;
             break;
         }

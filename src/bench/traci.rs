@@ -11,14 +11,7 @@ use serde::Serialize;
 use std::time::Instant;
 
 const PYTHON_LOOP: &str = include_str!("traci_python.py");
-const VARS: [u8; 6] = [
-    c::VAR_POSITION,
-    c::VAR_ANGLE,
-    c::VAR_SPEED,
-    c::VAR_ACCELERATION,
-    c::VAR_LENGTH,
-    c::VAR_WIDTH,
-];
+const VARS: [u8; 6] = [c::VAR_POSITION, c::VAR_ANGLE, c::VAR_SPEED, c::VAR_ACCELERATION, c::VAR_LENGTH, c::VAR_WIDTH];
 
 #[derive(Debug, Clone)]
 pub struct TraciBench {
@@ -32,12 +25,7 @@ pub struct TraciBench {
 
 impl Default for TraciBench {
     fn default() -> Self {
-        Self {
-            steps: 3000,
-            warmup_s: 120.0,
-            radius: 50.0,
-            seed: 1,
-        }
+        Self { steps: 3000, warmup_s: 120.0, radius: 50.0, seed: 1 }
     }
 }
 
@@ -45,6 +33,9 @@ impl Default for TraciBench {
 #[derive(Debug, Clone, Serialize)]
 pub struct LoopTime {
     pub seconds: f64,
+    /// CPU time (user + system) the client process spent in the loop, s: the client's own cost,
+    /// free of the scheduling latency that dominates wall time on a small VM.
+    pub client_cpu_seconds: f64,
     /// Mean number of vehicles the context subscription returned per step.
     pub in_view: f64,
 }
@@ -69,67 +60,50 @@ impl TraciReport {
     }
 
     pub fn markdown(&self) -> String {
-        let row = |name: &str, s: f64, in_view: Option<f64>, overhead: Option<f64>| {
-            format!(
-                "| {name} | {:.0} | {:.1} | {} | {} |\n",
-                self.steps as f64 / s,
-                Self::per_step_us(s, self.steps),
-                overhead
-                    .map(|o| format!("{o:.1}"))
-                    .unwrap_or_else(|| "–".into()),
-                in_view
-                    .map(|v| format!("{v:.1}"))
-                    .unwrap_or_else(|| "–".into()),
-            )
+        let opt = |v: Option<f64>| v.map(|o| format!("{o:.1}")).unwrap_or_else(|| "–".into());
+        let row = |name: &str, s: f64, cpu: Option<f64>, in_view: Option<f64>, overhead: Option<f64>| {
+            let (rate, per_step) = (self.steps as f64 / s, Self::per_step_us(s, self.steps));
+            format!("| {name} | {rate:.0} | {per_step:.1} | {} | {} | {} |\n", opt(overhead), opt(cpu), opt(in_view))
         };
+        let cpu = |l: &LoopTime| Some(Self::per_step_us(l.client_cpu_seconds, self.steps));
         let mut out = String::from(
-            "| loop | steps/s | µs/step | client overhead µs/step | vehicles in view |\n",
+            "| loop | steps/s | µs/step | client overhead µs/step | client CPU µs/step | vehicles in view |\n",
         );
-        out.push_str("|---|---:|---:|---:|---:|\n");
+        out.push_str("|---|---:|---:|---:|---:|---:|\n");
+        let (ours, py) = (&self.ours, &self.python);
         out += &row(
             "dqgat (Rust, pipelined)",
-            self.ours.seconds,
-            Some(self.ours.in_view),
-            Some(self.overhead_us(self.ours.seconds)),
+            ours.seconds,
+            cpu(ours),
+            Some(ours.in_view),
+            Some(self.overhead_us(ours.seconds)),
         );
-        out += &row(
-            "SUMO's Python traci",
-            self.python.seconds,
-            Some(self.python.in_view),
-            Some(self.overhead_us(self.python.seconds)),
-        );
-        out += &row(
-            "SUMO alone (no client)",
-            self.sumo_alone_seconds,
-            None,
-            None,
-        );
-        let ratio = self.overhead_us(self.ours.seconds) / self.overhead_us(self.python.seconds);
+        out += &row("SUMO's Python traci", py.seconds, cpu(py), Some(py.in_view), Some(self.overhead_us(py.seconds)));
+        out += &row("SUMO alone (no client)", self.sumo_alone_seconds, None, None, None);
+        let ratio = self.overhead_us(ours.seconds) / self.overhead_us(py.seconds);
+        let cpu_ratio = ours.client_cpu_seconds / py.client_cpu_seconds;
         out += &format!(
-            "\nOur overhead is {:.2}× the Python client's ({} steps, {}).\n",
-            ratio, self.steps, self.sumo_version
+            "\nOur overhead is {ratio:.2}× the Python client's in wall time, {cpu_ratio:.2}× in client CPU ({} steps, {}).\n",
+            self.steps, self.sumo_version
         );
         out
     }
 }
 
+/// User + system CPU time of this process so far, s.
+fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
 impl TraciBench {
     fn sumo_args(&self, net: &BundledNet) -> Vec<String> {
-        let args = [
-            "-n",
-            &net.path("cross.net.xml"),
-            "-r",
-            &net.path("dense.rou.xml"),
-            "--step-length",
-            "0.1",
-        ];
+        let args = ["-n", &net.path("cross.net.xml"), "-r", &net.path("dense.rou.xml"), "--step-length", "0.1"];
         let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
-        args.extend([
-            "--seed".into(),
-            self.seed.to_string(),
-            "--no-step-log".into(),
-            "--no-warnings".into(),
-        ]);
+        args.extend(["--seed".into(), self.seed.to_string(), "--no-step-log".into(), "--no-warnings".into()]);
         args
     }
 
@@ -137,13 +111,8 @@ impl TraciBench {
     async fn scene(&self, net: &BundledNet) -> Result<Client, BenchError> {
         let mut client = Client::start(&SumoConfig::new(self.sumo_args(net))).await?;
         let stop = client.exec(lane::length("S2C_0")).await? - 10.0;
-        client
-            .exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()]))
-            .await?;
-        let d = Departure {
-            depart_pos: stop.to_string(),
-            ..Departure::on_route("ego_route")
-        };
+        client.exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()])).await?;
+        let d = Departure { depart_pos: stop.to_string(), ..Departure::on_route("ego_route") };
         client.exec(vehicle::add("ego", &d)).await?;
         client.step().await?;
         client.exec(vehicle::set_speed("ego", 0.0)).await?;
@@ -153,16 +122,10 @@ impl TraciBench {
 
     async fn ours(&self, net: &BundledNet) -> Result<(LoopTime, String), BenchError> {
         let mut client = self.scene(net).await?;
-        client
-            .exec(vehicle::subscribe_context(
-                "ego",
-                c::CMD_GET_VEHICLE_VARIABLE,
-                self.radius,
-                &VARS,
-            ))
-            .await?;
+        client.exec(vehicle::subscribe_context("ego", c::CMD_GET_VEHICLE_VARIABLE, self.radius, &VARS)).await?;
         let mut pipeline = Pipeline::new();
         let mut in_view = 0usize;
+        let cpu_start = process_cpu_seconds();
         let start = Instant::now();
         for _ in 0..self.steps {
             pipeline.clear();
@@ -171,29 +134,19 @@ impl TraciBench {
             let mut replies = client.run(&mut pipeline).await?;
             replies.take(set)?;
             let subs = replies.take(step)?;
-            in_view += subs
-                .first()
-                .and_then(|s| s.context_objects())
-                .map_or(0, |o| o.len());
+            in_view += subs.first().and_then(|s| s.context_objects()).map_or(0, |o| o.len());
         }
         let seconds = start.elapsed().as_secs_f64();
+        let client_cpu_seconds = process_cpu_seconds() - cpu_start;
         let version = client.version().1.to_string();
         client.close().await?;
-        Ok((
-            LoopTime {
-                seconds,
-                in_view: in_view as f64 / self.steps as f64,
-            },
-            version,
-        ))
+        Ok((LoopTime { seconds, client_cpu_seconds, in_view: in_view as f64 / self.steps as f64 }, version))
     }
 
     async fn sumo_alone(&self, net: &BundledNet) -> Result<f64, BenchError> {
         let mut client = self.scene(net).await?;
         let start = Instant::now();
-        client
-            .step_to(self.warmup_s + self.steps as f64 * 0.1)
-            .await?;
+        client.step_to(self.warmup_s + self.steps as f64 * 0.1).await?;
         let seconds = start.elapsed().as_secs_f64();
         client.close().await?;
         Ok(seconds)
@@ -204,44 +157,24 @@ impl TraciBench {
         std::fs::write(&script, PYTHON_LOOP)?;
         let sumo = crate::traci::find_sumo_tool("sumo")?;
         let home = std::env::var_os("SUMO_HOME").map(std::path::PathBuf::from);
-        let home = home
-            .or_else(|| crate::traci::process::default_sumo_home(&sumo))
-            .unwrap_or_default();
+        let home = home.or_else(|| crate::traci::process::default_sumo_home(&sumo)).unwrap_or_default();
         let out = std::process::Command::new("/usr/bin/python3")
             .arg(&script)
             .arg(serde_json::to_string(&self.sumo_args(net)).expect("strings serialise"))
-            .args([
-                self.warmup_s.to_string(),
-                self.steps.to_string(),
-                self.radius.to_string(),
-            ])
+            .args([self.warmup_s.to_string(), self.steps.to_string(), self.radius.to_string()])
             .env("SUMO_HOME", home)
             .output()
-            .map_err(|e| {
-                BenchError::Python(format!("cannot run /usr/bin/python3: {e} (run .ci/setup)"))
-            })?;
+            .map_err(|e| BenchError::Python(format!("cannot run /usr/bin/python3: {e} (run .ci/setup)")))?;
         if !out.status.success() {
             let err = String::from_utf8_lossy(&out.stderr);
-            return Err(BenchError::Python(
-                err.lines().last().unwrap_or("no output").to_string(),
-            ));
+            return Err(BenchError::Python(err.lines().last().unwrap_or("no output").to_string()));
         }
         let text = String::from_utf8_lossy(&out.stdout);
-        let line = text
-            .lines()
-            .rev()
-            .find(|l| l.starts_with('{'))
-            .unwrap_or("");
+        let line = text.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
         let v: serde_json::Value =
             serde_json::from_str(line).map_err(|e| BenchError::Python(format!("{e}: {line}")))?;
-        let num = |k: &str| {
-            v[k].as_f64()
-                .ok_or_else(|| BenchError::Python(format!("no {k} in {line}")))
-        };
-        Ok(LoopTime {
-            seconds: num("seconds")?,
-            in_view: num("in_view")?,
-        })
+        let num = |k: &str| v[k].as_f64().ok_or_else(|| BenchError::Python(format!("no {k} in {line}")));
+        Ok(LoopTime { seconds: num("seconds")?, client_cpu_seconds: num("cpu_seconds")?, in_view: num("in_view")? })
     }
 
     pub async fn run(&self) -> Result<TraciReport, BenchError> {
@@ -249,12 +182,6 @@ impl TraciBench {
         let sumo_alone_seconds = self.sumo_alone(&net).await?;
         let (ours, sumo_version) = self.ours(&net).await?;
         let python = self.python(&net)?;
-        Ok(TraciReport {
-            steps: self.steps,
-            sumo_version,
-            ours,
-            python,
-            sumo_alone_seconds,
-        })
+        Ok(TraciReport { steps: self.steps, sumo_version, ours, python, sumo_alone_seconds })
     }
 }

@@ -22,11 +22,13 @@ traci.simulationStep(warmup)
 variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LENGTH, tc.VAR_WIDTH]
 traci.vehicle.subscribeContext("ego", tc.CMD_GET_VEHICLE_VARIABLE, radius, variables)
 in_view = 0
+cpu_start = time.process_time()
 start = time.perf_counter()
 for _ in range(steps):
     traci.vehicle.setSpeed("ego", 0.0)
     traci.simulationStep()
     in_view += len(traci.vehicle.getContextSubscriptionResults("ego"))
 elapsed = time.perf_counter() - start
+cpu = time.process_time() - cpu_start
 traci.close()
-print(json.dumps({"seconds": elapsed, "in_view": in_view / steps}))
+print(json.dumps({"seconds": elapsed, "cpu_seconds": cpu, "in_view": in_view / steps}))

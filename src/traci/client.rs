@@ -34,14 +34,10 @@ impl Client {
                 Ok(s) => break s,
                 Err(e) => {
                     if let Some(report) = process.exit_report() {
-                        return Err(TraciError::Start(format!(
-                            "SUMO exited before accepting a connection: {report}"
-                        )));
+                        return Err(TraciError::Start(format!("SUMO exited before accepting a connection: {report}")));
                     }
                     if Instant::now() > deadline {
-                        return Err(TraciError::Start(format!(
-                            "cannot connect to SUMO on {addr}: {e}"
-                        )));
+                        return Err(TraciError::Start(format!("cannot connect to SUMO on {addr}: {e}")));
                     }
                     tokio::time::sleep(Duration::from_millis(10)).await;
                 }
@@ -63,23 +59,13 @@ impl Client {
         process: Option<SumoProcess>,
         timeout: Duration,
     ) -> Result<Client, TraciError> {
-        let conn = Connection::new(stream, timeout)
-            .map_err(|e| TraciError::Start(format!("socket setup: {e}")))?;
-        let mut client = Client {
-            conn,
-            process,
-            version: (0, String::new()),
-            pipeline: Pipeline::new(),
-        };
+        let conn = Connection::new(stream, timeout).map_err(|e| TraciError::Start(format!("socket setup: {e}")))?;
+        let mut client = Client { conn, process, version: (0, String::new()), pipeline: Pipeline::new() };
         let (api, identifier) = match client.exec(GetVersion).await {
             Ok(v) => v,
             // SUMO listens before it loads its inputs: bad arguments end the process right after accept.
             Err(e) => match client.process.as_mut().and_then(SumoProcess::exit_report) {
-                Some(report) => {
-                    return Err(TraciError::Start(format!(
-                        "SUMO exited during startup: {report}"
-                    )))
-                }
+                Some(report) => return Err(TraciError::Start(format!("SUMO exited during startup: {report}"))),
                 None => return Err(e),
             },
         };
@@ -90,7 +76,9 @@ impl Client {
             )));
         }
         if api > API_VERSION {
-            tracing::warn!("{identifier} speaks TraCI API {api}, newer than {API_VERSION} (SUMO 1.15) which dqgat was tested with");
+            tracing::warn!(
+                "{identifier} speaks TraCI API {api}, newer than {API_VERSION} (SUMO 1.15) which dqgat was tested with"
+            );
         }
         client.version = (api, identifier);
         Ok(client)
@@ -127,9 +115,7 @@ impl Client {
         if pipeline.step_count() > 1 {
             return Err(TraciError::Command {
                 command: pipeline.describe(),
-                message:
-                    "at most one simulation step per pipeline (SUMO answers only one per message)"
-                        .into(),
+                message: "at most one simulation step per pipeline (SUMO answers only one per message)".into(),
                 not_implemented: false,
             });
         }
@@ -137,10 +123,7 @@ impl Client {
             Ok(reply) => reply,
             Err(reason) => {
                 let exit = self.process.as_mut().and_then(SumoProcess::exit_report);
-                return Err(TraciError::fatal(
-                    pipeline.describe(),
-                    reason.with_exit(exit),
-                ));
+                return Err(TraciError::fatal(pipeline.describe(), reason.with_exit(exit)));
             }
         };
         match decode_reply(reply, &pipeline.commands) {
@@ -167,23 +150,12 @@ impl Client {
     pub async fn load<S: AsRef<str>>(&mut self, args: &[S]) -> Result<(), TraciError> {
         let mut w = Writer::new();
         Value::StringList(args.iter().map(|s| s.as_ref().to_string()).collect()).encode(&mut w);
-        self.exec(Control {
-            name: "simulation.load",
-            command: c::CMD_LOAD,
-            content: w.into_bytes(),
-        })
-        .await
+        self.exec(Control { name: "simulation.load", command: c::CMD_LOAD, content: w.into_bytes() }).await
     }
 
     /// Ends the simulation, lets SUMO exit (bounded wait) and reaps it.
     pub async fn close(mut self) -> Result<(), TraciError> {
-        let result = self
-            .exec(Control {
-                name: "simulation.close",
-                command: c::CMD_CLOSE,
-                content: Vec::new(),
-            })
-            .await;
+        let result = self.exec(Control { name: "simulation.close", command: c::CMD_CLOSE, content: Vec::new() }).await;
         if let Some(process) = self.process.take() {
             process.wait_or_kill(Duration::from_secs(5));
         }

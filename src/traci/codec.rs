@@ -12,11 +12,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum DecodeError {
     #[error("truncated: needed {needed} more bytes at offset {offset}, {available} left")]
-    Truncated {
-        offset: usize,
-        needed: usize,
-        available: usize,
-    },
+    Truncated { offset: usize, needed: usize, available: usize },
     #[error("invalid length {length} at offset {offset}")]
     BadLength { offset: usize, length: i64 },
     #[error("unknown data type 0x{tag:02x} at offset {offset}")]
@@ -54,11 +50,7 @@ impl<'a> Reader<'a> {
     /// The next `n` bytes, or `Truncated`.
     pub fn take(&mut self, n: usize) -> Result<&'a [u8], DecodeError> {
         if n > self.remaining() {
-            return Err(DecodeError::Truncated {
-                offset: self.pos,
-                needed: n,
-                available: self.remaining(),
-            });
+            return Err(DecodeError::Truncated { offset: self.pos, needed: n, available: self.remaining() });
         }
         let out = &self.buf[self.pos..self.pos + n];
         self.pos += n;
@@ -95,15 +87,8 @@ impl<'a> Reader<'a> {
         self.check_count(offset, i64::from(n), min_item_bytes)
     }
 
-    fn check_count(
-        &self,
-        offset: usize,
-        n: i64,
-        min_item_bytes: usize,
-    ) -> Result<usize, DecodeError> {
-        let fits = usize::try_from(n)
-            .ok()
-            .filter(|&n| n.saturating_mul(min_item_bytes) <= self.remaining());
+    fn check_count(&self, offset: usize, n: i64, min_item_bytes: usize) -> Result<usize, DecodeError> {
+        let fits = usize::try_from(n).ok().filter(|&n| n.saturating_mul(min_item_bytes) <= self.remaining());
         fits.ok_or(DecodeError::BadLength { offset, length: n })
     }
 
@@ -244,10 +229,7 @@ pub fn message_body_len(header: [u8; 4], max: usize) -> Result<usize, DecodeErro
         .ok()
         .and_then(|t| t.checked_sub(4))
         .filter(|&n| n <= max)
-        .ok_or(DecodeError::BadLength {
-            offset: 0,
-            length: i64::from(total),
-        })
+        .ok_or(DecodeError::BadLength { offset: 0, length: i64::from(total) })
 }
 
 #[cfg(test)]
@@ -294,26 +276,13 @@ mod tests {
         let mut r = Reader::new(&[0x7f, 0xff, 0xff, 0xff, b'a']);
         assert!(matches!(r.string(), Err(DecodeError::BadLength { .. })));
         let mut r = Reader::new(&[0xff, 0xff, 0xff, 0xff]);
-        assert!(matches!(
-            r.string_list(),
-            Err(DecodeError::BadLength { .. })
-        ));
+        assert!(matches!(r.string_list(), Err(DecodeError::BadLength { .. })));
     }
 
     #[test]
     fn command_length_shorter_than_its_header_is_rejected() {
-        for bytes in [
-            &[1u8, 0xa4][..],
-            &[0, 0, 0, 0, 5, 0xa4],
-            &[0, 0xff, 0xff, 0xff, 0xff, 1],
-        ] {
-            assert!(
-                matches!(
-                    Reader::new(bytes).command(),
-                    Err(DecodeError::BadLength { .. })
-                ),
-                "{bytes:?}"
-            );
+        for bytes in [&[1u8, 0xa4][..], &[0, 0, 0, 0, 5, 0xa4], &[0, 0xff, 0xff, 0xff, 0xff, 1]] {
+            assert!(matches!(Reader::new(bytes).command(), Err(DecodeError::BadLength { .. })), "{bytes:?}");
         }
     }
 

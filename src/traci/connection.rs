@@ -23,13 +23,7 @@ impl Connection {
     pub fn new(stream: TcpStream, timeout: Duration) -> std::io::Result<Self> {
         // Commands are small and latency-bound: never let Nagle hold one back.
         stream.set_nodelay(true)?;
-        Ok(Self {
-            stream,
-            timeout,
-            max_reply: DEFAULT_MAX_REPLY,
-            broken: None,
-            reply: Vec::new(),
-        })
+        Ok(Self { stream, timeout, max_reply: DEFAULT_MAX_REPLY, broken: None, reply: Vec::new() })
     }
 
     pub fn timeout(&self) -> Duration {
@@ -71,11 +65,7 @@ impl Connection {
         let len = message_body_len(header, self.max_reply).map_err(Fatal::Protocol)?;
         // read_to_end grows the buffer as bytes arrive, so a lying header cannot make us allocate.
         self.reply.clear();
-        let got = (&mut self.stream)
-            .take(len as u64)
-            .read_to_end(&mut self.reply)
-            .await
-            .map_err(io)?;
+        let got = (&mut self.stream).take(len as u64).read_to_end(&mut self.reply).await.map_err(io)?;
         if got < len {
             return Err(Fatal::Closed(None));
         }
@@ -90,9 +80,9 @@ impl Connection {
 
 fn io(e: std::io::Error) -> Fatal {
     match e.kind() {
-        std::io::ErrorKind::UnexpectedEof
-        | std::io::ErrorKind::ConnectionReset
-        | std::io::ErrorKind::BrokenPipe => Fatal::Closed(None),
+        std::io::ErrorKind::UnexpectedEof | std::io::ErrorKind::ConnectionReset | std::io::ErrorKind::BrokenPipe => {
+            Fatal::Closed(None)
+        }
         _ => Fatal::Io(e, None),
     }
 }

@@ -9,17 +9,10 @@ use std::time::Duration;
 pub enum TraciError {
     /// SUMO executed the command and refused it (unknown vehicle, bad value, ...). Still connected.
     #[error("{command}: {message}")]
-    Command {
-        command: String,
-        message: String,
-        not_implemented: bool,
-    },
+    Command { command: String, message: String, not_implemented: bool },
     /// SUMO's answer had another type than the command promises. Still connected.
     #[error("{command}: unexpected reply: {mismatch}")]
-    Type {
-        command: String,
-        mismatch: TypeMismatch,
-    },
+    Type { command: String, mismatch: TypeMismatch },
     /// The connection is unusable from here on.
     #[error("{command}: {reason}")]
     Fatal { command: String, reason: Fatal },
@@ -54,10 +47,7 @@ impl TraciError {
     }
 
     pub(crate) fn fatal(command: impl Into<String>, reason: Fatal) -> Self {
-        TraciError::Fatal {
-            command: command.into(),
-            reason,
-        }
+        TraciError::Fatal { command: command.into(), reason }
     }
 }
 

@@ -49,18 +49,12 @@ impl Pipeline {
         self.framed.command(id, self.scratch.as_bytes());
         self.commands.push((id, request.expect()));
         self.names.push(request.describe());
-        Slot {
-            index: self.commands.len() - 1,
-            _request: PhantomData,
-        }
+        Slot { index: self.commands.len() - 1, _request: PhantomData }
     }
 
     /// SUMO answers only one step per message; more is a caller error reported by `Client::run`.
     pub(crate) fn step_count(&self) -> usize {
-        self.commands
-            .iter()
-            .filter(|(_, e)| *e == Expect::Step)
-            .count()
+        self.commands.iter().filter(|(_, e)| *e == Expect::Step).count()
     }
 
     pub fn len(&self) -> usize {
@@ -98,23 +92,14 @@ pub struct Replies {
 
 impl Replies {
     pub(crate) fn new(results: Vec<Result<Reply, Refusal>>, names: Vec<String>) -> Self {
-        Self {
-            results: results.into_iter().map(Some).collect(),
-            names,
-        }
+        Self { results: results.into_iter().map(Some).collect(), names }
     }
 
     /// The command's typed output, or SUMO's refusal of it (a command-tier error).
     pub fn take<R: Request>(&mut self, slot: Slot<R>) -> Result<R::Output, TraciError> {
         let command = || self.names[slot.index].clone();
-        match self.results[slot.index]
-            .take()
-            .expect("each slot is taken once")
-        {
-            Ok(reply) => R::output(reply).map_err(|mismatch| TraciError::Type {
-                command: command(),
-                mismatch,
-            }),
+        match self.results[slot.index].take().expect("each slot is taken once") {
+            Ok(reply) => R::output(reply).map_err(|mismatch| TraciError::Type { command: command(), mismatch }),
             Err(refusal) => Err(TraciError::Command {
                 command: command(),
                 message: refusal.message,

@@ -17,44 +17,31 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Where to find the SUMO binaries, as one line for the user.
-pub const INSTALL_HINT: &str =
-    "install SUMO with `sudo apt-get install sumo sumo-tools` (or run .ci/setup), \
+pub const INSTALL_HINT: &str = "install SUMO with `sudo apt-get install sumo sumo-tools` (or run .ci/setup), \
      or set SUMO_HOME to a SUMO installation";
 
 /// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`.
 pub fn find_sumo_tool(name: &str) -> Result<PathBuf, TraciError> {
     let home = std::env::var_os("SUMO_HOME").map(|h| PathBuf::from(h).join("bin").join(name));
     let on_path = std::env::var_os("PATH")
-        .map(|p| {
-            std::env::split_paths(&p)
-                .map(|d| d.join(name))
-                .collect::<Vec<_>>()
-        })
+        .map(|p| std::env::split_paths(&p).map(|d| d.join(name)).collect::<Vec<_>>())
         .unwrap_or_default();
     home.into_iter()
         .chain(on_path)
         .find(|p| is_executable(p))
-        .ok_or_else(|| {
-            TraciError::Start(format!(
-                "`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}"
-            ))
-        })
+        .ok_or_else(|| TraciError::Start(format!("`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}")))
 }
 
 /// Debian installs binaries in /usr/bin and data in /usr/share/sumo; a SUMO build keeps `bin/` beside its data.
 pub fn default_sumo_home(binary: &Path) -> Option<PathBuf> {
     let bin_dir = std::fs::canonicalize(binary).ok()?.parent()?.to_path_buf();
     let prefix = bin_dir.parent()?;
-    [prefix.join("share/sumo"), prefix.to_path_buf()]
-        .into_iter()
-        .find(|h| h.join("data/xsd").is_dir())
+    [prefix.join("share/sumo"), prefix.to_path_buf()].into_iter().find(|h| h.join("data/xsd").is_dir())
 }
 
 fn is_executable(p: &Path) -> bool {
     use std::os::unix::fs::PermissionsExt;
-    p.metadata()
-        .map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
-        .unwrap_or(false)
+    p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
 }
 
 /// How to start SUMO.
@@ -86,10 +73,7 @@ impl Default for SumoConfig {
 
 impl SumoConfig {
     pub fn new<S: Into<String>>(args: impl IntoIterator<Item = S>) -> Self {
-        Self {
-            args: args.into_iter().map(Into::into).collect(),
-            ..Self::default()
-        }
+        Self { args: args.into_iter().map(Into::into).collect(), ..Self::default() }
     }
 }
 
@@ -107,10 +91,7 @@ impl PortLease {
                 return Ok(PortLease(port));
             }
         }
-        Err(std::io::Error::new(
-            std::io::ErrorKind::AddrInUse,
-            "no free port after 64 tries",
-        ))
+        Err(std::io::Error::new(std::io::ErrorKind::AddrInUse, "no free port after 64 tries"))
     }
 }
 
@@ -185,8 +166,7 @@ impl SumoProcess {
     }
 
     fn launch(binary: &Path, config: &SumoConfig, deadline: Instant) -> Result<Launch, TraciError> {
-        let lease = PortLease::acquire()
-            .map_err(|e| TraciError::Start(format!("no free TCP port: {e}")))?;
+        let lease = PortLease::acquire().map_err(|e| TraciError::Start(format!("no free TCP port: {e}")))?;
         let mut cmd = Command::new(binary);
         cmd.args(&config.args)
             .args(["--remote-port", &lease.0.to_string()])
@@ -200,21 +180,14 @@ impl SumoProcess {
             }
         }
         detach_and_tie_to_parent(&mut cmd);
-        let mut child = cmd.spawn().map_err(|e| {
-            TraciError::Start(format!(
-                "cannot run {}: {e}; {INSTALL_HINT}",
-                binary.display()
-            ))
-        })?;
+        let mut child = cmd
+            .spawn()
+            .map_err(|e| TraciError::Start(format!("cannot run {}: {e}; {INSTALL_HINT}", binary.display())))?;
         let stderr = StderrTail::default();
         if let Some(pipe) = child.stderr.take() {
             stderr.drain_from(pipe);
         }
-        let mut process = SumoProcess {
-            child,
-            stderr,
-            _lease: lease,
-        };
+        let mut process = SumoProcess { child, stderr, _lease: lease };
         loop {
             if let Some(status) = process.try_exit()? {
                 let text = process.stderr_after_exit();
@@ -250,9 +223,7 @@ impl SumoProcess {
     }
 
     fn try_exit(&mut self) -> Result<Option<ExitStatus>, TraciError> {
-        self.child
-            .try_wait()
-            .map_err(|e| TraciError::Start(format!("cannot wait for SUMO: {e}")))
+        self.child.try_wait().map_err(|e| TraciError::Start(format!("cannot wait for SUMO: {e}")))
     }
 
     /// After an exit, give the drain thread a moment to collect SUMO's last words.
@@ -268,15 +239,8 @@ impl SumoProcess {
         let deadline = Instant::now() + Duration::from_millis(300);
         loop {
             match self.child.try_wait() {
-                Ok(Some(status)) => {
-                    return Some(format!(
-                        "SUMO {status}: {}",
-                        last_lines(&self.stderr_after_exit())
-                    ))
-                }
-                Ok(None) if Instant::now() < deadline => {
-                    std::thread::sleep(Duration::from_millis(5))
-                }
+                Ok(Some(status)) => return Some(format!("SUMO {status}: {}", last_lines(&self.stderr_after_exit()))),
+                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(5)),
                 _ => return None,
             }
         }
@@ -339,9 +303,7 @@ fn listener_owned_by(pid: u32, port: u16) -> Option<bool> {
     let owned = fds.flatten().any(|fd| {
         let target = std::fs::read_link(fd.path()).unwrap_or_default();
         let target = target.to_string_lossy();
-        let inode = target
-            .strip_prefix("socket:[")
-            .and_then(|s| s.strip_suffix(']'));
+        let inode = target.strip_prefix("socket:[").and_then(|s| s.strip_suffix(']'));
         inode.is_some_and(|i| inodes.iter().any(|x| x == i))
     });
     Some(owned)
@@ -372,13 +334,8 @@ mod tests {
 
     #[test]
     fn missing_tool_names_the_fix() {
-        let err = find_sumo_tool("sumo-does-not-exist")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("sumo-does-not-exist") && err.contains("apt-get install sumo"),
-            "{err}"
-        );
+        let err = find_sumo_tool("sumo-does-not-exist").unwrap_err().to_string();
+        assert!(err.contains("sumo-does-not-exist") && err.contains("apt-get install sumo"), "{err}");
     }
 
     #[test]

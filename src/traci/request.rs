@@ -39,14 +39,7 @@ pub struct Get<T> {
 
 impl<T> Get<T> {
     pub fn new(name: &'static str, command: u8, var: u8, object: impl Into<String>) -> Self {
-        Self {
-            name,
-            command,
-            var,
-            object: object.into(),
-            param: None,
-            _out: PhantomData,
-        }
+        Self { name, command, var, object: object.into(), param: None, _out: PhantomData }
     }
 
     pub fn with_param(mut self, param: Value) -> Self {
@@ -68,19 +61,12 @@ impl<T: FromValue> Request for Get<T> {
         self.command
     }
     fn expect(&self) -> Expect {
-        Expect::Get {
-            response: self.command + 0x10,
-            var: self.var,
-            object: self.object.clone(),
-        }
+        Expect::Get { response: self.command + 0x10, var: self.var, object: self.object.clone() }
     }
     fn output(reply: Reply) -> Result<T, TypeMismatch> {
         match reply {
             Reply::Value(v) => T::from_value(v),
-            other => Err(TypeMismatch {
-                expected: "a value",
-                found: format!("{other:?}"),
-            }),
+            other => Err(TypeMismatch { expected: "a value", found: format!("{other:?}") }),
         }
     }
 }
@@ -96,30 +82,15 @@ pub struct Set {
 }
 
 impl Set {
-    pub fn new(
-        name: &'static str,
-        command: u8,
-        var: u8,
-        object: impl Into<String>,
-        value: Value,
-    ) -> Self {
-        Self {
-            name,
-            command,
-            var,
-            object: object.into(),
-            value,
-        }
+    pub fn new(name: &'static str, command: u8, var: u8, object: impl Into<String>, value: Value) -> Self {
+        Self { name, command, var, object: object.into(), value }
     }
 }
 
 fn status_only(reply: Reply) -> Result<(), TypeMismatch> {
     match reply {
         Reply::Ok => Ok(()),
-        other => Err(TypeMismatch {
-            expected: "status only",
-            found: format!("{other:?}"),
-        }),
+        other => Err(TypeMismatch { expected: "status only", found: format!("{other:?}") }),
     }
 }
 
@@ -188,10 +159,7 @@ impl Request for Step {
     fn output(reply: Reply) -> Result<Self::Output, TypeMismatch> {
         match reply {
             Reply::Step(subs) => Ok(subs),
-            other => Err(TypeMismatch {
-                expected: "step results",
-                found: format!("{other:?}"),
-            }),
+            other => Err(TypeMismatch { expected: "step results", found: format!("{other:?}") }),
         }
     }
 }
@@ -214,10 +182,7 @@ impl Request for GetVersion {
     fn output(reply: Reply) -> Result<Self::Output, TypeMismatch> {
         match reply {
             Reply::Version { api, identifier } => Ok((api, identifier)),
-            other => Err(TypeMismatch {
-                expected: "version",
-                found: format!("{other:?}"),
-            }),
+            other => Err(TypeMismatch { expected: "version", found: format!("{other:?}") }),
         }
     }
 }
@@ -287,20 +252,14 @@ impl Request for Subscribe {
     fn expect(&self) -> Expect {
         match self.vars.is_empty() {
             true => Expect::Status,
-            false => Expect::Subscribe {
-                response: self.command + 0x10,
-                object: self.object.clone(),
-            },
+            false => Expect::Subscribe { response: self.command + 0x10, object: self.object.clone() },
         }
     }
     fn output(reply: Reply) -> Result<Self::Output, TypeMismatch> {
         match reply {
             Reply::Subscription(s) => Ok(Some(s)),
             Reply::Ok => Ok(None),
-            other => Err(TypeMismatch {
-                expected: "subscription results",
-                found: format!("{other:?}"),
-            }),
+            other => Err(TypeMismatch { expected: "subscription results", found: format!("{other:?}") }),
         }
     }
 }

@@ -11,11 +11,7 @@ pub enum Expect {
     /// Only the status (setters, load, close, filters, subscriptions without variables).
     Status,
     /// A get-response command `response` carrying `var` of `object`.
-    Get {
-        response: u8,
-        var: u8,
-        object: String,
-    },
+    Get { response: u8, var: u8, object: String },
     /// `simulationStep`: a count, then that many subscription responses.
     Step,
     /// A (context) subscription with variables answers with its first results.
@@ -99,10 +95,8 @@ impl SubscriptionResponse {
 
 /// Variable-subscription response codes (the rest are context responses), as SUMO's Python client tells them apart.
 pub fn is_variable_subscription(response: u8) -> bool {
-    (c::RESPONSE_SUBSCRIBE_INDUCTIONLOOP_VARIABLE..=c::RESPONSE_SUBSCRIBE_BUSSTOP_VARIABLE)
-        .contains(&response)
-        || (c::RESPONSE_SUBSCRIBE_PARKINGAREA_VARIABLE
-            ..=c::RESPONSE_SUBSCRIBE_OVERHEADWIRE_VARIABLE)
+    (c::RESPONSE_SUBSCRIBE_INDUCTIONLOOP_VARIABLE..=c::RESPONSE_SUBSCRIBE_BUSSTOP_VARIABLE).contains(&response)
+        || (c::RESPONSE_SUBSCRIBE_PARKINGAREA_VARIABLE..=c::RESPONSE_SUBSCRIBE_OVERHEADWIRE_VARIABLE)
             .contains(&response)
 }
 
@@ -112,14 +106,7 @@ fn var_results(r: &mut Reader<'_>, n: usize) -> Result<VarResults, DecodeError> 
         let var = r.u8()?;
         let status = r.u8()?;
         let value = Value::decode(r)?;
-        out.push((
-            var,
-            if status == c::RTYPE_OK {
-                Ok(value)
-            } else {
-                Err(error_text(value))
-            },
-        ));
+        out.push((var, if status == c::RTYPE_OK { Ok(value) } else { Err(error_text(value)) }));
     }
     Ok(VarResults(out))
 }
@@ -150,19 +137,13 @@ pub fn decode_subscription(r: &mut Reader<'_>) -> Result<SubscriptionResponse, D
         SubscriptionData::Context { domain, objects }
     };
     expect_consumed(&body, "subscription response")?;
-    Ok(SubscriptionResponse {
-        response,
-        object_id,
-        data,
-    })
+    Ok(SubscriptionResponse { response, object_id, data })
 }
 
 fn expect_consumed(r: &Reader<'_>, what: &str) -> Result<(), DecodeError> {
     match r.remaining() {
         0 => Ok(()),
-        n => Err(DecodeError::Unexpected(format!(
-            "{n} unread bytes after {what}"
-        ))),
+        n => Err(DecodeError::Unexpected(format!("{n} unread bytes after {what}"))),
     }
 }
 
@@ -173,19 +154,11 @@ fn mismatch(what: &str, want: impl std::fmt::Debug, got: impl std::fmt::Debug) -
 fn decode_payload(r: &mut Reader<'_>, expect: &Expect) -> Result<Reply, DecodeError> {
     Ok(match expect {
         Expect::Status => Reply::Ok,
-        Expect::Get {
-            response,
-            var,
-            object,
-        } => {
+        Expect::Get { response, var, object } => {
             let (id, mut body) = r.command()?;
             let (got_var, got_object) = (body.u8()?, body.string()?);
             if id != *response || got_var != *var || got_object != *object {
-                return Err(mismatch(
-                    "get response",
-                    (response, var, object),
-                    (id, got_var, got_object),
-                ));
+                return Err(mismatch("get response", (response, var, object), (id, got_var, got_object)));
             }
             let mut value = Value::decode(&mut body)?;
             // SUMO 1.15 announces `1 + 4n` items for getCollisions but sends `1 + 9n`: a compound
@@ -200,20 +173,12 @@ fn decode_payload(r: &mut Reader<'_>, expect: &Expect) -> Result<Reply, DecodeEr
         }
         Expect::Step => {
             let n = r.count(2)?;
-            Reply::Step(
-                (0..n)
-                    .map(|_| decode_subscription(r))
-                    .collect::<Result<_, _>>()?,
-            )
+            Reply::Step((0..n).map(|_| decode_subscription(r)).collect::<Result<_, _>>()?)
         }
         Expect::Subscribe { response, object } => {
             let sub = decode_subscription(r)?;
             if sub.response != *response || sub.object_id != *object {
-                return Err(mismatch(
-                    "subscription response",
-                    (response, object),
-                    (sub.response, &sub.object_id),
-                ));
+                return Err(mismatch("subscription response", (response, object), (sub.response, &sub.object_id)));
             }
             Reply::Subscription(sub)
         }
@@ -222,10 +187,7 @@ fn decode_payload(r: &mut Reader<'_>, expect: &Expect) -> Result<Reply, DecodeEr
             if id != c::CMD_GETVERSION {
                 return Err(mismatch("version response", c::CMD_GETVERSION, id));
             }
-            let reply = Reply::Version {
-                api: body.i32()?,
-                identifier: body.string()?,
-            };
+            let reply = Reply::Version { api: body.i32()?, identifier: body.string()? };
             expect_consumed(&body, "version response")?;
             reply
         }
@@ -237,9 +199,7 @@ fn decode_payload(r: &mut Reader<'_>, expect: &Expect) -> Result<Reply, DecodeEr
 /// answers only one of them, so a pipeline holds at most one.)
 pub fn answer_order(commands: &[(u8, Expect)]) -> impl Iterator<Item = usize> + '_ {
     let is_step = |i: &usize| commands[*i].1 == Expect::Step;
-    (0..commands.len())
-        .filter(move |i| !is_step(i))
-        .chain((0..commands.len()).filter(is_step))
+    (0..commands.len()).filter(move |i| !is_step(i)).chain((0..commands.len()).filter(is_step))
 }
 
 /// Decodes a whole reply message for commands sent in the order `commands` (their ids and expectations);
@@ -248,10 +208,7 @@ pub fn answer_order(commands: &[(u8, Expect)]) -> impl Iterator<Item = usize> + 
 /// The outer `Err` is a protocol violation (the stream can no longer be trusted); an inner `Err` is SUMO
 /// refusing that one command. Should SUMO leave commands after a refusal unanswered, they are reported
 /// as skipped.
-pub fn decode_reply(
-    body: &[u8],
-    commands: &[(u8, Expect)],
-) -> Result<Vec<Result<Reply, Refusal>>, DecodeError> {
+pub fn decode_reply(body: &[u8], commands: &[(u8, Expect)]) -> Result<Vec<Result<Reply, Refusal>>, DecodeError> {
     let mut r = Reader::new(body);
     let mut out: Vec<Option<Result<Reply, Refusal>>> = vec![None; commands.len()];
     let mut failed = false;
@@ -277,16 +234,11 @@ pub fn decode_reply(
             failed = true;
             *out = Some(Err(Refusal { result, message }));
         } else {
-            return Err(DecodeError::Unexpected(format!(
-                "unknown status 0x{result:02x} for command 0x{cmd:02x}"
-            )));
+            return Err(DecodeError::Unexpected(format!("unknown status 0x{result:02x} for command 0x{cmd:02x}")));
         }
     }
     expect_consumed(&r, "reply")?;
-    Ok(out
-        .into_iter()
-        .map(|o| o.expect("every command decoded"))
-        .collect())
+    Ok(out.into_iter().map(|o| o.expect("every command decoded")).collect())
 }
 
 #[cfg(test)]
@@ -308,11 +260,8 @@ mod tests {
         g.u8(c::VAR_SPEED).string("ego");
         Value::Double(13.5).encode(&mut g);
         w.command(c::RESPONSE_GET_VEHICLE_VARIABLE, g.as_bytes());
-        let expect = Expect::Get {
-            response: c::RESPONSE_GET_VEHICLE_VARIABLE,
-            var: c::VAR_SPEED,
-            object: "ego".into(),
-        };
+        let expect =
+            Expect::Get { response: c::RESPONSE_GET_VEHICLE_VARIABLE, var: c::VAR_SPEED, object: "ego".into() };
         let out = decode_reply(w.as_bytes(), &[(c::CMD_GET_VEHICLE_VARIABLE, expect)]).unwrap();
         assert_eq!(out, vec![Ok(Reply::Value(Value::Double(13.5)))]);
     }
@@ -320,48 +269,27 @@ mod tests {
     #[test]
     fn refusal_keeps_sumo_message_and_skips_the_rest() {
         let mut w = Writer::new();
-        status(
-            &mut w,
-            c::CMD_GET_VEHICLE_VARIABLE,
-            c::RTYPE_ERR,
-            "Vehicle 'x' is not known.",
-        );
-        let get = Expect::Get {
-            response: c::RESPONSE_GET_VEHICLE_VARIABLE,
-            var: c::VAR_SPEED,
-            object: "x".into(),
-        };
-        let cmds = [
-            (c::CMD_GET_VEHICLE_VARIABLE, get),
-            (c::CMD_SIMSTEP, Expect::Step),
-        ];
+        status(&mut w, c::CMD_GET_VEHICLE_VARIABLE, c::RTYPE_ERR, "Vehicle 'x' is not known.");
+        let get = Expect::Get { response: c::RESPONSE_GET_VEHICLE_VARIABLE, var: c::VAR_SPEED, object: "x".into() };
+        let cmds = [(c::CMD_GET_VEHICLE_VARIABLE, get), (c::CMD_SIMSTEP, Expect::Step)];
         let out = decode_reply(w.as_bytes(), &cmds).unwrap();
-        assert_eq!(
-            out[0].as_ref().unwrap_err().message,
-            "Vehicle 'x' is not known."
-        );
+        assert_eq!(out[0].as_ref().unwrap_err().message, "Vehicle 'x' is not known.");
         assert_eq!(out[1].as_ref().unwrap_err().result, 0);
     }
 
     #[test]
     fn context_subscription_in_step_reply() {
         let mut sub = Writer::new();
-        sub.string("ego")
-            .u8(c::CMD_GET_VEHICLE_VARIABLE)
-            .u8(1)
-            .i32(2);
+        sub.string("ego").u8(c::CMD_GET_VEHICLE_VARIABLE).u8(1).i32(2);
         for (id, speed) in [("a", 1.0), ("b", 2.0)] {
             sub.string(id).u8(c::VAR_SPEED).u8(c::RTYPE_OK);
             Value::Double(speed).encode(&mut sub);
         }
         let mut w = Writer::new();
         status(&mut w, c::CMD_SIMSTEP, c::RTYPE_OK, "");
-        w.i32(1)
-            .command(c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT, sub.as_bytes());
+        w.i32(1).command(c::RESPONSE_SUBSCRIBE_VEHICLE_CONTEXT, sub.as_bytes());
         let out = decode_reply(w.as_bytes(), &[(c::CMD_SIMSTEP, Expect::Step)]).unwrap();
-        let Ok(Reply::Step(subs)) = &out[0] else {
-            panic!("{out:?}")
-        };
+        let Ok(Reply::Step(subs)) = &out[0] else { panic!("{out:?}") };
         let objects = subs[0].context_objects().unwrap();
         assert_eq!(objects.len(), 2);
         assert_eq!(objects[1].1.get::<f64>(c::VAR_SPEED), Some(Ok(2.0)));
@@ -371,26 +299,13 @@ mod tests {
     fn step_answer_comes_last_whatever_its_position() {
         // Recorded from SUMO 1.15 for [step, get time]: the get's answer (time 0.1) precedes the step's.
         let reply = [
-            0x07, 0xab, 0, 0, 0, 0, 0, 0x10, 0xbb, 0x66, 0, 0, 0, 0, 0x0b, 0x3f, 0xb9, 0x99, 0x99,
-            0x99, 0x99, 0x99, 0x9a, 0x07, 0x02, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+            0x07, 0xab, 0, 0, 0, 0, 0, 0x10, 0xbb, 0x66, 0, 0, 0, 0, 0x0b, 0x3f, 0xb9, 0x99, 0x99, 0x99, 0x99, 0x99,
+            0x9a, 0x07, 0x02, 0, 0, 0, 0, 0, 0, 0, 0, 0,
         ];
-        let get = Expect::Get {
-            response: c::RESPONSE_GET_SIM_VARIABLE,
-            var: c::VAR_TIME,
-            object: String::new(),
-        };
-        let cmds = [
-            (c::CMD_SIMSTEP, Expect::Step),
-            (c::CMD_GET_SIM_VARIABLE, get),
-        ];
+        let get = Expect::Get { response: c::RESPONSE_GET_SIM_VARIABLE, var: c::VAR_TIME, object: String::new() };
+        let cmds = [(c::CMD_SIMSTEP, Expect::Step), (c::CMD_GET_SIM_VARIABLE, get)];
         let out = decode_reply(&reply, &cmds).unwrap();
-        assert_eq!(
-            out,
-            vec![
-                Ok(Reply::Step(vec![])),
-                Ok(Reply::Value(Value::Double(0.1)))
-            ]
-        );
+        assert_eq!(out, vec![Ok(Reply::Step(vec![])), Ok(Reply::Value(Value::Double(0.1)))]);
     }
 
     #[test]

@@ -108,30 +108,14 @@ impl Value {
         let offset = r.position();
         let tag = r.u8()?;
         Ok(match tag {
-            c::POSITION_LON_LAT => Value::LonLat {
-                lon: r.f64()?,
-                lat: r.f64()?,
-            },
+            c::POSITION_LON_LAT => Value::LonLat { lon: r.f64()?, lat: r.f64()? },
             c::POSITION_2D => Value::Pos2D(pos2d(r)?),
-            c::POSITION_LON_LAT_ALT => Value::LonLatAlt {
-                lon: r.f64()?,
-                lat: r.f64()?,
-                alt: r.f64()?,
-            },
-            c::POSITION_3D => Value::Pos3D(Position3D {
-                x: r.f64()?,
-                y: r.f64()?,
-                z: r.f64()?,
-            }),
-            c::POSITION_ROADMAP => Value::Roadmap(RoadPosition {
-                road_id: r.string()?,
-                pos: r.f64()?,
-                lane_index: r.u8()?,
-            }),
-            TYPE_BOUNDINGBOX => Value::BoundingBox {
-                min: pos2d(r)?,
-                max: pos2d(r)?,
-            },
+            c::POSITION_LON_LAT_ALT => Value::LonLatAlt { lon: r.f64()?, lat: r.f64()?, alt: r.f64()? },
+            c::POSITION_3D => Value::Pos3D(Position3D { x: r.f64()?, y: r.f64()?, z: r.f64()? }),
+            c::POSITION_ROADMAP => {
+                Value::Roadmap(RoadPosition { road_id: r.string()?, pos: r.f64()?, lane_index: r.u8()? })
+            }
+            TYPE_BOUNDINGBOX => Value::BoundingBox { min: pos2d(r)?, max: pos2d(r)? },
             c::TYPE_POLYGON => {
                 let n = r.shape_len()?;
                 Value::Polygon((0..n).map(|_| pos2d(r)).collect::<Result<_, _>>()?)
@@ -147,21 +131,14 @@ impl Value {
                     return Err(DecodeError::TooDeep { max: MAX_NESTING });
                 }
                 let n = r.count(1)?;
-                let items = (0..n)
-                    .map(|_| Self::decode_nested(r, depth + 1))
-                    .collect::<Result<_, _>>()?;
+                let items = (0..n).map(|_| Self::decode_nested(r, depth + 1)).collect::<Result<_, _>>()?;
                 Value::Compound(items)
             }
             c::TYPE_DOUBLELIST => {
                 let n = r.count(8)?;
                 Value::DoubleList((0..n).map(|_| r.f64()).collect::<Result<_, _>>()?)
             }
-            c::TYPE_COLOR => Value::Color(Color {
-                r: r.u8()?,
-                g: r.u8()?,
-                b: r.u8()?,
-                a: r.u8()?,
-            }),
+            c::TYPE_COLOR => Value::Color(Color { r: r.u8()?, g: r.u8()?, b: r.u8()?, a: r.u8()? }),
             tag => return Err(DecodeError::UnknownType { offset, tag }),
         })
     }
@@ -171,21 +148,10 @@ impl Value {
         match self {
             Value::LonLat { lon, lat } => w.u8(c::POSITION_LON_LAT).f64(*lon).f64(*lat),
             Value::Pos2D(p) => w.u8(c::POSITION_2D).f64(p.x).f64(p.y),
-            Value::LonLatAlt { lon, lat, alt } => {
-                w.u8(c::POSITION_LON_LAT_ALT).f64(*lon).f64(*lat).f64(*alt)
-            }
+            Value::LonLatAlt { lon, lat, alt } => w.u8(c::POSITION_LON_LAT_ALT).f64(*lon).f64(*lat).f64(*alt),
             Value::Pos3D(p) => w.u8(c::POSITION_3D).f64(p.x).f64(p.y).f64(p.z),
-            Value::Roadmap(p) => w
-                .u8(c::POSITION_ROADMAP)
-                .string(&p.road_id)
-                .f64(p.pos)
-                .u8(p.lane_index),
-            Value::BoundingBox { min, max } => w
-                .u8(TYPE_BOUNDINGBOX)
-                .f64(min.x)
-                .f64(min.y)
-                .f64(max.x)
-                .f64(max.y),
+            Value::Roadmap(p) => w.u8(c::POSITION_ROADMAP).string(&p.road_id).f64(p.pos).u8(p.lane_index),
+            Value::BoundingBox { min, max } => w.u8(TYPE_BOUNDINGBOX).f64(min.x).f64(min.y).f64(max.x).f64(max.y),
             Value::Polygon(points) => {
                 w.u8(c::TYPE_POLYGON);
                 match u8::try_from(points.len()) {
@@ -223,10 +189,7 @@ impl Value {
 }
 
 fn pos2d(r: &mut Reader<'_>) -> Result<Position2D, DecodeError> {
-    Ok(Position2D {
-        x: r.f64()?,
-        y: r.f64()?,
-    })
+    Ok(Position2D { x: r.f64()?, y: r.f64()? })
 }
 
 /// A value had another type than the command promises.
@@ -244,10 +207,7 @@ pub trait FromValue: Sized {
 }
 
 fn mismatch<T: FromValue>(v: &Value) -> TypeMismatch {
-    TypeMismatch {
-        expected: T::EXPECTED,
-        found: v.type_name().to_string(),
-    }
+    TypeMismatch { expected: T::EXPECTED, found: v.type_name().to_string() }
 }
 
 macro_rules! from_value {
@@ -292,16 +252,11 @@ pub struct CompoundReader {
 
 impl CompoundReader {
     pub fn new(v: Value) -> Result<Self, TypeMismatch> {
-        Ok(Self {
-            items: Vec::<Value>::from_value(v)?.into_iter(),
-        })
+        Ok(Self { items: Vec::<Value>::from_value(v)?.into_iter() })
     }
 
     pub fn next<T: FromValue>(&mut self) -> Result<T, TypeMismatch> {
-        let v = self.items.next().ok_or(TypeMismatch {
-            expected: T::EXPECTED,
-            found: "end of compound".into(),
-        })?;
+        let v = self.items.next().ok_or(TypeMismatch { expected: T::EXPECTED, found: "end of compound".into() })?;
         T::from_value(v)
     }
 
@@ -310,14 +265,8 @@ impl CompoundReader {
         match self.items.next() {
             Some(Value::UByte(b)) => Ok(b != 0),
             Some(Value::Byte(b)) => Ok(b != 0),
-            Some(other) => Err(TypeMismatch {
-                expected: "bool byte",
-                found: other.type_name().into(),
-            }),
-            None => Err(TypeMismatch {
-                expected: "bool byte",
-                found: "end of compound".into(),
-            }),
+            Some(other) => Err(TypeMismatch { expected: "bool byte", found: other.type_name().into() }),
+            None => Err(TypeMismatch { expected: "bool byte", found: "end of compound".into() }),
         }
     }
 }
@@ -329,30 +278,12 @@ mod tests {
     pub(crate) fn one_of_each() -> Vec<Value> {
         let p = Position2D { x: 1.5, y: -2.25 };
         vec![
-            Value::LonLat {
-                lon: 13.4,
-                lat: 52.5,
-            },
+            Value::LonLat { lon: 13.4, lat: 52.5 },
             Value::Pos2D(p),
-            Value::LonLatAlt {
-                lon: 1.0,
-                lat: 2.0,
-                alt: 3.0,
-            },
-            Value::Pos3D(Position3D {
-                x: 1.0,
-                y: 2.0,
-                z: 3.0,
-            }),
-            Value::Roadmap(RoadPosition {
-                road_id: "edge_0".into(),
-                pos: 12.5,
-                lane_index: 1,
-            }),
-            Value::BoundingBox {
-                min: p,
-                max: Position2D { x: 9.0, y: 9.0 },
-            },
+            Value::LonLatAlt { lon: 1.0, lat: 2.0, alt: 3.0 },
+            Value::Pos3D(Position3D { x: 1.0, y: 2.0, z: 3.0 }),
+            Value::Roadmap(RoadPosition { road_id: "edge_0".into(), pos: 12.5, lane_index: 1 }),
+            Value::BoundingBox { min: p, max: Position2D { x: 9.0, y: 9.0 } },
             Value::Polygon(vec![p; 3]),
             Value::Polygon(vec![p; 300]),
             Value::Polygon(vec![]),
@@ -362,17 +293,9 @@ mod tests {
             Value::Double(f64::MIN_POSITIVE),
             Value::String("ä-vehicle".into()),
             Value::StringList(vec!["a".into(), String::new(), "c".into()]),
-            Value::Compound(vec![
-                Value::Int(2),
-                Value::Compound(vec![Value::String("x".into())]),
-            ]),
+            Value::Compound(vec![Value::Int(2), Value::Compound(vec![Value::String("x".into())])]),
             Value::DoubleList(vec![0.5, -1.0]),
-            Value::Color(Color {
-                r: 255,
-                g: 0,
-                b: 128,
-                a: 7,
-            }),
+            Value::Color(Color { r: 255, g: 0, b: 128, a: 7 }),
         ]
     }
 
@@ -393,20 +316,11 @@ mod tests {
         let mut w = Writer::new();
         Value::Double(1.0).encode(&mut w);
         Value::String("ab".into()).encode(&mut w);
-        Value::Color(Color {
-            r: 1,
-            g: 2,
-            b: 3,
-            a: 4,
-        })
-        .encode(&mut w);
+        Value::Color(Color { r: 1, g: 2, b: 3, a: 4 }).encode(&mut w);
         Value::Int(258).encode(&mut w);
         assert_eq!(
             w.as_bytes(),
-            [
-                0x0b, 0x3f, 0xf0, 0, 0, 0, 0, 0, 0, 0x0c, 0, 0, 0, 2, b'a', b'b', 0x11, 1, 2, 3, 4,
-                0x09, 0, 0, 1, 2
-            ]
+            [0x0b, 0x3f, 0xf0, 0, 0, 0, 0, 0, 0, 0x0c, 0, 0, 0, 2, b'a', b'b', 0x11, 1, 2, 3, 4, 0x09, 0, 0, 1, 2]
         );
     }
 
@@ -417,10 +331,7 @@ mod tests {
             bytes.extend_from_slice(&[c::TYPE_COMPOUND, 0, 0, 0, 1]);
         }
         bytes.extend_from_slice(&[c::TYPE_UBYTE, 0]);
-        assert_eq!(
-            Value::decode(&mut Reader::new(&bytes)),
-            Err(DecodeError::TooDeep { max: MAX_NESTING })
-        );
+        assert_eq!(Value::decode(&mut Reader::new(&bytes)), Err(DecodeError::TooDeep { max: MAX_NESTING }));
     }
 
     #[test]

@@ -37,16 +37,11 @@ pub fn sumo_args_with_routes(seed: u64, routes: Option<&str>) -> Vec<String> {
 }
 
 pub fn config(seed: u64, with_traffic: bool) -> SumoConfig {
-    SumoConfig {
-        command_timeout: Duration::from_secs(20),
-        ..SumoConfig::new(sumo_args(seed, with_traffic))
-    }
+    SumoConfig { command_timeout: Duration::from_secs(20), ..SumoConfig::new(sumo_args(seed, with_traffic)) }
 }
 
 pub async fn start(seed: u64, with_traffic: bool) -> Client {
-    Client::start(&config(seed, with_traffic))
-        .await
-        .expect("SUMO must start (run .ci/setup to install it)")
+    Client::start(&config(seed, with_traffic)).await.expect("SUMO must start (run .ci/setup to install it)")
 }
 
 /// SUMO on the test junction in heavy traffic.
@@ -55,9 +50,7 @@ pub async fn start_dense(seed: u64) -> Client {
         command_timeout: Duration::from_secs(20),
         ..SumoConfig::new(sumo_args_with_routes(seed, Some("dense.rou.xml")))
     };
-    Client::start(&cfg)
-        .await
-        .expect("SUMO must start (run .ci/setup to install it)")
+    Client::start(&cfg).await.expect("SUMO must start (run .ci/setup to install it)")
 }
 
 /// PIDs of `sumo` processes whose parent is this test process (running or zombie).

@@ -2,9 +2,7 @@
 //! `lane::shape(edge::lane_id(edge, i))` for `i < lane_number`.
 
 use super::{getters, setters, subscriptions};
-use crate::traci::constants::{
-    self as c, CMD_GET_EDGE_VARIABLE as GET, CMD_SET_EDGE_VARIABLE as SET,
-};
+use crate::traci::constants::{self as c, CMD_GET_EDGE_VARIABLE as GET, CMD_SET_EDGE_VARIABLE as SET};
 
 getters! { "edge", GET;
     /// IDs of all edges (pass any id, e.g. "").
@@ -28,11 +26,7 @@ setters! { "edge", SET;
     set_max_speed: VAR_MAXSPEED => Double(f64);
 }
 
-subscriptions!(
-    "edge",
-    c::CMD_SUBSCRIBE_EDGE_VARIABLE,
-    c::CMD_SUBSCRIBE_EDGE_CONTEXT
-);
+subscriptions!("edge", c::CMD_SUBSCRIBE_EDGE_VARIABLE, c::CMD_SUBSCRIBE_EDGE_CONTEXT);
 
 /// SUMO's lane naming: lane `index` of `edge` is `edge_index`.
 pub fn lane_id(edge: &str, index: usize) -> String {

@@ -34,10 +34,7 @@ pub enum Filter {
 /// The filter commands for the most recent context subscription (one, or two for `LeadFollow`).
 pub fn add_filter(filter: Filter) -> Vec<Control> {
     match filter {
-        Filter::LeadFollow(lanes) => vec![
-            command(&Filter::LeadFollow(Vec::new())),
-            command(&Filter::Lanes(lanes)),
-        ],
+        Filter::LeadFollow(lanes) => vec![command(&Filter::LeadFollow(Vec::new())), command(&Filter::Lanes(lanes))],
         other => vec![command(&other)],
     }
 }
@@ -46,8 +43,7 @@ fn command(filter: &Filter) -> Control {
     let mut w = Writer::new();
     match filter {
         Filter::Lanes(lanes) => {
-            w.u8(c::FILTER_TYPE_LANES)
-                .u8(u8::try_from(lanes.len()).expect("at most 255 lanes"));
+            w.u8(c::FILTER_TYPE_LANES).u8(u8::try_from(lanes.len()).expect("at most 255 lanes"));
             for l in lanes {
                 w.i8(*l);
             }
@@ -58,16 +54,10 @@ fn command(filter: &Filter) -> Control {
         Filter::LeadFollow(_) => {
             w.u8(c::FILTER_TYPE_LEAD_FOLLOW);
         }
-        Filter::DownstreamDistance(d) => {
-            typed(&mut w, c::FILTER_TYPE_DOWNSTREAM_DIST, Value::Double(*d))
-        }
-        Filter::UpstreamDistance(d) => {
-            typed(&mut w, c::FILTER_TYPE_UPSTREAM_DIST, Value::Double(*d))
-        }
+        Filter::DownstreamDistance(d) => typed(&mut w, c::FILTER_TYPE_DOWNSTREAM_DIST, Value::Double(*d)),
+        Filter::UpstreamDistance(d) => typed(&mut w, c::FILTER_TYPE_UPSTREAM_DIST, Value::Double(*d)),
         Filter::Turn(d) => typed(&mut w, c::FILTER_TYPE_TURN, Value::Double(*d)),
-        Filter::FieldOfVision(a) => {
-            typed(&mut w, c::FILTER_TYPE_FIELD_OF_VISION, Value::Double(*a))
-        }
+        Filter::FieldOfVision(a) => typed(&mut w, c::FILTER_TYPE_FIELD_OF_VISION, Value::Double(*a)),
         Filter::LateralDistance(d) => typed(&mut w, c::FILTER_TYPE_LATERAL_DIST, Value::Double(*d)),
         Filter::VClass(v) => typed(&mut w, c::FILTER_TYPE_VCLASS, Value::StringList(v.clone())),
         Filter::VType(v) => typed(&mut w, c::FILTER_TYPE_VTYPE, Value::StringList(v.clone())),
@@ -90,39 +80,14 @@ mod tests {
 
     #[test]
     fn filter_encodings_match_sumos_python_client() {
-        assert_eq!(
-            add_filter(Filter::NoOpposite)[0].content,
-            [c::FILTER_TYPE_NOOPPOSITE]
-        );
-        assert_eq!(
-            add_filter(Filter::Lanes(vec![0, -1]))[0].content,
-            [c::FILTER_TYPE_LANES, 2, 0, 0xff]
-        );
+        assert_eq!(add_filter(Filter::NoOpposite)[0].content, [c::FILTER_TYPE_NOOPPOSITE]);
+        assert_eq!(add_filter(Filter::Lanes(vec![0, -1]))[0].content, [c::FILTER_TYPE_LANES, 2, 0, 0xff]);
         let lf = add_filter(Filter::LeadFollow(vec![0]));
         assert_eq!(
             (lf[0].content.as_slice(), lf[1].content.as_slice()),
-            (
-                &[c::FILTER_TYPE_LEAD_FOLLOW][..],
-                &[c::FILTER_TYPE_LANES, 1, 0][..]
-            )
+            (&[c::FILTER_TYPE_LEAD_FOLLOW][..], &[c::FILTER_TYPE_LANES, 1, 0][..])
         );
-        let d = add_filter(Filter::DownstreamDistance(1.0))[0]
-            .content
-            .clone();
-        assert_eq!(
-            d,
-            [
-                c::FILTER_TYPE_DOWNSTREAM_DIST,
-                c::TYPE_DOUBLE,
-                0x3f,
-                0xf0,
-                0,
-                0,
-                0,
-                0,
-                0,
-                0
-            ]
-        );
+        let d = add_filter(Filter::DownstreamDistance(1.0))[0].content.clone();
+        assert_eq!(d, [c::FILTER_TYPE_DOWNSTREAM_DIST, c::TYPE_DOUBLE, 0x3f, 0xf0, 0, 0, 0, 0, 0, 0]);
     }
 }

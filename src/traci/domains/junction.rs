@@ -13,8 +13,4 @@ getters! { "junction", GET;
     shape: VAR_SHAPE => Vec<Position2D>;
 }
 
-subscriptions!(
-    "junction",
-    c::CMD_SUBSCRIBE_JUNCTION_VARIABLE,
-    c::CMD_SUBSCRIBE_JUNCTION_CONTEXT
-);
+subscriptions!("junction", c::CMD_SUBSCRIBE_JUNCTION_VARIABLE, c::CMD_SUBSCRIBE_JUNCTION_CONTEXT);

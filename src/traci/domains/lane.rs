@@ -1,9 +1,7 @@
 //! The lane domain. A lane's shape is its centreline; its width is measured across it.
 
 use super::{getters, setters, subscriptions};
-use crate::traci::constants::{
-    self as c, CMD_GET_LANE_VARIABLE as GET, CMD_SET_LANE_VARIABLE as SET,
-};
+use crate::traci::constants::{self as c, CMD_GET_LANE_VARIABLE as GET, CMD_SET_LANE_VARIABLE as SET};
 use crate::traci::value::{CompoundReader, FromValue, Position2D, TypeMismatch, Value};
 use serde::{Deserialize, Serialize};
 
@@ -33,11 +31,7 @@ setters! { "lane", SET;
     set_max_speed: VAR_MAXSPEED => Double(f64);
 }
 
-subscriptions!(
-    "lane",
-    c::CMD_SUBSCRIBE_LANE_VARIABLE,
-    c::CMD_SUBSCRIBE_LANE_CONTEXT
-);
+subscriptions!("lane", c::CMD_SUBSCRIBE_LANE_VARIABLE, c::CMD_SUBSCRIBE_LANE_CONTEXT);
 
 /// One outgoing connection of a lane.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -55,13 +55,7 @@ macro_rules! subscriptions {
         /// Subscribes to variables of `id`; results arrive with every step (empty `vars` unsubscribes).
         pub fn subscribe(id: impl Into<String>, vars: &[u8]) -> $crate::traci::request::Subscribe {
             use $crate::traci::request::{Subscribe, SubscriptionKind};
-            Subscribe::new(
-                concat!($domain, ".subscribe"),
-                $var_cmd,
-                id,
-                SubscriptionKind::Variables,
-                vars,
-            )
+            Subscribe::new(concat!($domain, ".subscribe"), $var_cmd, id, SubscriptionKind::Variables, vars)
         }
 
         /// Subscribes to `vars` of every object of `domain` (a `CMD_GET_*_VARIABLE` code, e.g.
@@ -74,13 +68,7 @@ macro_rules! subscriptions {
         ) -> $crate::traci::request::Subscribe {
             use $crate::traci::request::{Subscribe, SubscriptionKind};
             let kind = SubscriptionKind::Context { domain, range };
-            Subscribe::new(
-                concat!($domain, ".subscribe_context"),
-                $ctx_cmd,
-                id,
-                kind,
-                vars,
-            )
+            Subscribe::new(concat!($domain, ".subscribe_context"), $ctx_cmd, id, kind, vars)
         }
     };
 }

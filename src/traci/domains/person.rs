@@ -17,8 +17,4 @@ getters! { "person", GET;
     road_id: VAR_ROAD_ID => String;
 }
 
-subscriptions!(
-    "person",
-    c::CMD_SUBSCRIBE_PERSON_VARIABLE,
-    c::CMD_SUBSCRIBE_PERSON_CONTEXT
-);
+subscriptions!("person", c::CMD_SUBSCRIBE_PERSON_VARIABLE, c::CMD_SUBSCRIBE_PERSON_CONTEXT);

@@ -1,9 +1,7 @@
 //! The route domain.
 
 use super::{getters, subscriptions};
-use crate::traci::constants::{
-    self as c, CMD_GET_ROUTE_VARIABLE as GET, CMD_SET_ROUTE_VARIABLE as SET,
-};
+use crate::traci::constants::{self as c, CMD_GET_ROUTE_VARIABLE as GET, CMD_SET_ROUTE_VARIABLE as SET};
 use crate::traci::request::Set;
 use crate::traci::value::Value;
 
@@ -14,11 +12,7 @@ getters! { "route", GET;
     edges: VAR_EDGES => Vec<String>;
 }
 
-subscriptions!(
-    "route",
-    c::CMD_SUBSCRIBE_ROUTE_VARIABLE,
-    c::CMD_SUBSCRIBE_ROUTE_CONTEXT
-);
+subscriptions!("route", c::CMD_SUBSCRIBE_ROUTE_VARIABLE, c::CMD_SUBSCRIBE_ROUTE_CONTEXT);
 
 /// Define a new route through `edges`.
 pub fn add(id: impl Into<String>, edges: Vec<String>) -> Set {

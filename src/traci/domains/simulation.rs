@@ -41,11 +41,7 @@ global_getters! { "simulation", GET;
     net_boundary: VAR_NET_BOUNDING_BOX => Vec<Position2D>;
 }
 
-subscriptions!(
-    "simulation",
-    c::CMD_SUBSCRIBE_SIM_VARIABLE,
-    c::CMD_SUBSCRIBE_SIM_CONTEXT
-);
+subscriptions!("simulation", c::CMD_SUBSCRIBE_SIM_VARIABLE, c::CMD_SUBSCRIBE_SIM_CONTEXT);
 
 /// Advances one step (`--step-length` seconds).
 pub fn step() -> Step {

@@ -2,9 +2,7 @@
 //! middle of the *front bumper*; angles are degrees clockwise from north (0 = +y, 90 = +x).
 
 use super::{getters, global_getters, setters, subscriptions};
-use crate::traci::constants::{
-    self as c, CMD_GET_VEHICLE_VARIABLE as GET, CMD_SET_VEHICLE_VARIABLE as SET,
-};
+use crate::traci::constants::{self as c, CMD_GET_VEHICLE_VARIABLE as GET, CMD_SET_VEHICLE_VARIABLE as SET};
 use crate::traci::request::Set;
 use crate::traci::value::{Color, Position2D, Position3D, Value};
 
@@ -93,11 +91,7 @@ setters! { "vehicle", SET;
     change_target: CMD_CHANGETARGET => String(String);
 }
 
-subscriptions!(
-    "vehicle",
-    c::CMD_SUBSCRIBE_VEHICLE_VARIABLE,
-    c::CMD_SUBSCRIBE_VEHICLE_CONTEXT
-);
+subscriptions!("vehicle", c::CMD_SUBSCRIBE_VEHICLE_VARIABLE, c::CMD_SUBSCRIBE_VEHICLE_CONTEXT);
 
 fn compound(name: &'static str, var: u8, id: impl Into<String>, items: Vec<Value>) -> Set {
     Set::new(name, SET, var, id, Value::Compound(items))
@@ -105,32 +99,17 @@ fn compound(name: &'static str, var: u8, id: impl Into<String>, items: Vec<Value
 
 /// Change speed linearly to `speed` (m/s) over `duration` (s).
 pub fn slow_down(id: impl Into<String>, speed: f64, duration: f64) -> Set {
-    compound(
-        "vehicle.slow_down",
-        c::CMD_SLOWDOWN,
-        id,
-        vec![Value::Double(speed), Value::Double(duration)],
-    )
+    compound("vehicle.slow_down", c::CMD_SLOWDOWN, id, vec![Value::Double(speed), Value::Double(duration)])
 }
 
 /// Apply `accel` (m/s², negative brakes) for `duration` (s).
 pub fn set_acceleration(id: impl Into<String>, accel: f64, duration: f64) -> Set {
-    compound(
-        "vehicle.set_acceleration",
-        c::VAR_ACCELERATION,
-        id,
-        vec![Value::Double(accel), Value::Double(duration)],
-    )
+    compound("vehicle.set_acceleration", c::VAR_ACCELERATION, id, vec![Value::Double(accel), Value::Double(duration)])
 }
 
 /// Change to lane `index` of the current edge and stay there for `duration` (s).
 pub fn change_lane(id: impl Into<String>, index: i8, duration: f64) -> Set {
-    compound(
-        "vehicle.change_lane",
-        c::CMD_CHANGELANE,
-        id,
-        vec![Value::Byte(index), Value::Double(duration)],
-    )
+    compound("vehicle.change_lane", c::CMD_CHANGELANE, id, vec![Value::Byte(index), Value::Double(duration)])
 }
 
 /// Remove the vehicle (`reason` is one of `REMOVE_*`, usually `REMOVE_VAPORIZED`).
@@ -183,16 +162,9 @@ pub fn add(id: impl Into<String>, d: &Departure) -> Set {
         &d.arrival_pos,
         &d.arrival_speed,
     ];
-    let mut items: Vec<Value> = fields
-        .iter()
-        .map(|s| Value::String(s.to_string()))
-        .collect();
+    let mut items: Vec<Value> = fields.iter().map(|s| Value::String(s.to_string())).collect();
     // fromTaz, toTaz, line; person capacity and number.
-    items.extend([
-        Value::String(String::new()),
-        Value::String(String::new()),
-        Value::String(String::new()),
-    ]);
+    items.extend([Value::String(String::new()), Value::String(String::new()), Value::String(String::new())]);
     items.extend([Value::Int(0), Value::Int(0)]);
     compound("vehicle.add", c::ADD_FULL, id, items)
 }

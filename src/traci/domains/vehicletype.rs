@@ -1,9 +1,7 @@
 //! The vehicle type domain.
 
 use super::{getters, setters, subscriptions};
-use crate::traci::constants::{
-    self as c, CMD_GET_VEHICLETYPE_VARIABLE as GET, CMD_SET_VEHICLETYPE_VARIABLE as SET,
-};
+use crate::traci::constants::{self as c, CMD_GET_VEHICLETYPE_VARIABLE as GET, CMD_SET_VEHICLETYPE_VARIABLE as SET};
 use crate::traci::value::Color;
 
 getters! { "vehicletype", GET;
@@ -48,8 +46,4 @@ setters! { "vehicletype", SET;
     set_color: VAR_COLOR => Color(Color);
 }
 
-subscriptions!(
-    "vehicletype",
-    c::CMD_SUBSCRIBE_VEHICLETYPE_VARIABLE,
-    c::CMD_SUBSCRIBE_VEHICLETYPE_CONTEXT
-);
+subscriptions!("vehicletype", c::CMD_SUBSCRIBE_VEHICLETYPE_VARIABLE, c::CMD_SUBSCRIBE_VEHICLETYPE_CONTEXT);
