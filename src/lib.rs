@@ -1,9 +1,12 @@
 //! dqgat: train and evaluate DQ-GAT driving agents in SUMO.
 //!
 //! Layers, each depending only on those above it in this list: [`traci`] (the SUMO protocol and
-//! process), then the applications ([`demo`], [`bench`]).
+//! process), [`scenario`] (nets, traffic and ego tasks as data), then the applications ([`demo`],
+//! [`bench`]).
 
+pub mod agent;
 pub mod bench;
 pub mod bundled;
 pub mod demo;
+pub mod scenario;
 pub mod traci;

@@ -5,6 +5,10 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use dqgat::bench::traci::TraciBench;
 use dqgat::demo::Demo;
+use dqgat::scenario::Density;
+use std::path::PathBuf;
+
+mod cli;
 
 #[derive(Parser)]
 #[command(name = "dqgat", version, about = "Train and evaluate DQ-GAT driving agents in SUMO")]
@@ -29,10 +33,72 @@ enum Command {
         #[arg(long)]
         json: Option<std::path::PathBuf>,
     },
+    /// List the scenario catalog: name, set, description, ego route length, densities.
+    Scenarios {
+        /// Catalog directory (default: $DQGAT_CATALOG, else ./sumo-nets, else the source tree's).
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a scenario's background traffic with no ego and measure flows, speeds, types, jams, collisions.
+    Traffic {
+        #[arg(long)]
+        scenario: String,
+        #[arg(long = "traffic", value_enum, default_value_t = Density::Regular)]
+        density: Density,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Run this many seeds (seed, seed+1, …) and also print the mean.
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
+        /// Measured simulated seconds after the warm-up.
+        #[arg(long, default_value_t = 600.0)]
+        duration: f64,
+        /// Warm-up before measuring, s (default: the scenario's).
+        #[arg(long)]
+        warmup: Option<f64>,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+        /// Print JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+        /// Only write the route file and a SUMO configuration for `sumo-gui -c …` into this folder.
+        #[arg(long)]
+        export: Option<PathBuf>,
+    },
+    /// Build, check or draw the scenario nets.
+    Nets {
+        #[command(subcommand)]
+        what: NetsCommand,
+    },
     /// Measure performance.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum NetsCommand {
+    /// Regenerate every net from its netconvert sources (`*/*.netccfg`).
+    Build {
+        /// Only check: fail if a committed net differs from what netconvert builds.
+        #[arg(long)]
+        check: bool,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
+    /// Draw every scenario's net (lanes, ego route, start, goal) as PNG.
+    Draw {
+        #[arg(long, default_value = "docs/scenarios")]
+        out: PathBuf,
+        /// Draw the square of this half-size around the scenario's junction, m (0: the whole net).
+        #[arg(long, default_value_t = 80.0)]
+        window: f64,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
     },
 }
 
@@ -50,6 +116,34 @@ enum BenchCommand {
         radius: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+    },
+    // --- agent benchmarks (issue 6) ---
+    /// Forward passes/s of the paper-sized and CPU-sized DQ-GAT at batch 1, 8, 32 (fp32/bf16, NCHW/channels-last).
+    Infer {
+        /// Seconds measured per cell.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
+        /// Networks to measure: paper, cpu.
+        #[arg(long, value_delimiter = ',', default_value = "paper,cpu")]
+        nets: Vec<String>,
+        /// Batch sizes.
+        #[arg(long, value_delimiter = ',', default_value = "1,8,32")]
+        batches: Vec<i64>,
+    },
+    /// Gradient steps/s of the D3QN learner at batch 128, and the replay memory's bytes/transition and sample time.
+    Learner {
+        /// Timed gradient steps of the paper-sized net (each takes tens of seconds on 2 cores).
+        #[arg(long, default_value_t = 2)]
+        paper_steps: usize,
+        #[arg(long, default_value_t = 20)]
+        cpu_steps: usize,
+        /// Transitions stored for the replay-memory figures.
+        #[arg(long, default_value_t = 20_000)]
+        replay_transitions: usize,
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
     },
 }
 
@@ -99,6 +193,38 @@ fn bench_traci(steps: usize, warmup: f64, radius: f64, seed: u64) -> Result<()> 
     Ok(())
 }
 
+// --- agent benchmarks (issue 6) ---
+fn bench_infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>) -> Result<()> {
+    if !(seconds > 0.0) || threads < 1 || batches.iter().any(|&b| b < 1) {
+        bail!("--seconds must be > 0, --threads ≥ 1 and every --batches entry ≥ 1");
+    }
+    if let Some(bad) = nets.iter().find(|n| !["paper", "cpu"].contains(&n.as_str())) {
+        bail!("unknown --nets entry `{bad}`: choose from paper, cpu");
+    }
+    let plan = dqgat::bench::infer::InferBench { seconds, threads, nets, batches, ..Default::default() };
+    print!("{}", plan.run()?.markdown());
+    Ok(())
+}
+
+fn bench_learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize, threads: i32) -> Result<()> {
+    if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
+        bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
+    }
+    let plan = dqgat::bench::learner::LearnerBench { paper_steps, cpu_steps, replay_transitions, threads, ..Default::default() };
+    print!("{}", plan.run()?.markdown());
+    Ok(())
+}
+
+/// 2 for bad input (an unknown scenario, a missing or malformed file), 1 for everything else.
+fn exit_code(e: &anyhow::Error) -> i32 {
+    let input = e.chain().any(|c| c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error()));
+    if input {
+        2
+    } else {
+        1
+    }
+}
+
 fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
@@ -106,12 +232,27 @@ fn main() {
         .init();
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json } => demo(seed, target_kmh, max_steps, json),
+        Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
+        Command::Traffic { scenario, density, seed, seeds, duration, warmup, catalog, json, export } => {
+            let args = cli::scenarios::TrafficArgs { scenario, density, seed, seeds, duration, warmup, json, export };
+            cli::scenarios::traffic(catalog, args)
+        }
+        Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
+        Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
+            cli::scenarios::nets_draw(catalog, &out, window)
+        }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
             bench_traci(steps, warmup, radius, seed)
+        }
+        Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
+            bench_infer(seconds, threads, nets, batches)
+        }
+        Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
+            bench_learner(paper_steps, cpu_steps, replay_transitions, threads)
         }
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        std::process::exit(exit_code(&e));
     }
 }

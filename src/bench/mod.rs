@@ -1,6 +1,10 @@
 //! Benchmarks behind `dqgat bench …`: measured on the machine at hand, reported, never asserted.
 
 pub mod traci;
+// agent benchmarks (issue 6)
+pub mod infer;
+pub mod learner;
+pub mod synthetic;
 
 /// Why a benchmark could not run.
 #[derive(Debug, thiserror::Error)]
@@ -11,4 +15,6 @@ pub enum BenchError {
     Python(String),
     #[error("cannot write the bundled net to a temporary folder: {0}")]
     Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Agent(#[from] crate::agent::AgentError),
 }

@@ -25,6 +25,6 @@ pub use client::Client;
 pub use domains::{edge, filter, junction, lane, person, route, simulation, vehicle, vehicletype};
 pub use error::{Fatal, TraciError};
 pub use pipeline::{Pipeline, Replies, Slot};
-pub use process::{find_sumo_tool, SumoConfig, SumoProcess};
+pub use process::{default_sumo_home, find_sumo_tool, SumoConfig, SumoProcess};
 pub use response::{SubscriptionData, SubscriptionResponse, VarResults};
 pub use value::{Color, Position2D, Position3D, RoadPosition, Value};

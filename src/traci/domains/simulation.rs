@@ -27,6 +27,8 @@ global_getters! { "simulation", GET;
     teleport_starting_number: VAR_TELEPORT_STARTING_VEHICLES_NUMBER => i32;
     /// Vehicles that ended a teleport in the last step.
     teleport_ending_ids: VAR_TELEPORT_ENDING_VEHICLES_IDS => Vec<String>;
+    /// Vehicles loaded but not yet inserted (waiting for a gap at their departure lane).
+    pending_ids: VAR_PENDING_VEHICLES => Vec<String>;
     /// Vehicles in the network plus those still waiting to depart.
     min_expected_number: VAR_MIN_EXPECTED_VEHICLES => i32;
     /// Vehicles involved in a collision in the last step (collider and victim).

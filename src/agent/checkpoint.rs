@@ -1,0 +1,175 @@
+//! Checkpoints: a folder with the online and target weights as `safetensors` (readable by
+//! PyTorch's `safetensors` package; names like `q.graph.gat1.proj.weight`) and `checkpoint.json`
+//! beside them: format version, the resolved network and learner configs, the training counters
+//! and every tensor's shape. Each file is written to a temporary name and renamed into place, the
+//! manifest last, so a crash mid-save leaves the previous checkpoint loadable. Adam's moments are
+//! not saved: a resumed run restarts them.
+
+use crate::agent::d3qn::{D3qn, D3qnConfig};
+use crate::agent::nets::{QNet, QNetConfig};
+use crate::agent::AgentError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+use tch::{nn, Device, Tensor};
+
+pub const FORMAT: &str = "dqgat-checkpoint";
+pub const VERSION: u32 = 1;
+pub const MANIFEST: &str = "checkpoint.json";
+pub const ONLINE: &str = "online.safetensors";
+pub const TARGET: &str = "target.safetensors";
+
+/// Progress a resumed run continues from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingCounters {
+    pub grad_steps: u64,
+    pub env_steps: u64,
+    pub episodes: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub format: String,
+    pub version: u32,
+    pub network: QNetConfig,
+    pub learner: D3qnConfig,
+    pub counters: TrainingCounters,
+    /// Positions of the learner's random streams (replay sampling, online noise, target noise),
+    /// u128 as decimal strings.
+    pub stream_positions: [String; 3],
+    pub tensors: BTreeMap<String, Vec<i64>>,
+}
+
+fn shapes(vs: &nn::VarStore) -> BTreeMap<String, Vec<i64>> {
+    vs.variables().into_iter().map(|(k, v)| (k, v.size())).collect()
+}
+
+/// Saves `learner` into folder `dir` (created if missing). `counters.grad_steps` is the learner's.
+pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<(), AgentError> {
+    std::fs::create_dir_all(dir).map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
+    let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
+    for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
+        let tmp = dir.join(format!("{}.tmp.safetensors", name.trim_end_matches(".safetensors")));
+        vs.save(&tmp)?;
+        rename(&tmp, &dir.join(name))?;
+    }
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        version: VERSION,
+        network: learner.net_config().clone(),
+        learner: learner.config().clone(),
+        counters,
+        stream_positions: learner.stream_positions().map(|p| p.to_string()),
+        tensors: shapes(learner.online_vars()),
+    };
+    let text = serde_json::to_string_pretty(&manifest).expect("the manifest serialises");
+    let tmp = dir.join(format!("{MANIFEST}.tmp"));
+    std::fs::write(&tmp, text).map_err(|e| AgentError::io(format!("cannot write {}", tmp.display()), e))?;
+    rename(&tmp, &dir.join(MANIFEST))
+}
+
+fn rename(from: &Path, to: &Path) -> Result<(), AgentError> {
+    std::fs::rename(from, to).map_err(|e| AgentError::io(format!("cannot move {} into place", to.display()), e))
+}
+
+/// Reads and checks `dir/checkpoint.json`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, AgentError> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&path).map_err(|e| AgentError::io(format!("cannot read checkpoint {}", path.display()), e))?;
+    let corrupt = |reason: String| AgentError::CorruptCheckpoint { path: path.display().to_string(), reason };
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| corrupt(format!("manifest: {e}")))?;
+    if m.format != FORMAT || m.version != VERSION {
+        return Err(corrupt(format!("format {} v{}, this build reads {FORMAT} v{VERSION}", m.format, m.version)));
+    }
+    Ok(m)
+}
+
+/// Loads a checkpoint into a fresh learner built from its own configs.
+pub fn load(dir: &Path, device: Device) -> Result<(D3qn, TrainingCounters), AgentError> {
+    let m = read_manifest(dir)?;
+    let mut learner = D3qn::new(&m.network, m.learner.clone(), device)?;
+    let counters = restore(dir, &m, &mut learner)?;
+    Ok((learner, counters))
+}
+
+/// Loads a checkpoint into an existing learner, which must have the same network.
+pub fn load_into(dir: &Path, learner: &mut D3qn) -> Result<TrainingCounters, AgentError> {
+    let m = read_manifest(dir)?;
+    if &m.network != learner.net_config() {
+        return Err(AgentError::ArchitectureMismatch {
+            path: dir.display().to_string(),
+            reason: format!(
+                "it holds a `{}` network, this run builds `{}`{}",
+                m.network.variant.name(),
+                learner.net_config().variant.name(),
+                if m.network.variant == learner.net_config().variant { " of another size" } else { "" }
+            ),
+        });
+    }
+    restore(dir, &m, learner)
+}
+
+fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCounters, AgentError> {
+    let device = learner.online_vars().device();
+    let online = read_weights(&dir.join(ONLINE), learner.online_vars(), device)?;
+    let target = read_weights(&dir.join(TARGET), learner.target_vars(), device)?;
+    let mut streams = [0u128; 3];
+    for (out, text) in streams.iter_mut().zip(&m.stream_positions) {
+        *out = text.parse().map_err(|_| AgentError::CorruptCheckpoint {
+            path: dir.join(MANIFEST).display().to_string(),
+            reason: format!("stream position {text:?} is not a number"),
+        })?;
+    }
+    learner.restore(&online, &target, m.counters.grad_steps, streams)?;
+    Ok(m.counters)
+}
+
+/// A var store shaped like `like`, filled from a safetensors file that must hold exactly its
+/// tensors with exactly its shapes (`VarStore::load` alone would broadcast a wrong shape).
+fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::VarStore, AgentError> {
+    let shown = path.display().to_string();
+    if !path.exists() {
+        return Err(AgentError::io(format!("cannot read checkpoint weights {shown}"), std::io::ErrorKind::NotFound.into()));
+    }
+    let tensors = Tensor::read_safetensors(path)
+        .map_err(|e| AgentError::CorruptCheckpoint { path: shown.clone(), reason: e.to_string() })?;
+    let file: BTreeMap<String, Tensor> = tensors.into_iter().collect();
+    let want = shapes(like);
+    let mismatch = |reason: String| AgentError::ArchitectureMismatch { path: shown.clone(), reason };
+    if let Some(extra) = file.keys().find(|k| !want.contains_key(*k)) {
+        return Err(mismatch(format!("tensor {extra} is not part of this network")));
+    }
+    for (name, shape) in &want {
+        match file.get(name) {
+            None => return Err(mismatch(format!("tensor {name} is missing"))),
+            Some(t) if &t.size() != shape => {
+                return Err(mismatch(format!("tensor {name} is {:?}, this network's is {shape:?}", t.size())))
+            }
+            Some(_) => {}
+        }
+    }
+    let out = nn::VarStore::new(device);
+    tch::no_grad(|| {
+        for (name, t) in &file {
+            let mut path = out.root();
+            let parts: Vec<&str> = name.split('.').collect();
+            for p in &parts[..parts.len() - 1] {
+                path = path.sub(*p);
+            }
+            let _ = path.var_copy(parts[parts.len() - 1], &t.to_device(device));
+        }
+    });
+    Ok(out)
+}
+
+/// Loads only the online network for evaluation or deployment.
+pub fn load_network(dir: &Path, device: Device) -> Result<(nn::VarStore, QNet), AgentError> {
+    let m = read_manifest(dir)?;
+    let mut vs = nn::VarStore::new(device);
+    let net = QNet::new(&(vs.root() / "q"), &m.network)?;
+    let weights = read_weights(&dir.join(ONLINE), &vs, device)?;
+    vs.copy(&weights)?;
+    Ok((vs, net))
+}

@@ -1,0 +1,260 @@
+//! The D3QN learner (paper Sec. III): double-DQN targets y = r + γ·Q̂(s′, argmax_a Q(s′, a))·(1 − done)
+//! from the online network Q and a target network Q̂ copied from it every T gradient steps
+//! (`VarStore::copy`), the importance-weighted squared TD loss of Eq. 4 (Huber optional), global
+//! gradient-norm clipping, Adam. A non-finite loss or gradient stops training before the step is
+//! applied, so the weights stay the last good ones.
+
+use crate::agent::nets::{Mode, Observation, QNet, QNetConfig};
+use crate::agent::replay::{ObservationCodec, PrioritizedReplay, SampledBatch};
+use crate::agent::AgentError;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct D3qnConfig {
+    pub gamma: f64,
+    pub learning_rate: f64,
+    pub batch_size: usize,
+    /// T: gradient steps between target syncs (1500 in the paper).
+    pub target_sync_every: u64,
+    /// Global L2 norm the gradient is clipped to; None = no clipping.
+    pub max_grad_norm: Option<f64>,
+    /// Huber loss with this δ instead of the paper's squared TD error.
+    pub huber_delta: Option<f64>,
+    /// Q̂ reuses the online network's BEV features z(s′) (the paper: "Q and Q̂ share the same CNN
+    /// encoder"); saves one ResNet pass per step. False = a fully separate target network.
+    pub target_shares_bev_encoder: bool,
+    /// Seeds tch's generator (initialisation, noise) and the learner's replay-sampling RNG.
+    pub seed: u64,
+}
+
+impl Default for D3qnConfig {
+    fn default() -> Self {
+        D3qnConfig {
+            gamma: 0.99,
+            learning_rate: 1e-4,
+            batch_size: 128,
+            target_sync_every: 1500,
+            max_grad_norm: Some(10.0),
+            huber_delta: None,
+            target_shares_bev_encoder: true,
+            seed: 0,
+        }
+    }
+}
+
+/// What one gradient step measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepStats {
+    pub loss: f64,
+    /// Before clipping.
+    pub grad_norm: f64,
+    pub mean_q: f64,
+    /// δ = y − Q(s, a) per sample, for the replay priorities.
+    pub td_errors: Vec<f32>,
+    /// True when this step synced the target network.
+    pub synced_target: bool,
+}
+
+pub struct D3qn {
+    cfg: D3qnConfig,
+    online_vs: nn::VarStore,
+    online: QNet,
+    target_vs: nn::VarStore,
+    target: QNet,
+    opt: nn::Optimizer,
+    rng: ChaCha8Rng,
+    grad_steps: u64,
+}
+
+/// Double-DQN targets: a* = argmax_a Q(s′, a) from the online network, evaluated by Q̂.
+pub fn double_dqn_targets(rewards: &Tensor, dones: &Tensor, next_online_q: &Tensor, next_target_q: &Tensor, gamma: f64) -> Tensor {
+    let best = next_online_q.argmax(-1, true);
+    let bootstrap = next_target_q.gather(-1, &best, false).squeeze_dim(-1);
+    rewards + bootstrap * (1.0 - dones) * gamma
+}
+
+impl D3qn {
+    pub fn new(net: &QNetConfig, cfg: D3qnConfig, device: Device) -> Result<D3qn, AgentError> {
+        if !(cfg.gamma >= 0.0 && cfg.gamma <= 1.0) || cfg.batch_size == 0 || cfg.target_sync_every == 0 || !(cfg.learning_rate > 0.0) {
+            return Err(AgentError::Config(format!("learner: need γ in [0, 1], lr > 0, batch ≥ 1, T ≥ 1: {cfg:?}")));
+        }
+        // tch's generator is process-global: hold a lock from seeding to the last initialisation so
+        // learners built concurrently (threads, parallel tests) still get their seed's weights.
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _init = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        tch::manual_seed(cfg.seed as i64);
+        let online_vs = nn::VarStore::new(device);
+        let online = QNet::with_noise_seed(&(online_vs.root() / "q"), net, cfg.seed.wrapping_mul(3).wrapping_add(1))?;
+        let mut target_vs = nn::VarStore::new(device);
+        let target = QNet::with_noise_seed(&(target_vs.root() / "q"), net, cfg.seed.wrapping_mul(3).wrapping_add(2))?;
+        target_vs.copy(&online_vs)?;
+        target_vs.freeze();
+        let opt = nn::Adam::default().build(&online_vs, cfg.learning_rate)?;
+        let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        Ok(D3qn { cfg, online_vs, online, target_vs, target, opt, rng, grad_steps: 0 })
+    }
+
+    pub fn config(&self) -> &D3qnConfig {
+        &self.cfg
+    }
+
+    pub fn net_config(&self) -> &QNetConfig {
+        self.online.config()
+    }
+
+    pub fn online(&self) -> &QNet {
+        &self.online
+    }
+
+    pub fn online_vars(&self) -> &nn::VarStore {
+        &self.online_vs
+    }
+
+    pub fn target_vars(&self) -> &nn::VarStore {
+        &self.target_vs
+    }
+
+    pub fn grad_steps(&self) -> u64 {
+        self.grad_steps
+    }
+
+    /// The learner's RNG (replay sampling).
+    pub fn rng(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    /// Positions of the learner's random streams (sampling, online noise, target noise).
+    pub fn stream_positions(&self) -> [u128; 3] {
+        [self.rng.get_word_pos(), self.online.noise().position(), self.target.noise().position()]
+    }
+
+    /// Overwrites weights, counters and stream positions from a checkpoint.
+    pub(crate) fn restore(&mut self, online: &nn::VarStore, target: &nn::VarStore, grad_steps: u64, streams: [u128; 3]) -> Result<(), AgentError> {
+        self.online_vs.copy(online)?;
+        self.target_vs.copy(target)?;
+        self.grad_steps = grad_steps;
+        self.rng.set_word_pos(streams[0]);
+        self.online.noise().set_position(streams[1]);
+        self.target.noise().set_position(streams[2]);
+        Ok(())
+    }
+
+    /// Greedy actions for a batch (with `Mode::EXPLORE` the noisy layers explore).
+    pub fn act(&self, obs: &Observation, mode: Mode) -> Result<Vec<i64>, AgentError> {
+        let q = tch::no_grad(|| self.online.q_values(obs, mode))?;
+        Ok(Vec::<i64>::try_from(q.argmax(-1, false))?)
+    }
+
+    /// y for a batch, without gradients.
+    fn targets(&self, b: &SampledBatch) -> Result<Tensor, AgentError> {
+        tch::no_grad(|| {
+            let z = self.online.encode_bev(&b.next_obs.bev, Mode::TRAIN)?;
+            let online_q = self.online.forward_from_bev_features(&z, &b.next_obs, Mode::TRAIN)?.q;
+            let target_q = if self.cfg.target_shares_bev_encoder {
+                self.target.forward_from_bev_features(&z, &b.next_obs, Mode::TRAIN)?.q
+            } else {
+                self.target.q_values(&b.next_obs, Mode::TRAIN)?
+            };
+            Ok(double_dqn_targets(&b.rewards, &b.dones, &online_q, &target_q, self.cfg.gamma))
+        })
+    }
+
+    /// One gradient step on a sampled batch.
+    pub fn learn(&mut self, b: &SampledBatch) -> Result<StepStats, AgentError> {
+        self.guard_finite_batch(b)?;
+        let y = self.targets(b)?;
+        let q = self.online.q_values(&b.obs, Mode::TRAIN)?;
+        let q_taken = q.gather(1, &b.actions.unsqueeze(1), false).squeeze_dim(1);
+        let td = &y - &q_taken;
+        let per_sample = match self.cfg.huber_delta {
+            None => td.square(),
+            Some(delta) => q_taken.huber_loss(&y, tch::Reduction::None, delta),
+        };
+        let loss = (&b.weights * per_sample).mean(Kind::Float);
+        let loss_value = loss.double_value(&[]);
+        self.guard_finite("loss", loss_value)?;
+        self.opt.zero_grad();
+        loss.backward();
+        let grad_norm = self.clip_gradients()?;
+        self.opt.step();
+        self.grad_steps += 1;
+        let synced_target = self.grad_steps % self.cfg.target_sync_every == 0;
+        if synced_target {
+            self.target_vs.copy(&self.online_vs)?;
+        }
+        Ok(StepStats {
+            loss: loss_value,
+            grad_norm,
+            mean_q: q_taken.mean(Kind::Float).double_value(&[]),
+            td_errors: Vec::<f32>::try_from(td.detach())?,
+            synced_target,
+        })
+    }
+
+    /// Samples from `replay` with the learner's RNG, learns, and updates the priorities.
+    pub fn train_step<C: ObservationCodec>(&mut self, replay: &mut PrioritizedReplay<C>) -> Result<StepStats, AgentError> {
+        let batch = replay.sample(self.cfg.batch_size, &mut self.rng)?;
+        let stats = self.learn(&batch)?;
+        replay.update_priorities(&batch.indices, &stats.td_errors);
+        Ok(stats)
+    }
+
+    /// Global gradient L2 norm (returned before clipping), scaled down to `max_grad_norm`.
+    fn clip_gradients(&mut self) -> Result<f64, AgentError> {
+        let grads: Vec<Tensor> = self.online_vs.trainable_variables().iter().map(|v| v.grad()).filter(|g| g.defined()).collect();
+        let squares: Vec<Tensor> = grads.iter().map(|g| g.square().sum(Kind::Float)).collect();
+        let norm = Tensor::stack(&squares, 0).sum(Kind::Float).sqrt().double_value(&[]);
+        if let Err(e) = self.guard_finite("gradient norm", norm) {
+            self.opt.zero_grad();
+            return Err(e);
+        }
+        if let Some(max) = self.cfg.max_grad_norm.filter(|&m| norm > m) {
+            tch::no_grad(|| grads.iter().for_each(|g| drop(g.shallow_clone().g_mul_scalar_(max / (norm + 1e-6)))));
+        }
+        Ok(norm)
+    }
+
+    /// Rejects a batch with non-finite inputs before any forward pass, so that batch-norm running
+    /// statistics never see them either.
+    fn guard_finite_batch(&self, b: &SampledBatch) -> Result<(), AgentError> {
+        let mut fields = vec![&b.rewards, &b.weights, &b.dones, &b.obs.nodes, &b.next_obs.nodes];
+        if b.obs.bev.is_floating_point() {
+            fields.extend([&b.obs.bev, &b.next_obs.bev]);
+        }
+        for t in fields {
+            if !bool::try_from(t.isfinite().all())? {
+                return Err(AgentError::NonFinite { step: self.grad_steps, what: "batch (rewards, weights or observations)", value: f64::NAN });
+            }
+        }
+        Ok(())
+    }
+
+    fn guard_finite(&self, what: &'static str, value: f64) -> Result<(), AgentError> {
+        if value.is_finite() {
+            Ok(())
+        } else {
+            Err(AgentError::NonFinite { step: self.grad_steps, what, value })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn double_dqn_target_on_a_hand_computed_batch() {
+        let rewards = Tensor::from_slice(&[1.0f32, 0.5, -1.0]);
+        let dones = Tensor::from_slice(&[0.0f32, 1.0, 0.0]);
+        // The online net picks a* = 2, 0, 1; the target net's values at those actions: 4, (done), −2.
+        let online = Tensor::from_slice(&[0.1f32, 0.2, 0.9, 5.0, 1.0, 1.0, 0.0, 3.0, 2.0]).view([3, 3]);
+        let target = Tensor::from_slice(&[9.0f32, 9.0, 4.0, 7.0, 7.0, 7.0, 8.0, -2.0, 8.0]).view([3, 3]);
+        let y = double_dqn_targets(&rewards, &dones, &online, &target, 0.5);
+        let expected = Tensor::from_slice(&[1.0f32 + 0.5 * 4.0, 0.5, -1.0 + 0.5 * -2.0]);
+        assert!(y.allclose(&expected, 1e-6, 1e-6, false), "{y}");
+    }
+}

@@ -1,0 +1,44 @@
+//! The learning core (paper Sec. III, IV-C/D, Fig. 2): the DQ-GAT Q-network and its baselines
+//! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]) and checkpoints
+//! ([`checkpoint`]). Nothing here needs SUMO: observations arrive as tensors in the observation
+//! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`).
+
+pub mod checkpoint;
+pub mod d3qn;
+pub mod nets;
+pub mod replay;
+
+pub use nets::{Mode, Observation};
+
+/// Why the learning core failed. Every variant names the problem and, where there is one, the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    #[error("observation does not fit the network: {0}")]
+    Shape(String),
+    #[error(
+        "training stopped at gradient step {step}: the {what} is not finite ({value}); \
+         the step was not applied, so the weights and the last checkpoint are the last good ones"
+    )]
+    NonFinite { step: u64, what: &'static str, value: f64 },
+    #[error("the replay memory holds {have} transitions, a batch needs at least {need}")]
+    NotEnoughSamples { have: usize, need: usize },
+    #[error("checkpoint {path} is corrupt: {reason}; retrain or pass a valid file")]
+    CorruptCheckpoint { path: String, reason: String },
+    #[error("checkpoint {path} does not fit this network: {reason}")]
+    ArchitectureMismatch { path: String, reason: String },
+    #[error("replay file {path} is unreadable: {reason}")]
+    CorruptReplay { path: String, reason: String },
+    #[error("{context}: {source}")]
+    Io { context: String, source: std::io::Error },
+    #[error(transparent)]
+    Torch(#[from] tch::TchError),
+}
+
+impl AgentError {
+    /// An I/O error with the file or action it concerns.
+    pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
+        AgentError::Io { context: context.into(), source }
+    }
+}

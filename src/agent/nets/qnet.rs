@@ -1,0 +1,283 @@
+//! The assembled Q-network (Fig. 2) and its variants, selected by [`QNetConfig::variant`]:
+//! BEV → z (ResNet), nodes → e_k (MLP), g_k = [e_k ‖ z], graph → h_1, dueling noisy head → Q.
+//! DenseBEV skips the graph: z goes straight to the head.
+
+use super::bev_encoder::{BevEncoder, BevEncoderConfig};
+use super::bev_spec::BevSpec;
+use super::dueling::{DuelingConfig, DuelingHead};
+use super::gat::{Gat, GatConfig};
+use super::gcn::{Adjacency, Gcn, GcnConfig};
+use super::node_encoder::{NodeEncoder, NodeEncoderConfig};
+use super::noisy_linear::NoiseSource;
+use super::{Mode, Observation};
+use crate::agent::AgentError;
+use serde::{Deserialize, Serialize};
+use tch::{nn, Kind, Tensor};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// The paper's network: GAT over {g_k}.
+    DqGat,
+    /// GCN(U): GCN with uniform adjacency.
+    GcnUniform,
+    /// GCN(D): GCN with distance-weighted adjacency.
+    GcnDistance,
+    /// DenseBEV: ResNet-18 on a dynamics-rasterising BEV, no graph.
+    DenseBev,
+}
+
+impl Variant {
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::DqGat => "dq-gat",
+            Variant::GcnUniform => "gcn-uniform",
+            Variant::GcnDistance => "gcn-distance",
+            Variant::DenseBev => "dense-bev",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QNetConfig {
+    pub variant: Variant,
+    /// |A|: the paper's target speeds {0, 10, 20, 30, 40} km/h.
+    pub actions: i64,
+    pub bev_spec: BevSpec,
+    pub bev: BevEncoderConfig,
+    pub nodes: NodeEncoderConfig,
+    /// N, the node slots per observation (ego + up to N−1 vehicles).
+    pub max_nodes: i64,
+    pub gat: GatConfig,
+    pub gcn: GcnConfig,
+    pub head: DuelingConfig,
+}
+
+impl Default for QNetConfig {
+    fn default() -> Self {
+        QNetConfig::paper(Variant::DqGat)
+    }
+}
+
+impl QNetConfig {
+    /// Paper-sized: ResNet-18 on 3×200×280, e_k ∈ R^128, GAT S = 4, F = 256.
+    pub fn paper(variant: Variant) -> QNetConfig {
+        let mut cfg = QNetConfig {
+            variant,
+            actions: 5,
+            bev_spec: BevSpec::default(),
+            bev: BevEncoderConfig::default(),
+            nodes: NodeEncoderConfig::default(),
+            max_nodes: 32,
+            gat: GatConfig::default(),
+            gcn: GcnConfig::default(),
+            head: DuelingConfig::default(),
+        };
+        match variant {
+            Variant::GcnDistance => cfg.gcn.adjacency = Adjacency::Distance,
+            Variant::DenseBev => {
+                cfg.bev_spec = BevSpec::dense();
+                cfg.bev.in_channels = cfg.bev_spec.channel_count();
+            }
+            Variant::DqGat | Variant::GcnUniform => {}
+        }
+        cfg
+    }
+
+    /// CPU-sized: the same structure on the same 70 m × 50 m region rasterised at 0.5 m/px
+    /// (3 × 100 × 140), a light ResNet (4×4/4 patchify stem, one basic block per stage, widths
+    /// 16–128), e_k ∈ R^64, GAT S = 4, F = 32, head width 128. Sized so a batch-128 double-DQN
+    /// step takes about 0.25 s on 2 CPU cores (docs/AGENT.md). The BEV is rendered at 0.5 m/px
+    /// rather than pooled inside the network: converting and pooling a full-resolution batch cost
+    /// more than all of this encoder's convolutions, and the replay stores 4× fewer bits.
+    pub fn cpu(variant: Variant) -> QNetConfig {
+        let mut cfg = QNetConfig::paper(variant);
+        cfg.bev_spec.height = 100;
+        cfg.bev_spec.width = 140;
+        cfg.bev_spec.metres_per_pixel = 0.5;
+        cfg.bev = BevEncoderConfig {
+            in_channels: cfg.bev.in_channels,
+            input_pool: 1,
+            stem_channels: 16,
+            stem_kernel: 4,
+            stem_stride: 4,
+            stem_max_pool: false,
+            widths: vec![16, 32, 64, 128],
+            blocks: vec![1, 1, 1, 1],
+        };
+        cfg.nodes = NodeEncoderConfig { features: 10, hidden: vec![32], out: 64 };
+        cfg.gat = GatConfig { heads: 4, hidden: 32, ..GatConfig::default() };
+        cfg.gcn.hidden = 128;
+        cfg.head.hidden = 128;
+        cfg
+    }
+
+    pub fn validate(&self) -> Result<(), AgentError> {
+        let fail = |m: String| Err(AgentError::Config(m));
+        self.bev.validate().map_err(AgentError::Config)?;
+        if self.bev.in_channels != self.bev_spec.channel_count() {
+            return fail(format!(
+                "bev.in_channels is {} but bev_spec lists {} planes",
+                self.bev.in_channels,
+                self.bev_spec.channel_count()
+            ));
+        }
+        if self.actions < 2 || self.max_nodes < 1 || self.nodes.features < 1 {
+            return fail("actions must be ≥ 2, max_nodes and nodes.features ≥ 1".into());
+        }
+        if self.gat.heads < 1 || self.gat.hidden < 1 || self.gcn.hidden < 1 || self.head.hidden < 1 {
+            return fail("gat.heads, gat.hidden, gcn.hidden and head.hidden must be ≥ 1".into());
+        }
+        Ok(())
+    }
+
+    /// Input shapes `[C, H, W]` of the BEV and `[N, F]` of the nodes.
+    pub fn input_shapes(&self) -> ([i64; 3], [i64; 2]) {
+        ([self.bev.in_channels, self.bev_spec.height, self.bev_spec.width], [self.max_nodes, self.nodes.features])
+    }
+
+    /// A zero observation batch of this network's shape.
+    pub fn zero_observation(&self, batch: i64) -> Observation {
+        let (bev, nodes) = self.input_shapes();
+        Observation::zeros(batch, bev, nodes[0], nodes[1])
+    }
+}
+
+/// The graph block of a variant.
+#[derive(Debug)]
+enum Graph {
+    Gat(Gat),
+    Gcn(Gcn),
+    None,
+}
+
+/// What the graph block attended to, for visualisation.
+#[derive(Debug)]
+pub enum Attention {
+    /// GAT: layer 1 `[B, S, N, N]`, layer 2's ego row `[B, S, N]`.
+    Gat { layer1: Tensor, layer2: Tensor },
+    /// GCN: the fixed adjacency `[B, N, N]` (row 0 is the ego's weights).
+    Gcn { adjacency: Tensor },
+}
+
+#[derive(Debug)]
+pub struct QOutput {
+    /// `[B, actions]`.
+    pub q: Tensor,
+    pub attention: Option<Attention>,
+}
+
+#[derive(Debug)]
+pub struct QNet {
+    cfg: QNetConfig,
+    bev: BevEncoder,
+    nodes: Option<NodeEncoder>,
+    graph: Graph,
+    head: DuelingHead,
+    noise: NoiseSource,
+}
+
+impl QNet {
+    /// A network whose exploration noise comes from a stream seeded with 0.
+    pub fn new(p: &nn::Path, cfg: &QNetConfig) -> Result<QNet, AgentError> {
+        QNet::with_noise_seed(p, cfg, 0)
+    }
+
+    /// Weights are initialised from tch's generator (seed it with `tch::manual_seed`); the noisy
+    /// layers draw from their own stream seeded with `noise_seed`.
+    pub fn with_noise_seed(p: &nn::Path, cfg: &QNetConfig, noise_seed: u64) -> Result<QNet, AgentError> {
+        cfg.validate()?;
+        let noise = NoiseSource::new(noise_seed);
+        let bev = BevEncoder::new(p / "bev", &cfg.bev);
+        let z = cfg.bev.out_dim();
+        let g = cfg.nodes.out + z;
+        let (nodes, graph, head_in) = match cfg.variant {
+            Variant::DqGat => {
+                let gat = Gat::new(p / "graph", g, &cfg.gat);
+                let out = gat.out_dim();
+                (Some(NodeEncoder::new(p / "nodes", &cfg.nodes)), Graph::Gat(gat), out)
+            }
+            Variant::GcnUniform | Variant::GcnDistance => {
+                let gcn = Gcn::new(p / "graph", g, &cfg.gcn);
+                let out = gcn.out_dim();
+                (Some(NodeEncoder::new(p / "nodes", &cfg.nodes)), Graph::Gcn(gcn), out)
+            }
+            Variant::DenseBev => (None, Graph::None, z),
+        };
+        let head = DuelingHead::new(p / "head", head_in, cfg.actions, &cfg.head, &noise);
+        Ok(QNet { cfg: cfg.clone(), bev, nodes, graph, head, noise })
+    }
+
+    pub fn config(&self) -> &QNetConfig {
+        &self.cfg
+    }
+
+    /// The exploration-noise stream (its position goes into checkpoints).
+    pub fn noise(&self) -> &NoiseSource {
+        &self.noise
+    }
+
+    /// Q-values and attention.
+    pub fn forward(&self, obs: &Observation, mode: Mode) -> Result<QOutput, AgentError> {
+        let z = self.encode_bev(&obs.bev, mode)?;
+        self.forward_from_bev_features(&z, obs, mode)
+    }
+
+    /// Q-values only.
+    pub fn q_values(&self, obs: &Observation, mode: Mode) -> Result<Tensor, AgentError> {
+        Ok(self.forward(obs, mode)?.q)
+    }
+
+    /// z `[B, D]` from the BEV (u8 or float planes).
+    pub fn encode_bev(&self, bev: &Tensor, mode: Mode) -> Result<Tensor, AgentError> {
+        let (want, _) = self.cfg.input_shapes();
+        let size = bev.size();
+        if size.len() != 4 || size[1] != want[0] {
+            return Err(AgentError::Shape(format!("BEV is {size:?}, the network takes [B, {}, H, W]", want[0])));
+        }
+        // Binary planes arrive as u8; a float BEV keeps its precision (bf16 inference passes bf16).
+        let bev = if bev.is_floating_point() { bev.shallow_clone() } else { bev.to_kind(Kind::Float) };
+        Ok(self.bev.forward(&bev, mode))
+    }
+
+    /// The rest of the network given z: lets a target network reuse the online encoder's z
+    /// (the paper's Q and Q̂ share the CNN encoder, Sec. III-B).
+    pub fn forward_from_bev_features(&self, z: &Tensor, obs: &Observation, mode: Mode) -> Result<QOutput, AgentError> {
+        let (graph_out, attention) = match (&self.graph, &self.nodes) {
+            (Graph::None, _) | (_, None) => (z.shallow_clone(), None),
+            (graph, Some(node_encoder)) => {
+                self.check_nodes(obs)?;
+                let nodes = obs.nodes.to_kind(z.kind());
+                let mask = obs.mask.to_kind(Kind::Bool);
+                let e = node_encoder.forward(&nodes);
+                let n = e.size()[1];
+                let g = Tensor::cat(&[e, z.unsqueeze(1).expand([-1, n, -1], false)], -1);
+                match graph {
+                    Graph::Gat(gat) => {
+                        let out = gat.forward(&g, &mask);
+                        (out.ego, Some(Attention::Gat { layer1: out.layer1, layer2: out.layer2 }))
+                    }
+                    Graph::Gcn(gcn) => {
+                        let out = gcn.forward(&g, &nodes, &mask);
+                        (out.ego, Some(Attention::Gcn { adjacency: out.adjacency }))
+                    }
+                    Graph::None => unreachable!("handled above"),
+                }
+            }
+        };
+        Ok(QOutput { q: self.head.forward(&graph_out, mode.noise).q, attention })
+    }
+
+    fn check_nodes(&self, obs: &Observation) -> Result<(), AgentError> {
+        let (ns, ms) = (obs.nodes.size(), obs.mask.size());
+        let b = obs.bev.size()[0];
+        if ns.len() != 3 || ns[2] != self.cfg.nodes.features || ns[0] != b || ms != [ns[0], ns[1]] {
+            return Err(AgentError::Shape(format!(
+                "nodes {ns:?} / mask {ms:?} with a batch of {b}: the network takes nodes [B, N, {}] and mask [B, N]",
+                self.cfg.nodes.features
+            )));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,258 @@
+//! How the replay stores observations. The payload is generic: an [`ObservationCodec`] turns
+//! what the environment hands over into a compact stored form and a batch of stored forms back
+//! into the network's tensors. [`BitplaneCodec`] (here) stores the binary BEV bit-packed and
+//! lz4-compressed; a codec that keeps a compact scene (ego pose, route id, vehicle boxes) and
+//! re-renders the BEV at sample time plugs in the same way (the observation issue's renderer).
+
+use crate::agent::{AgentError, Observation};
+use std::io::{self, Read, Write};
+use tch::{Device, Kind, Tensor};
+
+/// Stored ↔ tensors. Implementations must be deterministic: decode(encode(x)) is x exactly.
+pub trait ObservationCodec: Send + Sync {
+    /// What the environment hands to the replay.
+    type Input: ?Sized;
+    /// The compact stored form. Equality lets the replay share s′ with the next step's s.
+    type Stored: PartialEq + Send + Sync;
+
+    fn encode(&self, obs: &Self::Input) -> Result<Self::Stored, AgentError>;
+    /// One batch of observations, in `items` order.
+    fn decode_batch(&self, items: &[&Self::Stored]) -> Observation;
+    /// Heap bytes held by one stored observation (for the memory figures).
+    fn stored_bytes(&self, item: &Self::Stored) -> usize;
+    fn write(&self, item: &Self::Stored, out: &mut dyn Write) -> io::Result<()>;
+    fn read(&self, input: &mut dyn Read) -> io::Result<Self::Stored>;
+}
+
+/// An observation on the host, as the environment produces it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostObservation {
+    /// `C·H·W` pixels, row-major per plane, each 0 or 1.
+    pub bev: Vec<u8>,
+    /// `N·F` node features.
+    pub nodes: Vec<f32>,
+    /// `N` flags, true for real nodes (node 0, the ego, must be real).
+    pub mask: Vec<bool>,
+}
+
+/// Shape of the observations a [`BitplaneCodec`] stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ObservationShape {
+    pub channels: usize,
+    pub height: usize,
+    pub width: usize,
+    /// N ≤ 64 (the mask is stored as one 64-bit word).
+    pub nodes: usize,
+    pub features: usize,
+}
+
+impl ObservationShape {
+    pub fn pixels(&self) -> usize {
+        self.channels * self.height * self.width
+    }
+}
+
+/// A binary BEV bit-packed then lz4-compressed (the map plane is large uniform areas, the route
+/// and vehicle planes mostly empty, so runs compress well); only real nodes' features kept.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompressedObservation {
+    bev: Box<[u8]>,
+    mask: u64,
+    nodes: Box<[f32]>,
+}
+
+#[derive(Debug, Clone)]
+pub struct BitplaneCodec {
+    shape: ObservationShape,
+    /// Byte b → the 8 pixels it packs, as one little-endian word: unpacking is one store per byte.
+    unpack: Box<[u64; 256]>,
+}
+
+impl BitplaneCodec {
+    pub fn new(shape: ObservationShape) -> Result<BitplaneCodec, AgentError> {
+        if shape.nodes == 0 || shape.nodes > 64 || shape.pixels() % 8 != 0 {
+            return Err(AgentError::Config(format!(
+                "bit-plane replay needs 1..=64 nodes and C·H·W divisible by 8, got {shape:?}"
+            )));
+        }
+        let mut unpack = Box::new([0u64; 256]);
+        for (byte, word) in unpack.iter_mut().enumerate() {
+            *word = (0..8).map(|bit| (((byte >> bit) & 1) as u64) << (8 * bit)).sum();
+        }
+        Ok(BitplaneCodec { shape, unpack })
+    }
+
+    pub fn shape(&self) -> ObservationShape {
+        self.shape
+    }
+
+    fn packed_len(&self) -> usize {
+        self.shape.pixels() / 8
+    }
+
+    fn unpack_into(&self, packed: &[u8], out: &mut [u8]) {
+        for (byte, pixels) in packed.iter().zip(out.chunks_exact_mut(8)) {
+            pixels.copy_from_slice(&self.unpack[*byte as usize].to_le_bytes());
+        }
+    }
+
+    fn decode_bev(&self, items: &[&CompressedObservation]) -> Tensor {
+        let s = self.shape;
+        let dims = [items.len() as i64, s.channels as i64, s.height as i64, s.width as i64];
+        let bev = Tensor::empty(dims, (Kind::Uint8, Device::Cpu));
+        // SAFETY: `bev` is a freshly allocated, contiguous CPU u8 tensor of exactly this many
+        // bytes that nothing else references; writing into it in place saves a 21 MB copy per batch.
+        let out = unsafe { std::slice::from_raw_parts_mut(bev.data_ptr() as *mut u8, items.len() * s.pixels()) };
+        let mut packed = vec![0u8; self.packed_len()];
+        for (item, out) in items.iter().zip(out.chunks_exact_mut(s.pixels())) {
+            let n = lz4_flex::block::decompress_into(&item.bev, &mut packed).expect("replay BEV was written by encode");
+            debug_assert_eq!(n, packed.len());
+            self.unpack_into(&packed, out);
+        }
+        bev
+    }
+}
+
+impl ObservationCodec for BitplaneCodec {
+    type Input = HostObservation;
+    type Stored = CompressedObservation;
+
+    fn encode(&self, obs: &HostObservation) -> Result<CompressedObservation, AgentError> {
+        let s = self.shape;
+        if obs.bev.len() != s.pixels() || obs.nodes.len() != s.nodes * s.features || obs.mask.len() != s.nodes {
+            return Err(AgentError::Shape(format!(
+                "host observation has {} pixels, {} node values, {} mask flags; the replay stores {s:?}",
+                obs.bev.len(),
+                obs.nodes.len(),
+                obs.mask.len()
+            )));
+        }
+        if obs.bev.iter().any(|&p| p > 1) {
+            return Err(AgentError::Shape("the bit-plane replay stores binary BEVs only (pixels 0 or 1)".into()));
+        }
+        let mut packed = vec![0u8; self.packed_len()];
+        for (byte, pixels) in packed.iter_mut().zip(obs.bev.chunks_exact(8)) {
+            *byte = pixels.iter().enumerate().fold(0u8, |b, (bit, &p)| b | (p << bit));
+        }
+        let mask = obs.mask.iter().enumerate().fold(0u64, |m, (i, &real)| m | ((real as u64) << i));
+        let nodes = obs.nodes.chunks_exact(s.features).zip(&obs.mask).filter(|(_, &real)| real).flat_map(|(f, _)| f);
+        Ok(CompressedObservation {
+            bev: lz4_flex::block::compress(&packed).into_boxed_slice(),
+            mask,
+            nodes: nodes.copied().collect(),
+        })
+    }
+
+    fn decode_batch(&self, items: &[&CompressedObservation]) -> Observation {
+        let (n, f) = (self.shape.nodes, self.shape.features);
+        let mut nodes = vec![0f32; items.len() * n * f];
+        let mut mask = vec![false; items.len() * n];
+        for (b, item) in items.iter().enumerate() {
+            let mut real = item.nodes.chunks_exact(f);
+            for k in (0..n).filter(|k| item.mask >> k & 1 == 1) {
+                mask[b * n + k] = true;
+                nodes[(b * n + k) * f..][..f].copy_from_slice(real.next().expect("one feature row per real node"));
+            }
+        }
+        let b = items.len() as i64;
+        Observation {
+            bev: self.decode_bev(items),
+            nodes: Tensor::from_slice(&nodes).view([b, n as i64, f as i64]),
+            mask: Tensor::from_slice(&mask).view([b, n as i64]),
+        }
+    }
+
+    fn stored_bytes(&self, item: &CompressedObservation) -> usize {
+        item.bev.len() + item.nodes.len() * 4 + std::mem::size_of::<CompressedObservation>()
+    }
+
+    fn write(&self, item: &CompressedObservation, out: &mut dyn Write) -> io::Result<()> {
+        out.write_all(&(item.bev.len() as u32).to_le_bytes())?;
+        out.write_all(&item.bev)?;
+        out.write_all(&item.mask.to_le_bytes())?;
+        out.write_all(&(item.nodes.len() as u32).to_le_bytes())?;
+        item.nodes.iter().try_for_each(|v| out.write_all(&v.to_le_bytes()))
+    }
+
+    fn read(&self, input: &mut dyn Read) -> io::Result<CompressedObservation> {
+        let bev_len = read_u32(input)? as usize;
+        if bev_len > lz4_flex::block::get_maximum_output_size(self.packed_len()) {
+            return Err(io::Error::new(io::ErrorKind::InvalidData, format!("BEV record of {bev_len} bytes")));
+        }
+        let mut bev = vec![0u8; bev_len];
+        input.read_exact(&mut bev)?;
+        let mut word = [0u8; 8];
+        input.read_exact(&mut word)?;
+        let mask = u64::from_le_bytes(word);
+        let count = read_u32(input)? as usize;
+        if count != mask.count_ones() as usize * self.shape.features {
+            return Err(io::Error::new(io::ErrorKind::InvalidData, "node features do not match the node mask"));
+        }
+        let mut raw = vec![0u8; count * 4];
+        input.read_exact(&mut raw)?;
+        let nodes = raw.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let mut check = vec![0u8; self.packed_len()];
+        if lz4_flex::block::decompress_into(&bev, &mut check).ok() != Some(check.len()) {
+            return Err(io::Error::new(io::ErrorKind::InvalidData, "BEV record does not decompress"));
+        }
+        Ok(CompressedObservation { bev: bev.into_boxed_slice(), mask, nodes })
+    }
+}
+
+pub(crate) fn read_u32(input: &mut dyn Read) -> io::Result<u32> {
+    let mut b = [0u8; 4];
+    input.read_exact(&mut b)?;
+    Ok(u32::from_le_bytes(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shape() -> ObservationShape {
+        ObservationShape { channels: 3, height: 8, width: 16, nodes: 5, features: 3 }
+    }
+
+    fn sample(seed: u8) -> HostObservation {
+        let s = shape();
+        HostObservation {
+            bev: (0..s.pixels()).map(|i| ((i * 7 + seed as usize) % 5 == 0) as u8).collect(),
+            nodes: (0..s.nodes * s.features).map(|i| i as f32 * 0.5 + seed as f32).collect(),
+            mask: vec![true, false, true, true, false],
+        }
+    }
+
+    #[test]
+    fn decode_inverts_encode() {
+        let codec = BitplaneCodec::new(shape()).unwrap();
+        let (a, b) = (sample(1), sample(2));
+        let stored = [codec.encode(&a).unwrap(), codec.encode(&b).unwrap()];
+        let obs = codec.decode_batch(&[&stored[0], &stored[1]]);
+        for (i, host) in [a, b].iter().enumerate() {
+            let mut bev = vec![0u8; shape().pixels()];
+            let len = bev.len();
+            obs.bev.get(i as i64).flatten(0, -1).copy_data(&mut bev, len);
+            assert_eq!(bev, host.bev);
+            let mask: Vec<bool> = Vec::<bool>::try_from(obs.mask.get(i as i64)).unwrap();
+            assert_eq!(mask, host.mask);
+            let nodes = Vec::<f32>::try_from(obs.nodes.get(i as i64).flatten(0, -1)).unwrap();
+            for (k, real) in host.mask.iter().enumerate() {
+                let want: &[f32] = if *real { &host.nodes[k * 3..k * 3 + 3] } else { &[0.0; 3] };
+                assert_eq!(&nodes[k * 3..k * 3 + 3], want, "node {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn records_round_trip_and_garbage_is_rejected() {
+        let codec = BitplaneCodec::new(shape()).unwrap();
+        let stored = codec.encode(&sample(3)).unwrap();
+        let mut bytes = Vec::new();
+        codec.write(&stored, &mut bytes).unwrap();
+        assert_eq!(codec.read(&mut bytes.as_slice()).unwrap(), stored);
+        bytes[6] ^= 0xff;
+        bytes[7] ^= 0xff;
+        assert!(codec.read(&mut bytes.as_slice()).is_err() || codec.read(&mut bytes.as_slice()).unwrap() != stored);
+        assert!(codec.encode(&HostObservation { bev: vec![2; shape().pixels()], ..sample(0) }).is_err());
+    }
+}

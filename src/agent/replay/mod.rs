@@ -1,0 +1,253 @@
+//! Proportional prioritized experience replay (Schaul et al. 2016): P(i) = p_i^α / Σ p^α with
+//! p_i = |δ_i| + ε, new transitions at the largest priority seen, stratified sampling of a batch
+//! from the [`sum_tree`], importance weights w_i = (N·P(i))^−β / max w with β annealed to 1.
+//! Observations are stored through an [`ObservationCodec`]; a transition whose s′ is the next
+//! pushed transition's s (same `stream`) keeps a reference instead of a second copy.
+
+pub mod codec;
+mod persist;
+pub mod sum_tree;
+
+use crate::agent::{AgentError, Observation};
+pub use codec::{BitplaneCodec, CompressedObservation, HostObservation, ObservationCodec, ObservationShape};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use sum_tree::SumTree;
+use tch::Tensor;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayConfig {
+    /// Transitions kept (FIFO beyond that): 500K in the paper.
+    pub capacity: usize,
+    /// Priority exponent α (0 = uniform).
+    pub alpha: f64,
+    /// β at the first sample; annealed linearly to 1 over `beta_anneal_samples` sample calls.
+    pub beta0: f64,
+    pub beta_anneal_samples: u64,
+    /// ε added to |δ| so no transition becomes unsampleable.
+    pub epsilon: f64,
+}
+
+impl Default for ReplayConfig {
+    fn default() -> Self {
+        ReplayConfig { capacity: 500_000, alpha: 0.6, beta0: 0.4, beta_anneal_samples: 1_000_000, epsilon: 1e-6 }
+    }
+}
+
+impl ReplayConfig {
+    pub fn beta(&self, samples: u64) -> f64 {
+        let progress = (samples as f64 / self.beta_anneal_samples.max(1) as f64).min(1.0);
+        self.beta0 + (1.0 - self.beta0) * progress
+    }
+
+    fn validate(&self) -> Result<(), AgentError> {
+        let ok = self.capacity > 0
+            && (0.0..=1.0).contains(&self.alpha)
+            && (0.0..=1.0).contains(&self.beta0)
+            && self.epsilon > 0.0;
+        ok.then_some(()).ok_or_else(|| AgentError::Config(format!("replay: need capacity ≥ 1, α and β₀ in [0, 1], ε > 0: {self:?}")))
+    }
+}
+
+/// One environment step as handed to the replay.
+#[derive(Debug)]
+pub struct Transition<'a, I: ?Sized> {
+    pub obs: &'a I,
+    pub action: i64,
+    pub reward: f32,
+    pub next_obs: &'a I,
+    /// s′ is terminal (no bootstrap).
+    pub done: bool,
+}
+
+/// Where a transition's s′ lives.
+#[derive(Debug, Clone, PartialEq)]
+enum Next<S> {
+    Own(S),
+    /// The s of the slot holding push number `push`.
+    InSlot { slot: usize, push: u64 },
+}
+
+#[derive(Debug)]
+struct Slot<S> {
+    obs: S,
+    next: Next<S>,
+    action: i64,
+    reward: f32,
+    done: bool,
+    /// Global push counter of this transition (identifies the occupant of a reused slot).
+    push: u64,
+}
+
+/// A sampled batch, ready for the learner.
+#[derive(Debug)]
+pub struct SampledBatch {
+    /// Slots, for [`PrioritizedReplay::update_priorities`].
+    pub indices: Vec<usize>,
+    /// Importance weights `[B]`, max 1.
+    pub weights: Tensor,
+    pub obs: Observation,
+    pub actions: Tensor,
+    pub rewards: Tensor,
+    pub next_obs: Observation,
+    /// 1.0 where s′ is terminal, `[B]`.
+    pub dones: Tensor,
+}
+
+pub struct PrioritizedReplay<C: ObservationCodec> {
+    cfg: ReplayConfig,
+    codec: C,
+    tree: SumTree,
+    slots: Vec<Slot<C::Stored>>,
+    /// Largest p^α seen: the priority of new transitions.
+    max_priority: f64,
+    pushes: u64,
+    samples: u64,
+    /// Per stream, the slot and push number of its last transition (for s′ sharing).
+    last_of_stream: HashMap<u32, (usize, u64)>,
+}
+
+impl<C: ObservationCodec> PrioritizedReplay<C> {
+    pub fn new(cfg: ReplayConfig, codec: C) -> Result<Self, AgentError> {
+        cfg.validate()?;
+        Ok(PrioritizedReplay {
+            tree: SumTree::new(cfg.capacity),
+            slots: Vec::new(),
+            max_priority: 1.0,
+            pushes: 0,
+            samples: 0,
+            last_of_stream: HashMap::new(),
+            cfg,
+            codec,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    pub fn config(&self) -> &ReplayConfig {
+        &self.cfg
+    }
+
+    pub fn codec(&self) -> &C {
+        &self.codec
+    }
+
+    /// Sample calls so far (drives β).
+    pub fn samples_drawn(&self) -> u64 {
+        self.samples
+    }
+
+    /// Stores a transition from `stream` (one per environment/actor) at the largest priority.
+    pub fn push(&mut self, stream: u32, t: Transition<'_, C::Input>) -> Result<(), AgentError> {
+        let obs = self.codec.encode(t.obs)?;
+        let next = Next::Own(self.codec.encode(t.next_obs)?);
+        let slot = (self.pushes % self.cfg.capacity as u64) as usize;
+        self.share_previous_next(stream, slot, &obs);
+        let entry = Slot { obs, next, action: t.action, reward: t.reward, done: t.done, push: self.pushes };
+        if slot == self.slots.len() {
+            self.slots.push(entry);
+        } else {
+            self.slots[slot] = entry;
+        }
+        self.tree.set(slot, self.max_priority);
+        self.last_of_stream.insert(stream, (slot, self.pushes));
+        self.pushes += 1;
+        Ok(())
+    }
+
+    /// If the stream's previous transition ended in exactly this s, point its s′ here. Safe under
+    /// FIFO overwrite: the previous transition is older, so it is overwritten before this one.
+    fn share_previous_next(&mut self, stream: u32, new_slot: usize, obs: &C::Stored) {
+        let Some(&(prev, push)) = self.last_of_stream.get(&stream) else { return };
+        let pushes = self.pushes;
+        if let Some(p) = self.slots.get_mut(prev).filter(|p| p.push == push && prev != new_slot) {
+            if matches!(&p.next, Next::Own(next) if next == obs) {
+                p.next = Next::InSlot { slot: new_slot, push: pushes };
+            }
+        }
+    }
+
+    fn next_of<'a>(&'a self, slot: &'a Slot<C::Stored>) -> &'a C::Stored {
+        match &slot.next {
+            Next::Own(s) => s,
+            Next::InSlot { slot: j, push } => {
+                debug_assert_eq!(self.slots[*j].push, *push, "a shared s′ outlived its slot");
+                &self.slots[*j].obs
+            }
+        }
+    }
+
+    /// Draws `batch` transitions proportionally to priority with the caller's RNG.
+    pub fn sample<R: Rng>(&mut self, batch: usize, rng: &mut R) -> Result<SampledBatch, AgentError> {
+        if self.slots.len() < batch.max(1) {
+            return Err(AgentError::NotEnoughSamples { have: self.slots.len(), need: batch.max(1) });
+        }
+        let beta = self.cfg.beta(self.samples);
+        self.samples += 1;
+        let total = self.tree.total();
+        let segment = total / batch as f64;
+        let indices: Vec<usize> = (0..batch).map(|i| self.tree.find((i as f64 + rng.gen::<f64>()) * segment)).collect();
+        let n = self.slots.len() as f64;
+        let raw: Vec<f64> = indices.iter().map(|&i| (n * self.tree.get(i) / total).powf(-beta)).collect();
+        let max_w = raw.iter().cloned().fold(f64::MIN_POSITIVE, f64::max);
+        let weights: Vec<f32> = raw.iter().map(|w| (w / max_w) as f32).collect();
+        let chosen: Vec<&Slot<C::Stored>> = indices.iter().map(|&i| &self.slots[i]).collect();
+        let obs: Vec<&C::Stored> = chosen.iter().map(|s| &s.obs).collect();
+        let next: Vec<&C::Stored> = chosen.iter().map(|s| self.next_of(s)).collect();
+        Ok(SampledBatch {
+            weights: Tensor::from_slice(&weights),
+            obs: self.codec.decode_batch(&obs),
+            actions: Tensor::from_slice(&chosen.iter().map(|s| s.action).collect::<Vec<_>>()),
+            rewards: Tensor::from_slice(&chosen.iter().map(|s| s.reward).collect::<Vec<_>>()),
+            next_obs: self.codec.decode_batch(&next),
+            dones: Tensor::from_slice(&chosen.iter().map(|s| s.done as u8 as f32).collect::<Vec<_>>()),
+            indices,
+        })
+    }
+
+    /// Sets p_i = (|δ_i| + ε)^α for the sampled slots.
+    pub fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]) {
+        for (&i, &delta) in indices.iter().zip(td_errors) {
+            let p = ((delta.abs() as f64) + self.cfg.epsilon).powf(self.cfg.alpha);
+            let p = if p.is_finite() { p } else { self.max_priority };
+            self.max_priority = self.max_priority.max(p);
+            self.tree.set(i, p);
+        }
+    }
+
+    /// The sampling probability of a slot (tests, diagnostics).
+    pub fn probability(&self, slot: usize) -> f64 {
+        self.tree.get(slot) / self.tree.total()
+    }
+
+    /// Heap bytes of the stored transitions: observations via the codec, plus per-slot overhead.
+    pub fn memory_bytes(&self) -> usize {
+        let per_slot = std::mem::size_of::<Slot<C::Stored>>() + 2 * std::mem::size_of::<f64>();
+        self.slots
+            .iter()
+            .map(|s| {
+                let next = match &s.next {
+                    Next::Own(n) => self.codec.stored_bytes(n),
+                    Next::InSlot { .. } => 0,
+                };
+                per_slot + self.codec.stored_bytes(&s.obs) + next
+            })
+            .sum()
+    }
+
+    /// How many transitions reference the next one's s instead of their own s′.
+    pub fn shared_next_count(&self) -> usize {
+        self.slots.iter().filter(|s| matches!(s.next, Next::InSlot { .. })).count()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,162 @@
+//! Saving and loading the replay memory for resume. Layout (little-endian): magic, version, the
+//! config as JSON, counters, the largest priority, then per slot its push number, action,
+//! reward, done flag, priority, s (codec record) and s′ (codec record or a slot reference), then
+//! the per-stream last slots. Written to a temporary file and renamed into place.
+
+use super::codec::read_u32;
+use super::{Next, ObservationCodec, PrioritizedReplay, ReplayConfig, Slot};
+use crate::agent::AgentError;
+use std::collections::HashMap;
+use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"DQGATRPL";
+const VERSION: u32 = 1;
+
+fn u64_of(input: &mut dyn Read) -> io::Result<u64> {
+    let mut b = [0u8; 8];
+    input.read_exact(&mut b)?;
+    Ok(u64::from_le_bytes(b))
+}
+
+fn f64_of(input: &mut dyn Read) -> io::Result<f64> {
+    Ok(f64::from_bits(u64_of(input)?))
+}
+
+fn invalid(msg: impl Into<String>) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, msg.into())
+}
+
+impl<C: ObservationCodec> PrioritizedReplay<C> {
+    pub fn save(&self, path: &Path) -> Result<(), AgentError> {
+        let tmp = path.with_extension("tmp");
+        let write = || -> io::Result<()> {
+            let mut out = BufWriter::new(std::fs::File::create(&tmp)?);
+            self.write_to(&mut out)?;
+            out.into_inner().map_err(|e| e.into_error())?.sync_all()
+        };
+        write().map_err(|e| AgentError::io(format!("cannot write replay {}", tmp.display()), e))?;
+        std::fs::rename(&tmp, path).map_err(|e| AgentError::io(format!("cannot move replay into {}", path.display()), e))
+    }
+
+    fn write_to(&self, out: &mut dyn Write) -> io::Result<()> {
+        out.write_all(MAGIC)?;
+        out.write_all(&VERSION.to_le_bytes())?;
+        let cfg = serde_json::to_vec(&self.cfg).map_err(io::Error::other)?;
+        out.write_all(&(cfg.len() as u32).to_le_bytes())?;
+        out.write_all(&cfg)?;
+        for v in [self.pushes, self.samples, self.slots.len() as u64] {
+            out.write_all(&v.to_le_bytes())?;
+        }
+        out.write_all(&self.max_priority.to_bits().to_le_bytes())?;
+        for (i, s) in self.slots.iter().enumerate() {
+            out.write_all(&s.push.to_le_bytes())?;
+            out.write_all(&s.action.to_le_bytes())?;
+            out.write_all(&s.reward.to_le_bytes())?;
+            out.write_all(&[s.done as u8])?;
+            out.write_all(&self.tree.get(i).to_bits().to_le_bytes())?;
+            self.codec.write(&s.obs, out)?;
+            match &s.next {
+                Next::Own(n) => {
+                    out.write_all(&[0])?;
+                    self.codec.write(n, out)?;
+                }
+                Next::InSlot { slot, push } => {
+                    out.write_all(&[1])?;
+                    out.write_all(&(*slot as u64).to_le_bytes())?;
+                    out.write_all(&push.to_le_bytes())?;
+                }
+            }
+        }
+        out.write_all(&(self.last_of_stream.len() as u64).to_le_bytes())?;
+        let mut streams: Vec<_> = self.last_of_stream.iter().collect();
+        streams.sort();
+        for (stream, (slot, push)) in streams {
+            out.write_all(&stream.to_le_bytes())?;
+            out.write_all(&(*slot as u64).to_le_bytes())?;
+            out.write_all(&push.to_le_bytes())?;
+        }
+        out.write_all(MAGIC)
+    }
+
+    /// Loads a replay saved by [`save`](Self::save), with `codec` for its observations.
+    pub fn load(path: &Path, codec: C) -> Result<Self, AgentError> {
+        let corrupt = |reason: String| AgentError::CorruptReplay { path: path.display().to_string(), reason };
+        let file = std::fs::File::open(path).map_err(|e| AgentError::io(format!("cannot open replay {}", path.display()), e))?;
+        let mut input = BufReader::new(file);
+        let (cfg, counters) = read_header(&mut input).map_err(|e| corrupt(e.to_string()))?;
+        let mut replay = PrioritizedReplay::new(cfg, codec).map_err(|e| corrupt(e.to_string()))?;
+        replay.read_body(&mut input, counters).map_err(|e| corrupt(e.to_string()))?;
+        Ok(replay)
+    }
+
+    fn read_body(&mut self, input: &mut dyn Read, [pushes, samples, len]: [u64; 3]) -> io::Result<()> {
+        if len as usize > self.cfg.capacity || len > pushes {
+            return Err(invalid(format!("{len} slots for capacity {} after {pushes} pushes", self.cfg.capacity)));
+        }
+        (self.pushes, self.samples) = (pushes, samples);
+        self.max_priority = f64_of(input)?;
+        for i in 0..len as usize {
+            let (push, action) = (u64_of(input)?, u64_of(input)? as i64);
+            let mut b = [0u8; 5];
+            input.read_exact(&mut b)?;
+            let reward = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            let priority = f64_of(input)?;
+            if !(priority.is_finite() && priority >= 0.0) {
+                return Err(invalid(format!("slot {i} has priority {priority}")));
+            }
+            let obs = self.codec.read(input)?;
+            let next = self.read_next(input, len)?;
+            self.slots.push(Slot { obs, next, action, reward, done: b[4] != 0, push });
+            self.tree.set(i, priority);
+        }
+        self.last_of_stream = read_streams(input)?;
+        let mut end = [0u8; 8];
+        input.read_exact(&mut end)?;
+        (&end == MAGIC).then_some(()).ok_or_else(|| invalid("trailer missing: the file is truncated or corrupt"))
+    }
+
+    fn read_next(&self, input: &mut dyn Read, len: u64) -> io::Result<Next<C::Stored>> {
+        let mut tag = [0u8; 1];
+        input.read_exact(&mut tag)?;
+        match tag[0] {
+            0 => Ok(Next::Own(self.codec.read(input)?)),
+            1 => {
+                let (slot, push) = (u64_of(input)?, u64_of(input)?);
+                if slot >= len {
+                    return Err(invalid(format!("s′ reference to slot {slot} of {len}")));
+                }
+                Ok(Next::InSlot { slot: slot as usize, push })
+            }
+            t => Err(invalid(format!("unknown s′ tag {t}"))),
+        }
+    }
+}
+
+fn read_header(input: &mut dyn Read) -> io::Result<(ReplayConfig, [u64; 3])> {
+    let mut magic = [0u8; 8];
+    input.read_exact(&mut magic)?;
+    if &magic != MAGIC {
+        return Err(invalid("not a dqgat replay file"));
+    }
+    let version = read_u32(input)?;
+    if version != VERSION {
+        return Err(invalid(format!("replay format version {version}, this build reads {VERSION}")));
+    }
+    let cfg_len = read_u32(input)? as usize;
+    if cfg_len > 1 << 20 {
+        return Err(invalid("config record too large"));
+    }
+    let mut cfg = vec![0u8; cfg_len];
+    input.read_exact(&mut cfg)?;
+    let cfg: ReplayConfig = serde_json::from_slice(&cfg).map_err(|e| invalid(format!("config: {e}")))?;
+    Ok((cfg, [u64_of(input)?, u64_of(input)?, u64_of(input)?]))
+}
+
+fn read_streams(input: &mut dyn Read) -> io::Result<HashMap<u32, (usize, u64)>> {
+    let count = u64_of(input)?;
+    if count > 1 << 20 {
+        return Err(invalid("stream table too large"));
+    }
+    (0..count).map(|_| Ok((read_u32(input)?, (u64_of(input)? as usize, u64_of(input)?)))).collect()
+}

@@ -1,0 +1,192 @@
+//! `dqgat bench infer`: forward passes per second of the paper-sized and CPU-sized DQ-GAT in
+//! evaluation mode, at several batch sizes, under the execution options that matter on a CPU:
+//! autograd on or off (`tch::no_grad`), NCHW or channels-last tensors, fp32 or bf16 (oneDNN runs
+//! bf16 convolutions on AMX/AVX-512-BF16 where the CPU has them). Inputs are synthetic scenes.
+
+use super::synthetic::{self, Episode};
+use super::BenchError;
+use crate::agent::nets::bev_encoder::{channels_last, convert_to_channels_last};
+use crate::agent::nets::flops::forward_macs;
+use crate::agent::nets::{parameter_count, Mode, Observation, QNet, QNetConfig, Variant};
+use crate::agent::replay::ObservationCodec;
+use serde::Serialize;
+use std::time::Instant;
+use tch::{nn, Device, Kind};
+
+/// How a forward pass is executed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Execution {
+    /// fp32, NCHW, autograd recording (what a naive caller gets).
+    Autograd,
+    /// fp32, NCHW, inside `tch::no_grad`.
+    NoGrad,
+    /// fp32, channels-last weights and input, `no_grad`.
+    ChannelsLast,
+    /// bf16 weights and input, channels-last, `no_grad`.
+    Bf16ChannelsLast,
+}
+
+impl Execution {
+    pub const ALL: [Execution; 4] = [Execution::Autograd, Execution::NoGrad, Execution::ChannelsLast, Execution::Bf16ChannelsLast];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Execution::Autograd => "fp32 NCHW, autograd on",
+            Execution::NoGrad => "fp32 NCHW, no_grad",
+            Execution::ChannelsLast => "fp32 channels-last, no_grad",
+            Execution::Bf16ChannelsLast => "bf16 channels-last, no_grad",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct InferBench {
+    pub batches: Vec<i64>,
+    pub threads: i32,
+    /// Seconds measured per (network, execution, batch) cell.
+    pub seconds: f64,
+    pub executions: Vec<Execution>,
+    /// Which of "paper" and "cpu" to measure.
+    pub nets: Vec<String>,
+}
+
+impl Default for InferBench {
+    fn default() -> Self {
+        InferBench { batches: vec![1, 8, 32], threads: 2, seconds: 3.0, executions: Execution::ALL.to_vec(), nets: vec!["paper".into(), "cpu".into()] }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct InferRow {
+    pub net: &'static str,
+    pub execution: Execution,
+    pub batch: i64,
+    pub calls_per_s: f64,
+    pub samples_per_s: f64,
+    /// Largest |ΔQ| against fp32 NCHW on the same input (precision check for bf16).
+    pub max_q_error: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct NetSummary {
+    pub net: &'static str,
+    pub parameters: i64,
+    pub gflops_per_sample: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct InferReport {
+    pub threads: i32,
+    pub nets: Vec<NetSummary>,
+    pub rows: Vec<InferRow>,
+}
+
+/// The two sizes every agent benchmark measures.
+pub fn bench_nets() -> [(&'static str, QNetConfig); 2] {
+    [("paper", QNetConfig::paper(Variant::DqGat)), ("cpu", QNetConfig::cpu(Variant::DqGat))]
+}
+
+/// `batch` synthetic observations (32 node slots, a 3-plane BEV of `cfg`'s size) as float tensors.
+pub fn synthetic_batch(cfg: &QNetConfig, batch: i64, seed: u64) -> Observation {
+    let codec = synthetic::codec_for(cfg).expect("the synthetic shape is valid");
+    let frame = |i: i64| synthetic::frame_for(cfg, &mut Episode::new(seed + i as u64));
+    let stored: Vec<_> = (0..batch).map(|i| codec.encode(&frame(i)).expect("valid")).collect();
+    let obs = codec.decode_batch(&stored.iter().collect::<Vec<_>>());
+    Observation { bev: obs.bev.to_kind(Kind::Float), ..obs }
+}
+
+fn prepared(obs: &Observation, execution: Execution) -> Observation {
+    match execution {
+        Execution::Autograd | Execution::NoGrad => obs.to_device(Device::Cpu),
+        Execution::ChannelsLast => Observation { bev: channels_last(&obs.bev), ..obs.to_device(Device::Cpu) },
+        Execution::Bf16ChannelsLast => Observation {
+            bev: channels_last(&obs.bev.to_kind(Kind::BFloat16)),
+            nodes: obs.nodes.to_kind(Kind::BFloat16),
+            mask: obs.mask.shallow_clone(),
+        },
+    }
+}
+
+/// Calls per second of `f`: the inverse of the median call time (robust to the other processes
+/// that share this VM's two cores), after two warm-up calls, over about `seconds` and ≥ 5 calls.
+fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
+    f();
+    f();
+    let start = Instant::now();
+    let mut times = Vec::new();
+    while times.len() < 5 || start.elapsed().as_secs_f64() < seconds {
+        let t = Instant::now();
+        f();
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    1.0 / times[times.len() / 2]
+}
+
+impl InferBench {
+    pub fn run(&self) -> Result<InferReport, BenchError> {
+        tch::set_num_threads(self.threads);
+        let mut report = InferReport { threads: self.threads, nets: Vec::new(), rows: Vec::new() };
+        for (name, cfg) in bench_nets().into_iter().filter(|(n, _)| self.nets.iter().any(|m| m == n)) {
+            tch::manual_seed(0);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let net = QNet::new(&vs.root(), &cfg)?;
+            let gflops = 2.0 * forward_macs(&cfg, cfg.max_nodes).total() / 1e9;
+            report.nets.push(NetSummary { net: name, parameters: parameter_count(&vs), gflops_per_sample: gflops });
+            for &batch in &self.batches {
+                self.measure(name, &cfg, &vs, &net, batch, &mut report.rows)?;
+            }
+        }
+        Ok(report)
+    }
+
+    /// Every execution at one batch size; each gets a fresh copy of the weights in its layout.
+    fn measure(&self, name: &'static str, cfg: &QNetConfig, base: &nn::VarStore, _net: &QNet, batch: i64, rows: &mut Vec<InferRow>) -> Result<(), BenchError> {
+        let obs = synthetic_batch(cfg, batch, 1000);
+        let reference = tch::no_grad(|| _net.q_values(&obs, Mode::EVAL))?;
+        for &execution in &self.executions {
+            let mut vs = nn::VarStore::new(Device::Cpu);
+            let net = QNet::new(&vs.root(), cfg)?;
+            vs.copy(base).map_err(crate::agent::AgentError::from)?;
+            if execution == Execution::Bf16ChannelsLast {
+                vs.bfloat16();
+            }
+            if matches!(execution, Execution::ChannelsLast | Execution::Bf16ChannelsLast) {
+                convert_to_channels_last(&vs);
+            }
+            let input = prepared(&obs, execution);
+            let forward = || net.q_values(&input, Mode::EVAL).map(|q| q.to_kind(Kind::Float));
+            let q = tch::no_grad(forward)?;
+            let max_q_error = (q - &reference).abs().max().double_value(&[]);
+            let calls_per_s = if execution == Execution::Autograd {
+                rate(self.seconds, || drop(forward()))
+            } else {
+                rate(self.seconds, || drop(tch::no_grad(forward)))
+            };
+            rows.push(InferRow { net: name, execution, batch, calls_per_s, samples_per_s: calls_per_s * batch as f64, max_q_error });
+        }
+        Ok(())
+    }
+}
+
+impl InferReport {
+    pub fn markdown(&self) -> String {
+        let mut s = format!("torch threads: {}\n\n| net | parameters | GFLOP/sample (32 nodes) |\n|---|---:|---:|\n", self.threads);
+        for n in &self.nets {
+            s += &format!("| {} | {} | {:.3} |\n", n.net, n.parameters, n.gflops_per_sample);
+        }
+        s += "\n| net | execution | batch | forwards/s | samples/s | max abs ΔQ vs fp32 |\n|---|---|---:|---:|---:|---:|\n";
+        for r in &self.rows {
+            s += &format!(
+                "| {} | {} | {} | {:.1} | {:.1} | {:.1e} |\n",
+                r.net,
+                r.execution.label(),
+                r.batch,
+                r.calls_per_s,
+                r.samples_per_s,
+                r.max_q_error
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,219 @@
+//! `dqgat bench learner`: gradient steps per second of the D3QN learner at batch 128 for the
+//! paper-sized and CPU-sized DQ-GAT (prioritized sampling, double-DQN targets, backward pass,
+//! clipping, Adam, priority update: one `train_step`), and the replay memory's figures —
+//! bytes per transition and the time to sample and decode a batch of 128 on one core.
+
+use super::infer::bench_nets;
+use super::synthetic::{self, Episode};
+use super::BenchError;
+use crate::agent::d3qn::{D3qn, D3qnConfig};
+use crate::agent::nets::QNetConfig;
+use crate::agent::replay::{BitplaneCodec, PrioritizedReplay, ReplayConfig, Transition};
+use rand::SeedableRng;
+use serde::Serialize;
+use std::time::Instant;
+use tch::Device;
+
+#[derive(Debug, Clone)]
+pub struct LearnerBench {
+    pub batch: usize,
+    pub threads: i32,
+    /// Measured gradient steps per network (after one warm-up step).
+    pub paper_steps: usize,
+    pub cpu_steps: usize,
+    /// Transitions the replay-memory measurement stores.
+    pub replay_transitions: usize,
+    /// Steps per synthetic episode (consecutive steps share s′).
+    pub episode_steps: usize,
+}
+
+impl Default for LearnerBench {
+    fn default() -> Self {
+        LearnerBench { batch: 128, threads: 2, paper_steps: 2, cpu_steps: 20, replay_transitions: 20_000, episode_steps: 100 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LearnerRow {
+    pub net: &'static str,
+    pub target_shares_bev_encoder: bool,
+    pub steps: usize,
+    pub seconds_per_step: f64,
+    /// Of which: sampling and decoding the batch.
+    pub sample_seconds: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplayFigures {
+    pub net: &'static str,
+    pub bev: String,
+    pub transitions: usize,
+    pub bytes_per_transition: f64,
+    /// Resident-memory growth while filling, per transition (allocator overhead included).
+    pub rss_bytes_per_transition: f64,
+    pub shared_next_fraction: f64,
+    pub encode_us_per_transition: f64,
+    pub sample_ms_mean: f64,
+    pub sample_ms_p95: f64,
+    /// bytes_per_transition × 500K.
+    pub projected_gib_at_500k: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LearnerReport {
+    pub threads: i32,
+    pub batch: usize,
+    pub rows: Vec<LearnerRow>,
+    pub replay: Vec<ReplayFigures>,
+}
+
+/// A replay of `count` synthetic transitions at `net`'s BEV size in episodes of `episode_steps`.
+pub fn filled_replay(
+    net: &QNetConfig,
+    count: usize,
+    episode_steps: usize,
+    capacity: usize,
+) -> Result<PrioritizedReplay<BitplaneCodec>, BenchError> {
+    let mut replay = PrioritizedReplay::new(ReplayConfig { capacity, ..ReplayConfig::default() }, synthetic::codec_for(net)?)?;
+    let mut pushed = 0;
+    for episode in 0.. {
+        let mut scene = Episode::new(episode as u64);
+        let mut obs = synthetic::frame_for(net, &mut scene);
+        for t in 0..episode_steps {
+            if pushed == count {
+                return Ok(replay);
+            }
+            let next = synthetic::frame_for(net, &mut scene);
+            let done = t + 1 == episode_steps;
+            replay.push(episode, Transition { obs: &obs, action: (t % 5) as i64, reward: 0.5, next_obs: &next, done })?;
+            obs = next;
+            pushed += 1;
+        }
+    }
+    unreachable!("the loop returns once `count` transitions are pushed")
+}
+
+fn resident_bytes() -> f64 {
+    let statm = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
+    let pages: f64 = statm.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0.0);
+    pages * 4096.0
+}
+
+impl LearnerBench {
+    pub fn run(&self) -> Result<LearnerReport, BenchError> {
+        tch::set_num_threads(self.threads);
+        // Replay figures first, so that resident-memory growth is not hidden by freed tensors.
+        let replay = bench_nets().iter().map(|(name, net)| self.replay_figures(name, net)).collect::<Result<_, _>>()?;
+        let mut rows = Vec::new();
+        for (name, net) in bench_nets() {
+            let steps = if name == "paper" { self.paper_steps } else { self.cpu_steps };
+            if steps == 0 {
+                continue; // e.g. --paper-steps 0 skips the paper-sized net
+            }
+            let mut memory = filled_replay(&net, 4 * self.batch, 32, 4 * self.batch)?;
+            for shares in [true, false] {
+                rows.push(self.measure(name, &net, shares, steps, &mut memory)?);
+            }
+        }
+        Ok(LearnerReport { threads: self.threads, batch: self.batch, rows, replay })
+    }
+
+    fn measure(
+        &self,
+        name: &'static str,
+        net: &QNetConfig,
+        shares: bool,
+        steps: usize,
+        replay: &mut PrioritizedReplay<BitplaneCodec>,
+    ) -> Result<LearnerRow, BenchError> {
+        let cfg = D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, ..D3qnConfig::default() };
+        let mut learner = D3qn::new(net, cfg, Device::Cpu)?;
+        learner.train_step(replay)?; // warm-up: allocations, oneDNN kernel selection
+        let start = Instant::now();
+        for _ in 0..steps {
+            learner.train_step(replay)?;
+        }
+        let seconds_per_step = start.elapsed().as_secs_f64() / steps.max(1) as f64;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let start = Instant::now();
+        for _ in 0..5 {
+            drop(replay.sample(self.batch, &mut rng)?);
+        }
+        let sample_seconds = start.elapsed().as_secs_f64() / 5.0;
+        Ok(LearnerRow { net: name, target_shares_bev_encoder: shares, steps, seconds_per_step, sample_seconds })
+    }
+
+    /// Fills a replay with consecutive synthetic steps and times batch sampling on one thread.
+    fn replay_figures(&self, name: &'static str, net: &QNetConfig) -> Result<ReplayFigures, BenchError> {
+        let n = self.replay_transitions.max(self.batch);
+        let rss_before = resident_bytes();
+        let start = Instant::now();
+        let mut replay = filled_replay(net, n, self.episode_steps, n)?;
+        let encode_us_per_transition = start.elapsed().as_secs_f64() * 1e6 / n as f64;
+        let rss_after = resident_bytes();
+        tch::set_num_threads(1);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut times: Vec<f64> = (0..50)
+            .map(|_| {
+                let t = Instant::now();
+                let batch = replay.sample(self.batch, &mut rng);
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                batch.map(|_| ms)
+            })
+            .collect::<Result<_, _>>()?;
+        tch::set_num_threads(self.threads);
+        times.sort_by(f64::total_cmp);
+        let bytes_per_transition = replay.memory_bytes() as f64 / n as f64;
+        Ok(ReplayFigures {
+            net: name,
+            bev: format!("{}×{}×{}", 3, net.bev_spec.height, net.bev_spec.width),
+            transitions: n,
+            bytes_per_transition,
+            rss_bytes_per_transition: (rss_after - rss_before) / n as f64,
+            shared_next_fraction: replay.shared_next_count() as f64 / n as f64,
+            encode_us_per_transition,
+            sample_ms_mean: times.iter().sum::<f64>() / times.len() as f64,
+            sample_ms_p95: times[times.len() * 95 / 100],
+            projected_gib_at_500k: bytes_per_transition * 500_000.0 / (1u64 << 30) as f64,
+        })
+    }
+}
+
+impl LearnerReport {
+    pub fn markdown(&self) -> String {
+        let mut s = format!(
+            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | steps timed | s/step | steps/s | of which sampling, ms |\n|---|---|---:|---:|---:|---:|\n",
+            self.threads, self.batch
+        );
+        for r in &self.rows {
+            s += &format!(
+                "| {} | {} | {} | {:.3} | {:.2} | {:.1} |\n",
+                r.net,
+                if r.target_shares_bev_encoder { "yes (paper)" } else { "no" },
+                r.steps,
+                r.seconds_per_step,
+                1.0 / r.seconds_per_step,
+                r.sample_seconds * 1e3
+            );
+        }
+        s += "\nreplay memory (synthetic episodes, bit-plane + lz4 codec, s′ shared within episodes; sampling on 1 thread):\n\n\
+              | net | BEV | transitions | bytes/transition | RSS growth/transition | s′ shared | encode µs/transition | sample 128 mean ms | p95 ms | projected at 500K |\n\
+              |---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        for m in &self.replay {
+            s += &format!(
+                "| {} | {} | {} | {:.0} | {:.0} | {:.0} % | {:.0} | {:.2} | {:.2} | {:.2} GiB |\n",
+                m.net,
+                m.bev,
+                m.transitions,
+                m.bytes_per_transition,
+                m.rss_bytes_per_transition,
+                m.shared_next_fraction * 100.0,
+                m.encode_us_per_transition,
+                m.sample_ms_mean,
+                m.sample_ms_p95,
+                m.projected_gib_at_500k
+            );
+        }
+        s
+    }
+}

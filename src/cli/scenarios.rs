@@ -1,0 +1,199 @@
+//! `dqgat scenarios`, `dqgat traffic`, `dqgat nets build|draw`: the scenario catalog on the command line.
+
+use anyhow::{bail, Result};
+use dqgat::scenario::build::{build_all, NetStatus};
+use dqgat::scenario::draw::draw_scenario;
+use dqgat::scenario::measure::{measure, TrafficReport, TrafficRun};
+use dqgat::scenario::{Catalog, Density, SumoOptions};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+pub fn catalog(dir: Option<PathBuf>) -> Result<Catalog> {
+    let dir = dir.unwrap_or_else(dqgat::scenario::default_catalog_dir);
+    Ok(Catalog::load(&dir)?)
+}
+
+#[derive(Serialize)]
+struct ScenarioRow<'a> {
+    name: &'a str,
+    display: &'a str,
+    set: String,
+    description: &'a str,
+    ego_route: &'a [String],
+    ego_route_length_m: f64,
+    time_limit_s: f64,
+    warmup_s: f64,
+    densities: Vec<DensityRow>,
+    net: String,
+    traffic: String,
+}
+
+#[derive(Serialize)]
+struct DensityRow {
+    density: Density,
+    /// Stated demand per approach lane, vehicles/hour (approach name → value).
+    vph_per_lane: Vec<(String, f64)>,
+}
+
+pub fn list(dir: Option<PathBuf>, json: bool) -> Result<()> {
+    let cat = catalog(dir)?;
+    let rows: Vec<ScenarioRow> = cat
+        .scenarios
+        .iter()
+        .map(|s| ScenarioRow {
+            name: &s.name,
+            display: &s.display,
+            set: s.set.to_string(),
+            description: &s.description,
+            ego_route: &s.ego.route,
+            ego_route_length_m: s.ego.route_length_m,
+            time_limit_s: s.time_limit_s,
+            warmup_s: s.warmup_s,
+            densities: s
+                .densities()
+                .iter()
+                .map(|&d| DensityRow {
+                    density: d,
+                    vph_per_lane: s.traffic.approaches.iter().map(|a| (a.name.clone(), a.vph_per_lane[&d])).collect(),
+                })
+                .collect(),
+            net: s.net_file.display().to_string(),
+            traffic: s.traffic.file.display().to_string(),
+        })
+        .collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!("{} scenarios in {}", rows.len(), cat.dir.display());
+    println!("{:<11} {:<11} {:<7} {:>8}  {:<34} description", "name", "display", "set", "route m", "vehicles/h per approach lane");
+    for r in &rows {
+        let dens: Vec<String> = r
+            .densities
+            .iter()
+            .map(|d| {
+                let (lo, hi) = d.vph_per_lane.iter().fold((f64::MAX, 0.0f64), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
+                format!("{} {lo:.0}-{hi:.0}", d.density)
+            })
+            .collect();
+        println!("{:<11} {:<11} {:<7} {:>8.1}  {:<34} {}", r.name, r.display, r.set, r.ego_route_length_m, dens.join(", "), r.description);
+    }
+    Ok(())
+}
+
+pub struct TrafficArgs {
+    pub scenario: String,
+    pub density: Density,
+    pub seed: u64,
+    pub seeds: u64,
+    pub duration: f64,
+    pub warmup: Option<f64>,
+    pub json: bool,
+    pub export: Option<PathBuf>,
+}
+
+pub fn traffic(dir: Option<PathBuf>, a: TrafficArgs) -> Result<()> {
+    if !(a.duration > 0.0) || a.seeds == 0 || a.warmup.is_some_and(|w| !(w >= 0.0)) {
+        bail!("--duration must be > 0, --seeds >= 1 and --warmup >= 0");
+    }
+    let cat = catalog(dir)?;
+    let scenario = cat.get(&a.scenario)?;
+    if let Some(out) = &a.export {
+        let horizon_s = dqgat::scenario::measure::traffic_horizon_s(a.warmup.unwrap_or(scenario.warmup_s), a.duration);
+        let draw = dqgat::scenario::TrafficDraw { density: a.density, seed: a.seed, horizon_s };
+        let files = dqgat::scenario::EpisodeFiles::write(scenario, Some(draw))?;
+        let cfg = files.export(scenario, a.seed, &SumoOptions::default(), out)?;
+        println!("wrote {}; watch it with: sumo-gui -c {}", cfg.display(), cfg.display());
+        return Ok(());
+    }
+    let rt = super::runtime()?;
+    let mut reports = Vec::new();
+    for seed in a.seed..a.seed + a.seeds {
+        let run = TrafficRun { density: a.density, seed, duration_s: a.duration, warmup_s: a.warmup, options: SumoOptions::default() };
+        let r = rt.block_on(measure(scenario, &run))?;
+        if !a.json {
+            print_report(&r);
+        }
+        reports.push(r);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    } else if reports.len() > 1 {
+        print_mean(&reports);
+    }
+    Ok(())
+}
+
+fn print_report(r: &TrafficReport) {
+    println!(
+        "{} {} seed {}: {:.0} s measured after {:.0} s warm-up ({:.1} s wall)",
+        r.scenario, r.density, r.seed, r.measured_s, r.warmup_s, r.wall_s
+    );
+    println!("  {:<10} {:<7} {:>5} {:>11} {:>12} {:>8} {:>12}", "approach", "edge", "lanes", "stated v/h", "measured v/h", "ratio", "waiting end");
+    for f in &r.approaches {
+        let ratio = if f.stated_vph > 0.0 { f.measured_vph / f.stated_vph } else { f64::NAN };
+        println!(
+            "  {:<10} {:<7} {:>5} {:>11.0} {:>12.0} {:>8.2} {:>12}",
+            f.name, f.edge, f.lanes, f.stated_vph, f.measured_vph, ratio, f.waiting_at_end
+        );
+    }
+    let total: usize = r.vehicle_types.values().sum();
+    let mix: Vec<String> =
+        r.vehicle_types.iter().map(|(t, n)| format!("{t} {:.0}%", 100.0 * *n as f64 / total.max(1) as f64)).collect();
+    println!("  mean speed {:.1} km/h, vehicles seen {}, max at once {}", r.mean_speed_kmh, r.vehicles_seen, r.max_vehicles);
+    println!("  types: {}", mix.join(", "));
+    println!("  teleports {}, vehicles in collisions {}", r.teleports, r.colliding_vehicles);
+}
+
+fn print_mean(reports: &[TrafficReport]) {
+    let n = reports.len() as f64;
+    println!("mean over {} seeds ({}..{}):", reports.len(), reports[0].seed, reports[reports.len() - 1].seed);
+    println!("  {:<10} {:>11} {:>12} {:>8}", "approach", "stated v/h", "measured v/h", "ratio");
+    for (i, f) in reports[0].approaches.iter().enumerate() {
+        let m = reports.iter().map(|r| r.approaches[i].measured_vph).sum::<f64>() / n;
+        println!("  {:<10} {:>11.0} {:>12.0} {:>8.2}", f.name, f.stated_vph, m, m / f.stated_vph);
+    }
+    let speed = reports.iter().map(|r| r.mean_speed_kmh).sum::<f64>() / n;
+    let teleports: usize = reports.iter().map(|r| r.teleports).sum();
+    let colliding: usize = reports.iter().map(|r| r.colliding_vehicles).sum();
+    println!("  mean speed {speed:.1} km/h; teleports {teleports}, vehicles in collisions {colliding} (all seeds)");
+}
+
+pub fn nets_build(dir: Option<PathBuf>, check: bool) -> Result<()> {
+    let dir = dir.unwrap_or_else(dqgat::scenario::default_catalog_dir);
+    let results = build_all(&dir, check)?;
+    let mut stale = Vec::new();
+    for r in &results {
+        let what = match r.status {
+            NetStatus::UpToDate => "up to date",
+            NetStatus::Rebuilt => "rebuilt",
+            NetStatus::Stale => "STALE",
+        };
+        println!("{:<11} {}", what, r.net.display());
+        if r.status == NetStatus::Stale {
+            stale.push(r.net.display().to_string());
+        }
+    }
+    if !stale.is_empty() {
+        return Err(dqgat::scenario::ScenarioError::Stale(format!(
+            "{} differs from what netconvert builds from its sources: run `dqgat nets build` and commit the result",
+            stale.join(", ")
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+pub fn nets_draw(dir: Option<PathBuf>, out: &Path, window: f64) -> Result<()> {
+    if !(window >= 0.0) {
+        bail!("--window must be >= 0 (0: the whole net)");
+    }
+    let cat = catalog(dir)?;
+    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
+    for s in &cat.scenarios {
+        let path = out.join(format!("{}.png", s.name));
+        draw_scenario(s, &path, (window > 0.0).then_some(window))?;
+        println!("{}", path.display());
+    }
+    Ok(())
+}

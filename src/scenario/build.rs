@@ -1,0 +1,139 @@
+//! `dqgat nets build [--check]`: regenerate every scenario net from its netconvert sources. Each
+//! folder's `*.netccfg` (a netconvert configuration: input files, options, output file) is the recipe;
+//! `--check` regenerates into a temporary file and fails if a committed net differs.
+
+use super::ScenarioError;
+use crate::traci::{default_sumo_home, find_sumo_tool};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NetStatus {
+    UpToDate,
+    /// Written (it was missing or differed).
+    Rebuilt,
+    /// `--check`: the committed net differs from what netconvert builds now.
+    Stale,
+}
+
+#[derive(Debug, Clone)]
+pub struct NetBuild {
+    pub config: PathBuf,
+    pub net: PathBuf,
+    pub status: NetStatus,
+}
+
+/// Every `*.netccfg` one level below `dir`, sorted.
+pub fn net_configs(dir: &Path) -> Result<Vec<PathBuf>, ScenarioError> {
+    let mut out = Vec::new();
+    for folder in std::fs::read_dir(dir).map_err(|e| ScenarioError::io(dir, e))?.flatten() {
+        let Ok(files) = std::fs::read_dir(folder.path()) else { continue };
+        out.extend(files.flatten().map(|f| f.path()).filter(|p| p.extension().is_some_and(|x| x == "netccfg")));
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Builds (or with `check`, verifies) every net of the catalog directory.
+pub fn build_all(dir: &Path, check: bool) -> Result<Vec<NetBuild>, ScenarioError> {
+    let configs = net_configs(dir)?;
+    if configs.is_empty() {
+        return Err(ScenarioError::Invalid { path: dir.to_path_buf(), message: "no */*.netccfg net recipes here".into() });
+    }
+    configs.iter().map(|c| build_one(c, check)).collect()
+}
+
+pub fn build_one(config: &Path, check: bool) -> Result<NetBuild, ScenarioError> {
+    let folder = config.parent().unwrap_or(Path::new("."));
+    let text = std::fs::read_to_string(config).map_err(|e| ScenarioError::io(config, e))?;
+    let output = output_file(&text).ok_or_else(|| ScenarioError::Invalid {
+        path: config.to_path_buf(),
+        message: "no <output-file value=\"…\"/>: say which .net.xml this recipe builds".into(),
+    })?;
+    let net = folder.join(&output);
+    let fresh_name = format!(".{output}.{}.tmp", std::process::id());
+    let fresh = folder.join(&fresh_name);
+    let run = run_netconvert(config, Path::new(&fresh_name));
+    let built = run.and_then(|()| std::fs::read_to_string(&fresh).map_err(|e| ScenarioError::io(&fresh, e)));
+    let built = match built {
+        Ok(b) => b,
+        Err(e) => {
+            let _ = std::fs::remove_file(&fresh);
+            return Err(e);
+        }
+    };
+    let committed = std::fs::read_to_string(&net).ok();
+    let same = committed.as_deref().map(without_header) == Some(without_header(&built));
+    let status = match (same, check) {
+        (true, _) => NetStatus::UpToDate,
+        (false, true) => NetStatus::Stale,
+        (false, false) => {
+            std::fs::rename(&fresh, &net).map_err(|e| ScenarioError::io(&net, e))?;
+            NetStatus::Rebuilt
+        }
+    };
+    let _ = std::fs::remove_file(&fresh);
+    Ok(NetBuild { config: config.to_path_buf(), net, status })
+}
+
+/// Runs netconvert in the recipe's folder (`out` is relative to it, like the recipe's own paths).
+fn run_netconvert(config: &Path, out: &Path) -> Result<(), ScenarioError> {
+    let binary = find_sumo_tool("netconvert")?;
+    let folder = config.parent().unwrap_or(Path::new("."));
+    let mut cmd = Command::new(&binary);
+    cmd.current_dir(folder).arg("-c").arg(config.file_name().unwrap_or_default()).arg("--output-file").arg(out);
+    // netconvert validates its inputs against the XSDs under SUMO_HOME; Debian does not set it.
+    if std::env::var_os("SUMO_HOME").is_none() {
+        if let Some(home) = default_sumo_home(&binary) {
+            cmd.env("SUMO_HOME", home);
+        }
+    }
+    let result = cmd.output().map_err(|e| ScenarioError::Netconvert {
+        path: config.to_path_buf(),
+        message: format!("cannot run {}: {e}", binary.display()),
+    })?;
+    if !result.status.success() {
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        let error = lines.iter().find(|l| l.starts_with("Error")).or(lines.last()).unwrap_or(&"no error output");
+        return Err(ScenarioError::Netconvert { path: config.to_path_buf(), message: error.to_string() });
+    }
+    Ok(())
+}
+
+/// The `value` of `<output-file …/>` in a netconvert configuration.
+fn output_file(config: &str) -> Option<String> {
+    let start = config.find("<output-file")?;
+    let rest = &config[start..];
+    let v = rest.find("value=\"")? + 7;
+    let end = rest[v..].find('"')?;
+    Some(rest[v..v + end].to_string())
+}
+
+/// netconvert starts its output with a comment holding the date and the options: not part of the net.
+fn without_header(net: &str) -> &str {
+    match (net.find("<!-- generated on"), net.find("-->")) {
+        (Some(a), Some(b)) if a < b => &net[b + 3..],
+        _ => net,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_file_is_read_from_the_recipe() {
+        let cfg = "<configuration><output>\n  <output-file value=\"x.net.xml\"/>\n</output></configuration>";
+        assert_eq!(output_file(cfg).as_deref(), Some("x.net.xml"));
+        assert_eq!(output_file("<configuration/>"), None);
+    }
+
+    #[test]
+    fn header_comment_with_date_is_ignored() {
+        let a = "<?xml?>\n<!-- generated on 2026-01-01 by netconvert\n<options/>\n-->\n<net/>";
+        let b = "<?xml?>\n<!-- generated on 2027-05-05 by netconvert\n<options/>\n-->\n<net/>";
+        assert_eq!(without_header(a), without_header(b));
+        assert_ne!(without_header(a), without_header("<?xml?>\n<!-- generated on x -->\n<net x=\"1\"/>"));
+    }
+}

@@ -1,0 +1,355 @@
+//! The scenario catalog: every folder of the catalog directory with a `scenario.toml` is a scenario
+//! named after the folder. A scenario file names its net and traffic file and describes the ego's
+//! task; everything is checked against the net when the catalog loads, so later layers never see an
+//! inconsistent scenario.
+
+use super::net::{Net, Point};
+use super::traffic::{check_route, Density, TrafficSpec};
+use super::ScenarioError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Which evaluation set a scenario belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScenarioSet {
+    Train,
+    Unseen,
+}
+
+impl std::fmt::Display for ScenarioSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ScenarioSet::Train => "train",
+            ScenarioSet::Unseen => "unseen",
+        })
+    }
+}
+
+/// The ego's vehicle type (a SUMO vType with id `ego`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EgoVehicle {
+    pub length_m: f64,
+    pub width_m: f64,
+    /// Gap kept to the leader when stopped, m.
+    pub min_gap_m: f64,
+    /// m/s².
+    pub accel: f64,
+    /// Comfortable deceleration, m/s².
+    pub decel: f64,
+    /// Physical braking limit, m/s².
+    pub emergency_decel: f64,
+    /// m/s.
+    pub max_speed: f64,
+}
+
+impl Default for EgoVehicle {
+    /// A mid-size passenger car, 4.6 × 1.9 m.
+    fn default() -> Self {
+        Self { length_m: 4.6, width_m: 1.9, min_gap_m: 2.0, accel: 3.0, decel: 5.0, emergency_decel: 9.0, max_speed: 16.7 }
+    }
+}
+
+impl EgoVehicle {
+    /// The SUMO vType element for the ego (driven by the controller, so no imperfection).
+    pub fn vtype_xml(&self) -> String {
+        format!(
+            "    <vType id=\"ego\" vClass=\"passenger\" length=\"{}\" width=\"{}\" minGap=\"{}\" accel=\"{}\" \
+             decel=\"{}\" emergencyDecel=\"{}\" maxSpeed=\"{}\" sigma=\"0\" speedFactor=\"1\" color=\"1,0,0\"/>\n",
+            self.length_m, self.width_m, self.min_gap_m, self.accel, self.decel, self.emergency_decel, self.max_speed
+        )
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EgoFile {
+    route: Vec<String>,
+    /// Where the ego appears: this far before the end of the first route edge (the stop line), m.
+    start_before_stop_line_m: f64,
+    /// Lane index on the first edge; default: SUMO's best lane for the route.
+    #[serde(default)]
+    start_lane: Option<u32>,
+    /// The goal: this far along the last route edge (past the last junction's exit), m.
+    goal_after_exit_m: f64,
+    #[serde(default)]
+    vehicle: EgoVehicle,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    display: String,
+    set: ScenarioSet,
+    description: String,
+    /// Net file, relative to the scenario file.
+    net: PathBuf,
+    /// Traffic file (routes/), relative to the scenario file.
+    traffic: PathBuf,
+    /// The junction the ego must negotiate (where it yields).
+    junction: String,
+    time_limit_s: f64,
+    warmup_s: f64,
+    ego: EgoFile,
+}
+
+/// The ego's task in a scenario, resolved against the net.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EgoTask {
+    pub route: Vec<String>,
+    pub start_lane: Option<u32>,
+    /// Departure position on the first edge, m from its start.
+    pub start_pos_m: f64,
+    pub start_before_stop_line_m: f64,
+    /// Goal position on the last edge, m from its start.
+    pub goal_pos_m: f64,
+    pub goal_after_exit_m: f64,
+    /// The goal point in network coordinates (on the last edge's first lane), m.
+    pub goal_xy: Point,
+    /// Distance from start to goal along the route, junction interiors included, m.
+    pub route_length_m: f64,
+    pub vehicle: EgoVehicle,
+}
+
+impl EgoTask {
+    /// Whether a front bumper at `pos` m along `edge` is at or past the goal.
+    pub fn reached_goal(&self, edge: &str, pos: f64) -> bool {
+        self.route.last().is_some_and(|last| last == edge) && pos >= self.goal_pos_m
+    }
+}
+
+/// A scenario: net, traffic and ego task, all checked.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub display: String,
+    pub set: ScenarioSet,
+    pub description: String,
+    pub file: PathBuf,
+    pub net_file: PathBuf,
+    pub net: Arc<Net>,
+    pub traffic: Arc<TrafficSpec>,
+    pub junction: String,
+    pub time_limit_s: f64,
+    pub warmup_s: f64,
+    pub ego: EgoTask,
+}
+
+impl Scenario {
+    pub fn densities(&self) -> &'static [Density] {
+        &Density::ALL
+    }
+}
+
+/// All scenarios of a catalog directory, sorted: training set first, then by name.
+#[derive(Debug, Clone)]
+pub struct Catalog {
+    pub dir: PathBuf,
+    pub scenarios: Vec<Scenario>,
+}
+
+impl Catalog {
+    pub fn load(dir: &Path) -> Result<Catalog, ScenarioError> {
+        let entries = std::fs::read_dir(dir).map_err(|e| ScenarioError::io(dir, e))?;
+        let mut folders: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("scenario.toml").is_file())
+            .collect();
+        folders.sort();
+        if folders.is_empty() {
+            return Err(ScenarioError::Invalid {
+                path: dir.to_path_buf(),
+                message: "no scenario folders (a folder with a scenario.toml) here; pass --catalog <sumo-nets dir>".into(),
+            });
+        }
+        let mut nets: BTreeMap<PathBuf, Arc<Net>> = BTreeMap::new();
+        let mut traffic: BTreeMap<PathBuf, Arc<TrafficSpec>> = BTreeMap::new();
+        let mut scenarios = Vec::new();
+        for folder in folders {
+            scenarios.push(load_scenario(&folder, &mut nets, &mut traffic)?);
+        }
+        scenarios.sort_by_key(|s| (s.set != ScenarioSet::Train, s.name.clone()));
+        Ok(Catalog { dir: dir.to_path_buf(), scenarios })
+    }
+
+    pub fn get(&self, name: &str) -> Result<&Scenario, ScenarioError> {
+        self.scenarios.iter().find(|s| s.name == name).ok_or_else(|| ScenarioError::Unknown {
+            name: name.to_string(),
+            known: self.names().join(", "),
+            dir: self.dir.clone(),
+        })
+    }
+
+    pub fn names(&self) -> Vec<&str> {
+        self.scenarios.iter().map(|s| s.name.as_str()).collect()
+    }
+}
+
+fn load_scenario(
+    folder: &Path,
+    nets: &mut BTreeMap<PathBuf, Arc<Net>>,
+    traffic: &mut BTreeMap<PathBuf, Arc<TrafficSpec>>,
+) -> Result<Scenario, ScenarioError> {
+    let file = folder.join("scenario.toml");
+    let text = std::fs::read_to_string(&file).map_err(|e| ScenarioError::io(&file, e))?;
+    let raw: ScenarioFile = toml::from_str(&text).map_err(|e| ScenarioError::toml(&file, e))?;
+    let invalid = |m: String| ScenarioError::Invalid { path: file.clone(), message: m };
+    let net_file = normalize(&folder.join(&raw.net));
+    let net = match nets.get(&net_file) {
+        Some(n) => n.clone(),
+        None => {
+            let n = Arc::new(Net::load(&net_file)?);
+            nets.insert(net_file.clone(), n.clone());
+            n
+        }
+    };
+    let traffic_file = normalize(&folder.join(&raw.traffic));
+    let spec = match traffic.get(&traffic_file) {
+        Some(t) => t.clone(),
+        None => {
+            let t = Arc::new(TrafficSpec::load(&traffic_file, &net)?);
+            traffic.insert(traffic_file.clone(), t.clone());
+            t
+        }
+    };
+    match net.junctions.get(&raw.junction) {
+        Some(j) if j.kind == "unregulated" => {
+            return Err(invalid(format!("junction `{}` is unregulated: SUMO does not detect collisions there", raw.junction)))
+        }
+        Some(_) => {}
+        None => return Err(invalid(format!("junction `{}` is not in {}", raw.junction, net_file.display()))),
+    }
+    if !(raw.time_limit_s > 0.0 && raw.warmup_s >= 0.0) {
+        return Err(invalid("time_limit_s must be positive and warmup_s not negative".into()));
+    }
+    let ego = resolve_ego(&raw.ego, &net, &raw.junction).map_err(invalid)?;
+    let name = folder.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    Ok(Scenario {
+        name,
+        display: raw.display,
+        set: raw.set,
+        description: raw.description,
+        file,
+        net_file,
+        net,
+        traffic: spec,
+        junction: raw.junction,
+        time_limit_s: raw.time_limit_s,
+        warmup_s: raw.warmup_s,
+        ego,
+    })
+}
+
+/// Minimum distance of the ego's start before the stop line, m (the issue's task definition).
+pub const MIN_START_BEFORE_STOP_LINE_M: f64 = 40.0;
+/// Minimum distance of the goal past the junction exit, m.
+pub const MIN_GOAL_AFTER_EXIT_M: f64 = 20.0;
+
+fn resolve_ego(raw: &EgoFile, net: &Net, junction: &str) -> Result<EgoTask, String> {
+    check_route(&raw.route, net).map_err(|m| format!("ego route: {m}"))?;
+    if raw.route.len() < 2 {
+        return Err("ego route must cross a junction (at least two edges)".into());
+    }
+    let first = &net.edges[&raw.route[0]];
+    let last = &net.edges[raw.route.last().unwrap()];
+    if first.to != junction {
+        return Err(format!("ego route starts on `{}`, which does not lead into junction `{junction}`", first.id));
+    }
+    let start_pos = first.length() - raw.start_before_stop_line_m;
+    if raw.start_before_stop_line_m < MIN_START_BEFORE_STOP_LINE_M || start_pos < raw.vehicle.length_m {
+        return Err(format!(
+            "start_before_stop_line_m = {} must be >= {MIN_START_BEFORE_STOP_LINE_M} and leave the ego on `{}` ({:.1} m long)",
+            raw.start_before_stop_line_m,
+            first.id,
+            first.length()
+        ));
+    }
+    if let Some(lane) = raw.start_lane {
+        if lane as usize >= first.lanes.len() {
+            return Err(format!("start_lane {lane} does not exist on `{}` ({} lanes)", first.id, first.lanes.len()));
+        }
+    }
+    if raw.goal_after_exit_m < MIN_GOAL_AFTER_EXIT_M || raw.goal_after_exit_m > last.length() {
+        return Err(format!(
+            "goal_after_exit_m = {} must be >= {MIN_GOAL_AFTER_EXIT_M} and within `{}` ({:.1} m long)",
+            raw.goal_after_exit_m,
+            last.id,
+            last.length()
+        ));
+    }
+    Ok(EgoTask {
+        route: raw.route.clone(),
+        start_lane: raw.start_lane,
+        start_pos_m: start_pos,
+        start_before_stop_line_m: raw.start_before_stop_line_m,
+        goal_pos_m: raw.goal_after_exit_m,
+        goal_after_exit_m: raw.goal_after_exit_m,
+        goal_xy: point_along(&last.lanes[0].shape, raw.goal_after_exit_m),
+        route_length_m: route_length(net, &raw.route, raw.start_before_stop_line_m, raw.goal_after_exit_m),
+        vehicle: raw.vehicle.clone(),
+    })
+}
+
+/// Start-to-goal distance: the rest of the first edge, the middle edges, the junction interiors
+/// (the internal lanes of the connections used) and the goal offset on the last edge.
+fn route_length(net: &Net, route: &[String], before_stop: f64, after_exit: f64) -> f64 {
+    let middle: f64 = route[1..route.len() - 1].iter().map(|e| net.edges[e].length()).sum();
+    let interiors: f64 = route
+        .windows(2)
+        .filter_map(|w| net.connections.iter().find(|c| c.from == w[0] && c.to == w[1] && !c.via.is_empty()))
+        .map(|c| net.interior_length(&c.via))
+        .sum();
+    before_stop + middle + interiors + after_exit
+}
+
+/// The point `s` metres along a polyline (clamped to its ends).
+pub fn point_along(shape: &[Point], s: f64) -> Point {
+    let mut left = s.max(0.0);
+    for w in shape.windows(2) {
+        let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
+        if left <= d && d > 0.0 {
+            let t = left / d;
+            return [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])];
+        }
+        left -= d;
+    }
+    shape.last().copied().unwrap_or([0.0, 0.0])
+}
+
+/// `a/b/../c` → `a/c` without touching the file system (paths in errors stay readable).
+fn normalize(p: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            std::path::Component::ParentDir if out.file_name().is_some() => {
+                out.pop();
+            }
+            std::path::Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn point_along_interpolates_and_clamps() {
+        let shape = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]];
+        assert_eq!(point_along(&shape, 5.0), [5.0, 0.0]);
+        assert_eq!(point_along(&shape, 15.0), [10.0, 5.0]);
+        assert_eq!(point_along(&shape, 99.0), [10.0, 10.0]);
+        assert_eq!(point_along(&shape, -1.0), [0.0, 0.0]);
+    }
+
+    #[test]
+    fn normalize_removes_parent_components() {
+        assert_eq!(normalize(Path::new("/a/b/../../routes/x.toml")), PathBuf::from("/routes/x.toml"));
+        assert_eq!(normalize(Path::new("a/./b/../c")), PathBuf::from("a/c"));
+    }
+}

@@ -1,0 +1,160 @@
+//! A plain top-down drawing of a scenario's net (PNG): lanes and junction areas in grey with lane
+//! boundaries, the ego route in blue, its start (green) and goal (red). For the docs and for users
+//! checking a new scenario; the observation rasterizer is separate.
+
+use super::net::{Net, Point};
+use super::{Scenario, ScenarioError};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Longest side of the picture, px.
+const MAX_SIDE_PX: f64 = 900.0;
+const MARGIN_M: f64 = 8.0;
+
+struct View {
+    lo: Point,
+    scale: f64,
+    height: u32,
+}
+
+impl View {
+    /// The whole net, or the square of half-size `window` around `center`.
+    fn new(net: &Net, center: Point, window: Option<f64>) -> (View, (u32, u32)) {
+        let (lo, hi) = match window {
+            Some(w) => ([center[0] - w, center[1] - w], [center[0] + w, center[1] + w]),
+            None => net.bounds(),
+        };
+        let (lo, hi) = ([lo[0] - MARGIN_M, lo[1] - MARGIN_M], [hi[0] + MARGIN_M, hi[1] + MARGIN_M]);
+        let scale = MAX_SIDE_PX / (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let size = (((hi[0] - lo[0]) * scale).ceil() as u32, ((hi[1] - lo[1]) * scale).ceil() as u32);
+        (View { lo, scale, height: size.1 }, size)
+    }
+
+    /// Network coordinates (y up) → pixels (y down).
+    fn px(&self, p: Point) -> (i32, i32) {
+        let x = (p[0] - self.lo[0]) * self.scale;
+        let y = self.height as f64 - (p[1] - self.lo[1]) * self.scale;
+        (x.round() as i32, y.round() as i32)
+    }
+}
+
+/// The quadrilaterals covering a lane of `width` around its centre line.
+fn lane_quads(shape: &[Point], width: f64) -> Vec<[Point; 4]> {
+    shape
+        .windows(2)
+        .filter_map(|w| {
+            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+            let len = dx.hypot(dy);
+            (len > 1e-9).then(|| {
+                let (nx, ny) = (-dy / len * width / 2.0, dx / len * width / 2.0);
+                [[w[0][0] + nx, w[0][1] + ny], [w[1][0] + nx, w[1][1] + ny], [w[1][0] - nx, w[1][1] - ny], [w[0][0] - nx, w[0][1] - ny]]
+            })
+        })
+        .collect()
+}
+
+/// Offsets a polyline sideways by `d` (left positive), segment by segment.
+fn offset(shape: &[Point], d: f64) -> Vec<Point> {
+    let mut out = Vec::new();
+    for w in shape.windows(2) {
+        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+        let len = dx.hypot(dy).max(1e-9);
+        let (nx, ny) = (-dy / len * d, dx / len * d);
+        out.push([w[0][0] + nx, w[0][1] + ny]);
+        out.push([w[1][0] + nx, w[1][1] + ny]);
+    }
+    out
+}
+
+/// Draws `scenario`'s net to a PNG at `out` (written to a temporary file, then renamed): the whole
+/// net, or with `window` the square of that half-size (m) around the scenario's junction.
+pub fn draw_scenario(scenario: &Scenario, out: &Path, window: Option<f64>) -> Result<(), ScenarioError> {
+    let tmp = out.with_extension("tmp.png");
+    draw(scenario, &tmp, window).map_err(|m| ScenarioError::Invalid { path: out.to_path_buf(), message: format!("cannot draw: {m}") })?;
+    std::fs::rename(&tmp, out).map_err(|e| ScenarioError::io(out, e))
+}
+
+fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), String> {
+    let net = &scenario.net;
+    let center = net.junctions.get(&scenario.junction).map_or([0.0, 0.0], |j| j.center);
+    let (view, size) = View::new(net, center, window);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+    root.fill(&RGBColor(235, 238, 230)).map_err(err)?;
+    let road = RGBColor(90, 90, 95).filled();
+    for j in net.junctions.values().filter(|j| j.shape.len() >= 3) {
+        root.draw(&Polygon::new(j.shape.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
+    }
+    for lane in net.edges.values().flat_map(|e| e.lanes.iter()) {
+        for q in lane_quads(&lane.shape, lane.width) {
+            root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
+        }
+    }
+    let marking = WHITE.stroke_width(1);
+    // Lane markings between neighbouring lanes of an edge (lanes are numbered from the right).
+    for edge in net.normal_edges() {
+        for lane in edge.lanes.iter().take(edge.lanes.len().saturating_sub(1)) {
+            let line: Vec<_> = offset(&lane.shape, 0.5 * lane.width).iter().map(|p| view.px(*p)).collect();
+            root.draw(&PathElement::new(line, marking)).map_err(err)?;
+        }
+    }
+    draw_ego(scenario, &view, &root).map_err(err)?;
+    root.present().map_err(err)
+}
+
+fn draw_ego<DB: DrawingBackend>(
+    scenario: &Scenario,
+    view: &View,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let net = &scenario.net;
+    let route_style = RGBColor(40, 110, 230).mix(0.55).filled();
+    let ego = &scenario.ego;
+    let lanes_of = |edge: &str| net.edges[edge].lanes.clone();
+    for (k, edge) in ego.route.iter().enumerate() {
+        for lane in lanes_of(edge) {
+            for q in lane_quads(&lane.shape, lane.width * 0.5) {
+                root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
+            }
+        }
+        if let Some(next) = ego.route.get(k + 1) {
+            for c in net.connections.iter().filter(|c| &c.from == edge && &c.to == next && !c.via.is_empty()) {
+                let mut via = Some(c.via.clone());
+                while let Some(id) = via.take() {
+                    let Some(lane) = id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id)) else {
+                        break;
+                    };
+                    for q in lane_quads(&lane.shape, lane.width * 0.5) {
+                        root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
+                    }
+                    via = net.internal_via.get(&id).cloned();
+                }
+            }
+        }
+    }
+    let first = &net.edges[&ego.route[0]].lanes[0].shape;
+    let start = super::catalog::point_along(first, ego.start_pos_m);
+    let radius = (2.5 * view.scale).max(4.0) as i32;
+    root.draw(&Circle::new(view.px(start), radius, RGBColor(30, 170, 60).filled()))?;
+    root.draw(&Circle::new(view.px(ego.goal_xy), radius, RGBColor(220, 40, 40).filled()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_quads_span_the_lane_width() {
+        let q = lane_quads(&[[0.0, 0.0], [10.0, 0.0]], 3.5);
+        assert_eq!(q.len(), 1);
+        assert_eq!(q[0], [[0.0, 1.75], [10.0, 1.75], [10.0, -1.75], [0.0, -1.75]]);
+        assert!(lane_quads(&[[1.0, 1.0], [1.0, 1.0]], 3.0).is_empty(), "degenerate segments are skipped");
+    }
+
+    #[test]
+    fn offset_moves_left_for_positive_distance() {
+        let o = offset(&[[0.0, 0.0], [0.0, 10.0]], 2.0);
+        assert_eq!(o, vec![[-2.0, 0.0], [-2.0, 10.0]]);
+    }
+}

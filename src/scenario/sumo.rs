@@ -1,0 +1,148 @@
+//! The SUMO command line for a scenario episode, and the generated route file it reads.
+
+use super::{Density, Scenario, ScenarioError};
+use crate::traci::vehicle::Departure;
+use std::path::{Path, PathBuf};
+
+/// Simulation settings shared by every scenario run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SumoOptions {
+    /// s; the paper controls at 10 Hz.
+    pub step_length: f64,
+    /// What SUMO does with colliding vehicles (`remove`, `warn`, `teleport`, `none`).
+    pub collision_action: String,
+    /// A vehicle stuck this long is teleported (counted as a jam), s.
+    pub time_to_teleport: f64,
+    /// More SUMO arguments, appended last.
+    pub extra_args: Vec<String>,
+}
+
+impl Default for SumoOptions {
+    fn default() -> Self {
+        Self { step_length: 0.1, collision_action: "remove".into(), time_to_teleport: 300.0, extra_args: Vec::new() }
+    }
+}
+
+/// What background traffic an episode gets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrafficDraw {
+    pub density: Density,
+    pub seed: u64,
+    /// Vehicles depart over `[0, horizon_s)`, s.
+    pub horizon_s: f64,
+}
+
+/// The generated route file of one episode (background traffic, or none) in a private temporary
+/// folder (removed on drop). It holds the ego's vType and route too.
+pub struct EpisodeFiles {
+    dir: PathBuf,
+    pub routes: PathBuf,
+}
+
+impl EpisodeFiles {
+    pub fn write(scenario: &Scenario, traffic: Option<TrafficDraw>) -> Result<EpisodeFiles, ScenarioError> {
+        let dir = std::env::temp_dir().join(format!("dqgat-{}-{}-{}", scenario.name, std::process::id(), unique()));
+        std::fs::create_dir_all(&dir).map_err(|e| ScenarioError::io(&dir, e))?;
+        let label = traffic.map_or("empty".to_string(), |t| format!("{}.seed{}", t.density, t.seed));
+        let routes = dir.join(format!("{}.{label}.rou.xml", scenario.name));
+        let ego = format!(
+            "{}    <route id=\"ego\" edges=\"{}\"/>\n",
+            scenario.ego.vehicle.vtype_xml(),
+            scenario.ego.route.join(" ")
+        );
+        let xml = match traffic {
+            Some(t) => scenario.traffic.routes_xml(t.density, t.seed, t.horizon_s, &ego),
+            None => format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<routes>\n{ego}</routes>\n"),
+        };
+        std::fs::write(&routes, xml).map_err(|e| ScenarioError::io(&routes, e))?;
+        Ok(EpisodeFiles { dir, routes })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Copies the route file into `out` and writes a SUMO configuration beside it with the
+    /// episode's settings, so the traffic can be watched in `sumo-gui -c <file>`; returns its path.
+    pub fn export(&self, scenario: &Scenario, seed: u64, opts: &SumoOptions, out: &Path) -> Result<PathBuf, ScenarioError> {
+        std::fs::create_dir_all(out).map_err(|e| ScenarioError::io(out, e))?;
+        let name = self.routes.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        let routes = out.join(&name);
+        std::fs::copy(&self.routes, &routes).map_err(|e| ScenarioError::io(&routes, e))?;
+        let exported = EpisodeFiles { dir: PathBuf::new(), routes };
+        let args = scenario.sumo_args(&exported, seed, opts);
+        std::mem::forget(exported); // it does not own `out`
+        let mut xml = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<configuration>\n");
+        for pair in args.chunks(2) {
+            if let [k, v] = pair {
+                xml.push_str(&format!("    <{} value=\"{}\"/>\n", k.trim_start_matches('-'), v));
+            }
+        }
+        xml.push_str("</configuration>\n");
+        let cfg = out.join(name.replace(".rou.xml", ".sumocfg"));
+        std::fs::write(&cfg, xml).map_err(|e| ScenarioError::io(&cfg, e))?;
+        Ok(cfg)
+    }
+}
+
+impl Drop for EpisodeFiles {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn unique() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
+
+/// The vehicle id of the ego in every episode.
+pub const EGO_ID: &str = "ego";
+
+impl Scenario {
+    /// How to insert the ego with `vehicle::add(EGO_ID, …)`: on its route and type from the
+    /// [`EpisodeFiles`], at its start, standing.
+    pub fn ego_departure(&self) -> Departure {
+        Departure {
+            type_id: "ego".into(),
+            depart_lane: self.ego.start_lane.map_or("best".into(), |l| l.to_string()),
+            depart_pos: format!("{:.2}", self.ego.start_pos_m),
+            depart_speed: "0".into(),
+            ..Departure::on_route("ego")
+        }
+    }
+
+    /// SUMO arguments for one episode: the net, vehicle types, generated traffic (or none), the seed.
+    /// Collisions count as physical overlap (`mingap-factor 0`) and are checked inside junctions.
+    pub fn sumo_args(&self, files: &EpisodeFiles, seed: u64, opts: &SumoOptions) -> Vec<String> {
+        let mut args: Vec<String> = vec![
+            "--net-file".into(),
+            absolute(&self.net_file),
+            "--additional-files".into(),
+            absolute(&self.traffic.vtypes),
+            "--route-files".into(),
+            absolute(&files.routes),
+        ];
+        let settings = [
+            ("--step-length", opts.step_length.to_string()),
+            ("--seed", seed.to_string()),
+            ("--collision.check-junctions", "true".into()),
+            ("--collision.mingap-factor", "0".into()),
+            ("--collision.action", opts.collision_action.clone()),
+            ("--time-to-teleport", opts.time_to_teleport.to_string()),
+            ("--no-step-log", "true".into()),
+            ("--no-warnings", "true".into()),
+        ];
+        for (k, v) in settings {
+            args.extend([k.to_string(), v]);
+        }
+        args.extend(opts.extra_args.iter().cloned());
+        args
+    }
+}
+
+/// SUMO may run in another working directory than ours.
+fn absolute(p: &Path) -> String {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+}
