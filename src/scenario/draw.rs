@@ -13,6 +13,7 @@ const MARGIN_M: f64 = 8.0;
 
 struct View {
     lo: Point,
+    hi: Point,
     scale: f64,
     height: u32,
 }
@@ -27,10 +28,15 @@ impl View {
         let (lo, hi) = ([lo[0] - MARGIN_M, lo[1] - MARGIN_M], [hi[0] + MARGIN_M, hi[1] + MARGIN_M]);
         let scale = MAX_SIDE_PX / (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let size = (((hi[0] - lo[0]) * scale).ceil() as u32, ((hi[1] - lo[1]) * scale).ceil() as u32);
-        (View { lo, scale, height: size.1 }, size)
+        (View { lo, hi, scale, height: size.1 }, size)
     }
 
     /// Network coordinates (y up) → pixels (y down).
+    /// Whether any corner of `q` is in the picture (or just outside it).
+    fn visible(&self, q: &[Point]) -> bool {
+        q.iter().any(|p| (0..2).all(|k| p[k] >= self.lo[k] - PIECE_M && p[k] <= self.hi[k] + PIECE_M))
+    }
+
     fn px(&self, p: Point) -> (i32, i32) {
         let x = (p[0] - self.lo[0]) * self.scale;
         let y = self.height as f64 - (p[1] - self.lo[1]) * self.scale;
@@ -38,9 +44,26 @@ impl View {
     }
 }
 
+/// Longest piece a lane is cut into before drawing, m: plotters clamps vertices outside the picture
+/// one by one, which would skew a polygon reaching far beyond it.
+const PIECE_M: f64 = 4.0;
+
+/// `shape` with extra vertices so that no segment is longer than [`PIECE_M`].
+fn subdivide(shape: &[Point]) -> Vec<Point> {
+    let mut out: Vec<Point> = shape.first().copied().into_iter().collect();
+    for w in shape.windows(2) {
+        let n = ((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) / PIECE_M).ceil().max(1.0) as usize;
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            out.push([w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])]);
+        }
+    }
+    out
+}
+
 /// The quadrilaterals covering a lane of `width` around its centre line.
 fn lane_quads(shape: &[Point], width: f64) -> Vec<[Point; 4]> {
-    shape
+    subdivide(shape)
         .windows(2)
         .filter_map(|w| {
             let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
@@ -86,7 +109,7 @@ fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), Str
         root.draw(&Polygon::new(j.shape.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
     }
     for lane in net.edges.values().flat_map(|e| e.lanes.iter()) {
-        for q in lane_quads(&lane.shape, lane.width) {
+        for q in lane_quads(&lane.shape, lane.width).iter().filter(|q| view.visible(&q[..])) {
             root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
         }
     }
@@ -113,7 +136,7 @@ fn draw_ego<DB: DrawingBackend>(
     let lanes_of = |edge: &str| net.edges[edge].lanes.clone();
     for (k, edge) in ego.route.iter().enumerate() {
         for lane in lanes_of(edge) {
-            for q in lane_quads(&lane.shape, lane.width * 0.5) {
+            for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
                 root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
             }
         }
@@ -124,7 +147,7 @@ fn draw_ego<DB: DrawingBackend>(
                     let Some(lane) = id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id)) else {
                         break;
                     };
-                    for q in lane_quads(&lane.shape, lane.width * 0.5) {
+                    for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
                         root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
                     }
                     via = net.internal_via.get(&id).cloned();
@@ -146,9 +169,9 @@ mod tests {
 
     #[test]
     fn lane_quads_span_the_lane_width() {
-        let q = lane_quads(&[[0.0, 0.0], [10.0, 0.0]], 3.5);
-        assert_eq!(q.len(), 1);
-        assert_eq!(q[0], [[0.0, 1.75], [10.0, 1.75], [10.0, -1.75], [0.0, -1.75]]);
+        let q = lane_quads(&[[0.0, 0.0], [8.0, 0.0]], 3.5);
+        assert_eq!(q.len(), 2, "cut into {PIECE_M} m pieces");
+        assert_eq!(q[1], [[4.0, 1.75], [8.0, 1.75], [8.0, -1.75], [4.0, -1.75]]);
         assert!(lane_quads(&[[1.0, 1.0], [1.0, 1.0]], 3.0).is_empty(), "degenerate segments are skipped");
     }
 
