@@ -68,6 +68,23 @@ enum Command {
         #[arg(long)]
         export: Option<PathBuf>,
     },
+    /// Run a scenario with SUMO driving the ego; write each step's BEV (PNG) and vehicle graph (JSON)
+    /// and a contact sheet.
+    Render {
+        #[arg(long)]
+        scenario: String,
+        #[arg(long = "traffic", value_enum, default_value_t = Density::Regular)]
+        density: Density,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// 0.1 s steps to render (fewer if the ego arrives first).
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
     /// Build, check or draw the scenario nets.
     Nets {
         #[command(subcommand)]
@@ -104,6 +121,19 @@ enum NetsCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Frames/s of the BEV rasterizer and the vehicle graph on one core, with a crowd in view.
+    Bev {
+        #[arg(long, default_value = "int-left")]
+        scenario: String,
+        #[arg(long, default_value_t = 20_000)]
+        frames: usize,
+        #[arg(long, default_value_t = 40)]
+        vehicles: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
     /// Steps/s of step + context subscription + setSpeed: dqgat vs SUMO's Python client vs SUMO alone.
     Traci {
         #[arg(long, default_value_t = 3000)]
@@ -183,6 +213,16 @@ fn write_atomically(path: &std::path::Path, text: &str) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
 }
 
+fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: usize, seed: u64) -> Result<()> {
+    if frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let cat = cli::scenarios::catalog(catalog)?;
+    let plan = dqgat::bench::bev::BevBench { frames, vehicles, seed };
+    print!("{}", plan.run(cat.get(scenario)?).markdown());
+    Ok(())
+}
+
 fn bench_traci(steps: usize, warmup: f64, radius: f64, seed: u64) -> Result<()> {
     if steps == 0 || !(warmup >= 0.0) || !(radius > 0.0) {
         bail!("--steps must be ≥ 1, --warmup ≥ 0 and --radius > 0");
@@ -232,6 +272,9 @@ fn main() {
         .init();
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json } => demo(seed, target_kmh, max_steps, json),
+        Command::Render { scenario, density, seed, steps, out, catalog } => {
+            cli::render::render(cli::render::RenderArgs { scenario, density, seed, steps, out, catalog })
+        }
         Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
         Command::Traffic { scenario, density, seed, seeds, duration, warmup, catalog, json, export } => {
             let args = cli::scenarios::TrafficArgs { scenario, density, seed, seeds, duration, warmup, json, export };
@@ -240,6 +283,9 @@ fn main() {
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)
+        }
+        Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
+            bench_bev(catalog, &scenario, frames, vehicles, seed)
         }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
             bench_traci(steps, warmup, radius, seed)

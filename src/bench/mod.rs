@@ -1,5 +1,6 @@
 //! Benchmarks behind `dqgat bench …`: measured on the machine at hand, reported, never asserted.
 
+pub mod bev;
 pub mod traci;
 // agent benchmarks (issue 6)
 pub mod infer;

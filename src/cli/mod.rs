@@ -1,9 +1,18 @@
 //! Command handlers of the `dqgat` binary, grouped by subject.
 
+pub mod render;
 pub mod scenarios;
 
 /// The single-threaded async runtime every SUMO-driving command runs on.
 pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     use anyhow::Context;
     tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the async runtime")
+}
+
+/// Temp file + rename, so a crash never leaves a half-written file.
+pub fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
 }

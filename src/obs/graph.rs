@@ -1,0 +1,135 @@
+//! The vehicle graph: the ego first, then the other vehicles inside the BEV region (or a radius),
+//! nearest first, up to a maximum, each with the paper's 10 features in the ego frame (x forward,
+//! y left): `x, y, d, ψ, vx, vy, ax, ay, w, l`.
+//!
+//! - `x, y`: the vehicle's centre (not SUMO's front bumper); `d = |(x, y)|`; `ψ`: its heading
+//!   relative to the ego's, in (−π, π].
+//! - `vx, vy`: its ground velocity (speed along its heading) expressed in the ego frame.
+//! - `ax, ay`: its ground acceleration in the ego frame: SUMO's longitudinal acceleration along
+//!   its heading plus the centripetal part `v·ω` sideways, with the yaw rate `ω` from its heading
+//!   change since the previous step this builder saw it (0 on first sight).
+//! - `w, l`: width and length, m.
+
+use super::bev::BevConfig;
+use super::scene::{Scene, VehicleState};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+pub const FEATURES: usize = 10;
+
+/// Divisors that bring each raw feature to roughly [−1, 1]: positions by the BEV half-width (35 m),
+/// distance by 50 m, heading by π, velocities by 15 m/s, accelerations by 5 m/s², width by 3 m,
+/// length by 15 m.
+pub const NORMALISATION: [f64; FEATURES] = [35.0, 35.0, 50.0, std::f64::consts::PI, 15.0, 15.0, 5.0, 5.0, 3.0, 15.0];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraphConfig {
+    /// Nodes kept, the ego included.
+    pub max_nodes: usize,
+    /// Keep vehicles within this distance of the ego's centre, m; `None`: inside the BEV region.
+    pub radius_m: Option<f64>,
+}
+
+impl Default for GraphConfig {
+    fn default() -> Self {
+        Self { max_nodes: 32, radius_m: None }
+    }
+}
+
+/// One step's graph: `max_nodes` rows (padded with zeros), a mask of the valid ones.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VehicleGraph {
+    /// Vehicle ids of the valid nodes, the ego first.
+    pub ids: Vec<String>,
+    /// Raw features of the valid nodes.
+    pub raw: Vec<[f64; FEATURES]>,
+    pub max_nodes: usize,
+}
+
+impl VehicleGraph {
+    /// Normalised features, `max_nodes × 10`, zero rows for padding.
+    pub fn normalised(&self) -> Vec<[f32; FEATURES]> {
+        let mut out = vec![[0.0f32; FEATURES]; self.max_nodes];
+        for (row, raw) in out.iter_mut().zip(&self.raw) {
+            for k in 0..FEATURES {
+                row[k] = (raw[k] / NORMALISATION[k]) as f32;
+            }
+        }
+        out
+    }
+
+    /// 1 for valid nodes, 0 for padding.
+    pub fn mask(&self) -> Vec<f32> {
+        (0..self.max_nodes).map(|i| f32::from(u8::from(i < self.raw.len()))).collect()
+    }
+}
+
+/// Builds graphs step after step, remembering headings for the yaw rates.
+#[derive(Debug, Clone)]
+pub struct GraphBuilder {
+    pub config: GraphConfig,
+    region: BevConfig,
+    /// Vehicle id → (time, yaw) when last seen.
+    last_yaw: HashMap<String, (f64, f64)>,
+}
+
+impl GraphBuilder {
+    /// `region` bounds the nodes when `config.radius_m` is `None`.
+    pub fn new(config: GraphConfig, region: BevConfig) -> Self {
+        Self { config, region, last_yaw: HashMap::new() }
+    }
+
+    /// Forgets every vehicle (call at an episode's start).
+    pub fn reset(&mut self) {
+        self.last_yaw.clear();
+    }
+
+    pub fn build(&mut self, scene: &Scene) -> VehicleGraph {
+        let frame = scene.ego_frame();
+        let mut candidates: Vec<(f64, &VehicleState, [f64; 2])> = scene
+            .others
+            .iter()
+            .map(|v| {
+                let p = frame.point(v.centre());
+                (p[0].hypot(p[1]), v, p)
+            })
+            .filter(|(d, _, p)| match self.config.radius_m {
+                Some(r) => *d <= r,
+                None => self.region.contains(*p),
+            })
+            .collect();
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.id.cmp(&b.1.id)));
+        candidates.truncate(self.config.max_nodes.saturating_sub(1));
+        let mut ids = vec![scene.ego.id.clone()];
+        let mut raw = vec![self.features(scene, &scene.ego, [0.0, 0.0])];
+        for (_, v, p) in candidates {
+            raw.push(self.features(scene, v, p));
+            ids.push(v.id.clone());
+        }
+        let seen: Vec<(String, f64)> = std::iter::once(&scene.ego).chain(&scene.others).map(|v| (v.id.clone(), v.yaw())).collect();
+        self.last_yaw.retain(|id, _| seen.iter().any(|(s, _)| s == id));
+        for (id, yaw) in seen {
+            self.last_yaw.insert(id, (scene.time, yaw));
+        }
+        VehicleGraph { ids, raw, max_nodes: self.config.max_nodes }
+    }
+
+    fn features(&self, scene: &Scene, v: &VehicleState, p: [f64; 2]) -> [f64; FEATURES] {
+        let frame = scene.ego_frame();
+        let yaw = v.yaw();
+        let omega = match self.last_yaw.get(&v.id) {
+            Some((t, y)) if scene.time > *t => {
+                let d = yaw - y;
+                d.sin().atan2(d.cos()) / (scene.time - t)
+            }
+            _ => 0.0,
+        };
+        let (s, c) = yaw.sin_cos();
+        let heading = nalgebra::Vector2::new(c, s);
+        let left = nalgebra::Vector2::new(-s, c);
+        let vel = frame.vector(v.velocity());
+        let acc = frame.vector(heading * v.accel + left * (v.speed * omega));
+        [p[0], p[1], p[0].hypot(p[1]), frame.relative_yaw(yaw), vel.x, vel.y, acc.x, acc.y, v.width, v.length]
+    }
+}

@@ -1,0 +1,47 @@
+//! One scenario's observation pipeline: the context subscription to ask SUMO for, and the BEV and
+//! vehicle graph of each step's scene.
+
+use super::{context_radius, static_map, Bev, BevConfig, BevRenderer, GraphBuilder, GraphConfig, Scene, VehicleGraph, CONTEXT_VARS};
+use crate::scenario::Scenario;
+use crate::traci::constants as c;
+use crate::traci::request::Subscribe;
+use crate::traci::vehicle;
+
+/// A step's observation.
+#[derive(Debug, Clone)]
+pub struct Observation {
+    pub scene: Scene,
+    pub bev: Bev,
+    pub graph: VehicleGraph,
+}
+
+#[derive(Debug, Clone)]
+pub struct Observer {
+    pub bev: BevRenderer,
+    pub graph: GraphBuilder,
+}
+
+impl Observer {
+    /// Builds the scenario's static map once; clone the observer to share it between envs.
+    pub fn new(scenario: &Scenario, bev: BevConfig, graph: GraphConfig) -> Self {
+        let map = static_map(scenario, &bev);
+        Self { graph: GraphBuilder::new(graph, bev.clone()), bev: BevRenderer::new(bev, map) }
+    }
+
+    /// The one subscription the observation needs: every vehicle around `ego_id` (itself included)
+    /// with [`CONTEXT_VARS`], out to the BEV's farthest corner.
+    pub fn subscription(&self, ego_id: &str) -> Subscribe {
+        vehicle::subscribe_context(ego_id, c::CMD_GET_VEHICLE_VARIABLE, context_radius(&self.bev.config), &CONTEXT_VARS)
+    }
+
+    /// Call when a new episode starts (forgets yaw rates).
+    pub fn reset(&mut self) {
+        self.graph.reset();
+    }
+
+    pub fn observe(&mut self, scene: Scene) -> Observation {
+        let bev = self.bev.render(&scene);
+        let graph = self.graph.build(&scene);
+        Observation { scene, bev, graph }
+    }
+}
