@@ -42,7 +42,8 @@ fn a_checkpoint_round_trips_weights_configs_and_counters() {
     let dir = scratch("roundtrip");
     let learner = trained(&small_net());
     save(&dir, &learner);
-    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let leftovers: Vec<_> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     assert!(leftovers.iter().all(|f| !f.contains("tmp")), "no temporary files remain: {leftovers:?}");
 
     let (back, counters) = checkpoint::load(&dir, Device::Cpu).unwrap();
@@ -89,7 +90,10 @@ fn pythons_safetensors_reads_the_weights() {
     for (name, t) in ours {
         let entry = &seen[&name];
         assert_eq!(entry["dtype"], "float32", "{name}");
-        assert_eq!(entry["shape"].as_array().unwrap().iter().map(|d| d.as_i64().unwrap()).collect::<Vec<_>>(), t.size());
+        assert_eq!(
+            entry["shape"].as_array().unwrap().iter().map(|d| d.as_i64().unwrap()).collect::<Vec<_>>(),
+            t.size()
+        );
         let sum = t.to_kind(tch::Kind::Double).sum(tch::Kind::Double).double_value(&[]);
         let python = entry["sum"].as_f64().unwrap();
         assert!((sum - python).abs() <= 1e-9 * sum.abs().max(1.0), "{name}: {sum} vs {python}");

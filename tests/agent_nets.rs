@@ -34,7 +34,8 @@ fn build(cfg: &QNetConfig, seed: i64) -> (nn::VarStore, QNet) {
 fn random_obs(cfg: &QNetConfig, real: &[i64]) -> Observation {
     let (bev, [n, f]) = cfg.input_shapes();
     let b = real.len() as i64;
-    let mask = Tensor::arange(n, (Kind::Int64, Device::Cpu)).unsqueeze(0).lt_tensor(&Tensor::from_slice(real).unsqueeze(1));
+    let mask =
+        Tensor::arange(n, (Kind::Int64, Device::Cpu)).unsqueeze(0).lt_tensor(&Tensor::from_slice(real).unsqueeze(1));
     Observation {
         bev: Tensor::rand([b, bev[0], bev[1], bev[2]], (Kind::Float, Device::Cpu)).gt(0.7).to_kind(Kind::Uint8),
         nodes: Tensor::randn([b, n, f], (Kind::Float, Device::Cpu)) * 5.0,

@@ -48,7 +48,8 @@ fn shapes(vs: &nn::VarStore) -> BTreeMap<String, Vec<i64>> {
 
 /// Saves `learner` into folder `dir` (created if missing). `counters.grad_steps` is the learner's.
 pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<(), AgentError> {
-    std::fs::create_dir_all(dir).map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
     for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
         let tmp = dir.join(format!("{}.tmp.safetensors", name.trim_end_matches(".safetensors")));
@@ -77,7 +78,8 @@ fn rename(from: &Path, to: &Path) -> Result<(), AgentError> {
 /// Reads and checks `dir/checkpoint.json`.
 pub fn read_manifest(dir: &Path) -> Result<Manifest, AgentError> {
     let path = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&path).map_err(|e| AgentError::io(format!("cannot read checkpoint {}", path.display()), e))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| AgentError::io(format!("cannot read checkpoint {}", path.display()), e))?;
     let corrupt = |reason: String| AgentError::CorruptCheckpoint { path: path.display().to_string(), reason };
     let m: Manifest = serde_json::from_str(&text).map_err(|e| corrupt(format!("manifest: {e}")))?;
     if m.format != FORMAT || m.version != VERSION {
@@ -131,7 +133,10 @@ fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCount
 fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::VarStore, AgentError> {
     let shown = path.display().to_string();
     if !path.exists() {
-        return Err(AgentError::io(format!("cannot read checkpoint weights {shown}"), std::io::ErrorKind::NotFound.into()));
+        return Err(AgentError::io(
+            format!("cannot read checkpoint weights {shown}"),
+            std::io::ErrorKind::NotFound.into(),
+        ));
     }
     let tensors = Tensor::read_safetensors(path)
         .map_err(|e| AgentError::CorruptCheckpoint { path: shown.clone(), reason: e.to_string() })?;

@@ -71,7 +71,13 @@ pub struct D3qn {
 }
 
 /// Double-DQN targets: a* = argmax_a Q(s′, a) from the online network, evaluated by Q̂.
-pub fn double_dqn_targets(rewards: &Tensor, dones: &Tensor, next_online_q: &Tensor, next_target_q: &Tensor, gamma: f64) -> Tensor {
+pub fn double_dqn_targets(
+    rewards: &Tensor,
+    dones: &Tensor,
+    next_online_q: &Tensor,
+    next_target_q: &Tensor,
+    gamma: f64,
+) -> Tensor {
     let best = next_online_q.argmax(-1, true);
     let bootstrap = next_target_q.gather(-1, &best, false).squeeze_dim(-1);
     rewards + bootstrap * (1.0 - dones) * gamma
@@ -79,7 +85,11 @@ pub fn double_dqn_targets(rewards: &Tensor, dones: &Tensor, next_online_q: &Tens
 
 impl D3qn {
     pub fn new(net: &QNetConfig, cfg: D3qnConfig, device: Device) -> Result<D3qn, AgentError> {
-        if !(cfg.gamma >= 0.0 && cfg.gamma <= 1.0) || cfg.batch_size == 0 || cfg.target_sync_every == 0 || !(cfg.learning_rate > 0.0) {
+        if !(cfg.gamma >= 0.0 && cfg.gamma <= 1.0)
+            || cfg.batch_size == 0
+            || cfg.target_sync_every == 0
+            || !(cfg.learning_rate > 0.0)
+        {
             return Err(AgentError::Config(format!("learner: need γ in [0, 1], lr > 0, batch ≥ 1, T ≥ 1: {cfg:?}")));
         }
         // tch's generator is process-global: hold a lock from seeding to the last initialisation so
@@ -133,7 +143,13 @@ impl D3qn {
     }
 
     /// Overwrites weights, counters and stream positions from a checkpoint.
-    pub(crate) fn restore(&mut self, online: &nn::VarStore, target: &nn::VarStore, grad_steps: u64, streams: [u128; 3]) -> Result<(), AgentError> {
+    pub(crate) fn restore(
+        &mut self,
+        online: &nn::VarStore,
+        target: &nn::VarStore,
+        grad_steps: u64,
+        streams: [u128; 3],
+    ) -> Result<(), AgentError> {
         self.online_vs.copy(online)?;
         self.target_vs.copy(target)?;
         self.grad_steps = grad_steps;
@@ -196,7 +212,10 @@ impl D3qn {
     }
 
     /// Samples from `replay` with the learner's RNG, learns, and updates the priorities.
-    pub fn train_step<C: ObservationCodec>(&mut self, replay: &mut PrioritizedReplay<C>) -> Result<StepStats, AgentError> {
+    pub fn train_step<C: ObservationCodec>(
+        &mut self,
+        replay: &mut PrioritizedReplay<C>,
+    ) -> Result<StepStats, AgentError> {
         let batch = replay.sample(self.cfg.batch_size, &mut self.rng)?;
         let stats = self.learn(&batch)?;
         replay.update_priorities(&batch.indices, &stats.td_errors);
@@ -205,7 +224,8 @@ impl D3qn {
 
     /// Global gradient L2 norm (returned before clipping), scaled down to `max_grad_norm`.
     fn clip_gradients(&mut self) -> Result<f64, AgentError> {
-        let grads: Vec<Tensor> = self.online_vs.trainable_variables().iter().map(|v| v.grad()).filter(|g| g.defined()).collect();
+        let grads: Vec<Tensor> =
+            self.online_vs.trainable_variables().iter().map(|v| v.grad()).filter(|g| g.defined()).collect();
         let squares: Vec<Tensor> = grads.iter().map(|g| g.square().sum(Kind::Float)).collect();
         let norm = Tensor::stack(&squares, 0).sum(Kind::Float).sqrt().double_value(&[]);
         if let Err(e) = self.guard_finite("gradient norm", norm) {
@@ -227,7 +247,11 @@ impl D3qn {
         }
         for t in fields {
             if !bool::try_from(t.isfinite().all())? {
-                return Err(AgentError::NonFinite { step: self.grad_steps, what: "batch (rewards, weights or observations)", value: f64::NAN });
+                return Err(AgentError::NonFinite {
+                    step: self.grad_steps,
+                    what: "batch (rewards, weights or observations)",
+                    value: f64::NAN,
+                });
             }
         }
         Ok(())

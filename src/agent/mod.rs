@@ -36,6 +36,19 @@ pub enum AgentError {
     Torch(#[from] tch::TchError),
 }
 
+/// Keeps freed blocks of up to 32 MiB in glibc's heap instead of returning them to the kernel.
+/// A training process allocates and frees batch-sized tensors (5–90 MB) every step; with glibc's
+/// defaults each one is mapped afresh and page-faulted in again (30 M minor faults in one
+/// `dqgat bench learner` run; sampling a paper-sized batch of 128 went from 15 to 11 ms with this).
+/// Process-wide, so only binaries call it (the benches, the trainer), never the library itself.
+pub fn tune_allocator() {
+    // SAFETY: mallopt only changes glibc's allocation thresholds; it is safe to call at any time.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
 impl AgentError {
     /// An I/O error with the file or action it concerns.
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {

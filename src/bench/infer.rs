@@ -27,7 +27,8 @@ pub enum Execution {
 }
 
 impl Execution {
-    pub const ALL: [Execution; 4] = [Execution::Autograd, Execution::NoGrad, Execution::ChannelsLast, Execution::Bf16ChannelsLast];
+    pub const ALL: [Execution; 4] =
+        [Execution::Autograd, Execution::NoGrad, Execution::ChannelsLast, Execution::Bf16ChannelsLast];
 
     pub fn label(self) -> &'static str {
         match self {
@@ -52,7 +53,13 @@ pub struct InferBench {
 
 impl Default for InferBench {
     fn default() -> Self {
-        InferBench { batches: vec![1, 8, 32], threads: 2, seconds: 3.0, executions: Execution::ALL.to_vec(), nets: vec!["paper".into(), "cpu".into()] }
+        InferBench {
+            batches: vec![1, 8, 32],
+            threads: 2,
+            seconds: 3.0,
+            executions: Execution::ALL.to_vec(),
+            nets: vec!["paper".into(), "cpu".into()],
+        }
     }
 }
 
@@ -125,6 +132,7 @@ fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
 
 impl InferBench {
     pub fn run(&self) -> Result<InferReport, BenchError> {
+        crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
         let mut report = InferReport { threads: self.threads, nets: Vec::new(), rows: Vec::new() };
         for (name, cfg) in bench_nets().into_iter().filter(|(n, _)| self.nets.iter().any(|m| m == n)) {
@@ -141,7 +149,15 @@ impl InferBench {
     }
 
     /// Every execution at one batch size; each gets a fresh copy of the weights in its layout.
-    fn measure(&self, name: &'static str, cfg: &QNetConfig, base: &nn::VarStore, _net: &QNet, batch: i64, rows: &mut Vec<InferRow>) -> Result<(), BenchError> {
+    fn measure(
+        &self,
+        name: &'static str,
+        cfg: &QNetConfig,
+        base: &nn::VarStore,
+        _net: &QNet,
+        batch: i64,
+        rows: &mut Vec<InferRow>,
+    ) -> Result<(), BenchError> {
         let obs = synthetic_batch(cfg, batch, 1000);
         let reference = tch::no_grad(|| _net.q_values(&obs, Mode::EVAL))?;
         for &execution in &self.executions {
@@ -163,7 +179,14 @@ impl InferBench {
             } else {
                 rate(self.seconds, || drop(tch::no_grad(forward)))
             };
-            rows.push(InferRow { net: name, execution, batch, calls_per_s, samples_per_s: calls_per_s * batch as f64, max_q_error });
+            rows.push(InferRow {
+                net: name,
+                execution,
+                batch,
+                calls_per_s,
+                samples_per_s: calls_per_s * batch as f64,
+                max_q_error,
+            });
         }
         Ok(())
     }
@@ -171,7 +194,10 @@ impl InferBench {
 
 impl InferReport {
     pub fn markdown(&self) -> String {
-        let mut s = format!("torch threads: {}\n\n| net | parameters | GFLOP/sample (32 nodes) |\n|---|---:|---:|\n", self.threads);
+        let mut s = format!(
+            "torch threads: {}\n\n| net | parameters | GFLOP/sample (32 nodes) |\n|---|---:|---:|\n",
+            self.threads
+        );
         for n in &self.nets {
             s += &format!("| {} | {} | {:.3} |\n", n.net, n.parameters, n.gflops_per_sample);
         }

@@ -29,7 +29,14 @@ pub struct LearnerBench {
 
 impl Default for LearnerBench {
     fn default() -> Self {
-        LearnerBench { batch: 128, threads: 2, paper_steps: 2, cpu_steps: 20, replay_transitions: 20_000, episode_steps: 100 }
+        LearnerBench {
+            batch: 128,
+            threads: 2,
+            paper_steps: 2,
+            cpu_steps: 20,
+            replay_transitions: 20_000,
+            episode_steps: 100,
+        }
     }
 }
 
@@ -38,6 +45,7 @@ pub struct LearnerRow {
     pub net: &'static str,
     pub target_shares_bev_encoder: bool,
     pub steps: usize,
+    /// Median over the timed steps.
     pub seconds_per_step: f64,
     /// Of which: sampling and decoding the batch.
     pub sample_seconds: f64,
@@ -74,7 +82,8 @@ pub fn filled_replay(
     episode_steps: usize,
     capacity: usize,
 ) -> Result<PrioritizedReplay<BitplaneCodec>, BenchError> {
-    let mut replay = PrioritizedReplay::new(ReplayConfig { capacity, ..ReplayConfig::default() }, synthetic::codec_for(net)?)?;
+    let mut replay =
+        PrioritizedReplay::new(ReplayConfig { capacity, ..ReplayConfig::default() }, synthetic::codec_for(net)?)?;
     let mut pushed = 0;
     for episode in 0.. {
         let mut scene = Episode::new(episode as u64);
@@ -85,7 +94,8 @@ pub fn filled_replay(
             }
             let next = synthetic::frame_for(net, &mut scene);
             let done = t + 1 == episode_steps;
-            replay.push(episode, Transition { obs: &obs, action: (t % 5) as i64, reward: 0.5, next_obs: &next, done })?;
+            replay
+                .push(episode, Transition { obs: &obs, action: (t % 5) as i64, reward: 0.5, next_obs: &next, done })?;
             obs = next;
             pushed += 1;
         }
@@ -101,6 +111,7 @@ fn resident_bytes() -> f64 {
 
 impl LearnerBench {
     pub fn run(&self) -> Result<LearnerReport, BenchError> {
+        crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
         // Replay figures first, so that resident-memory growth is not hidden by freed tensors.
         let replay = bench_nets().iter().map(|(name, net)| self.replay_figures(name, net)).collect::<Result<_, _>>()?;
@@ -128,12 +139,20 @@ impl LearnerBench {
     ) -> Result<LearnerRow, BenchError> {
         let cfg = D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, ..D3qnConfig::default() };
         let mut learner = D3qn::new(net, cfg, Device::Cpu)?;
-        learner.train_step(replay)?; // warm-up: allocations, oneDNN kernel selection
-        let start = Instant::now();
-        for _ in 0..steps {
+        // Warm-up: the first steps of a new shape pay for oneDNN kernel generation and allocations
+        // (seconds each for the CPU-sized net, measured).
+        for _ in 0..if name == "paper" { 1 } else { 5 } {
             learner.train_step(replay)?;
         }
-        let seconds_per_step = start.elapsed().as_secs_f64() / steps.max(1) as f64;
+        let mut times: Vec<f64> = (0..steps)
+            .map(|_| {
+                let t = Instant::now();
+                learner.train_step(replay).map(|_| t.elapsed().as_secs_f64())
+            })
+            .collect::<Result<_, _>>()?;
+        times.sort_by(f64::total_cmp);
+        // The median: robust to the other processes that share this VM's two cores.
+        let seconds_per_step = times[times.len() / 2];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let start = Instant::now();
         for _ in 0..5 {
@@ -182,7 +201,7 @@ impl LearnerBench {
 impl LearnerReport {
     pub fn markdown(&self) -> String {
         let mut s = format!(
-            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | steps timed | s/step | steps/s | of which sampling, ms |\n|---|---|---:|---:|---:|---:|\n",
+            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---:|---:|---:|---:|\n",
             self.threads, self.batch
         );
         for r in &self.rows {

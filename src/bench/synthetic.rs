@@ -72,7 +72,8 @@ impl Episode {
             for c in 0..WIDTH as i64 {
                 let (dr, dc) = (r - r0, c - c0);
                 let on_road = dr.abs() < 28 || dc.abs() < 28;
-                let marking = (dc == 0 && dr.abs() >= 28 && (r / 12) % 2 == 0) || (dr == 0 && dc.abs() >= 28 && (c / 12) % 2 == 0);
+                let marking = (dc == 0 && dr.abs() >= 28 && (r / 12) % 2 == 0)
+                    || (dr == 0 && dc.abs() >= 28 && (c / 12) % 2 == 0);
                 plane[(r as usize) * WIDTH + c as usize] = (on_road && !marking) as u8;
             }
         }
@@ -85,7 +86,8 @@ impl Episode {
         for r in 0..HEIGHT as i64 {
             for c in 0..WIDTH as i64 {
                 let up = r >= r0 && (c - ego_col).abs() <= 4;
-                let across = (r - (r0 - 14)).abs() <= 4 && if self.route_turns_left { c <= ego_col && c >= 0 } else { c >= ego_col };
+                let across = (r - (r0 - 14)).abs() <= 4
+                    && if self.route_turns_left { c <= ego_col && c >= 0 } else { c >= ego_col };
                 let turn = r < r0 && r >= r0 - 14 && (c - ego_col).abs() <= 4;
                 plane[(r as usize) * WIDTH + c as usize] = (up || across || turn) as u8;
                 let _ = c0;
@@ -151,7 +153,9 @@ fn draw_box(plane: &mut [u8], row: f64, col: f64, heading: f64, length: f64, wid
 }
 
 /// The bit-plane replay codec for `cfg`'s BEV size (the synthetic scene has 3 binary planes).
-pub fn codec_for(cfg: &crate::agent::nets::QNetConfig) -> Result<crate::agent::replay::BitplaneCodec, crate::agent::AgentError> {
+pub fn codec_for(
+    cfg: &crate::agent::nets::QNetConfig,
+) -> Result<crate::agent::replay::BitplaneCodec, crate::agent::AgentError> {
     crate::agent::replay::BitplaneCodec::new(crate::agent::replay::ObservationShape {
         channels: 3,
         height: cfg.bev_spec.height as usize,

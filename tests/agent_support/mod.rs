@@ -38,11 +38,19 @@ pub fn small_net() -> QNetConfig {
 }
 
 pub fn small_learner() -> D3qnConfig {
-    D3qnConfig { gamma: 0.9, learning_rate: 1e-3, batch_size: 32, target_sync_every: 100, seed: 1, ..D3qnConfig::default() }
+    D3qnConfig {
+        gamma: 0.9,
+        learning_rate: 1e-3,
+        batch_size: 32,
+        target_sync_every: 100,
+        seed: 1,
+        ..D3qnConfig::default()
+    }
 }
 
 pub fn codec() -> BitplaneCodec {
-    BitplaneCodec::new(ObservationShape { channels: 3, height: SIDE, width: SIDE, nodes: NODES, features: FEATURES }).unwrap()
+    BitplaneCodec::new(ObservationShape { channels: 3, height: SIDE, width: SIDE, nodes: NODES, features: FEATURES })
+        .unwrap()
 }
 
 /// The chain: states 0..5; action 0 ("go") moves one state right (reward 1 and the end past the

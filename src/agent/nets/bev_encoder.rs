@@ -56,7 +56,10 @@ impl BevEncoderConfig {
 
     pub fn validate(&self) -> Result<(), String> {
         if self.widths.is_empty() || self.widths.len() != self.blocks.len() {
-            return Err(format!("bev: widths {:?} and blocks {:?} must be non-empty and of equal length", self.widths, self.blocks));
+            return Err(format!(
+                "bev: widths {:?} and blocks {:?} must be non-empty and of equal length",
+                self.widths, self.blocks
+            ));
         }
         if self.in_channels < 1 || self.input_pool < 1 || self.stem_stride < 1 || self.blocks.iter().any(|&b| b < 1) {
             return Err("bev: in_channels, input_pool, stem_stride and every blocks entry must be ≥ 1".into());
@@ -133,7 +136,12 @@ impl BevEncoder {
                 cfg.in_channels,
                 cfg.stem_channels,
                 cfg.stem_kernel,
-                nn::ConvConfig { stride: cfg.stem_stride, padding: cfg.stem_padding(), bias: false, ..Default::default() },
+                nn::ConvConfig {
+                    stride: cfg.stem_stride,
+                    padding: cfg.stem_padding(),
+                    bias: false,
+                    ..Default::default()
+                },
             ),
             stem_bn: nn::batch_norm2d(&p / "bn1", cfg.stem_channels, Default::default()),
             stem_max_pool: cfg.stem_max_pool,

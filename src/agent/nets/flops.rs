@@ -64,8 +64,10 @@ pub fn forward_macs(cfg: &QNetConfig, nodes: i64) -> ForwardMacs {
     match cfg.variant {
         Variant::DenseBev => head_in = cfg.bev.out_dim(),
         _ => {
-            let widths: Vec<i64> =
-                std::iter::once(cfg.nodes.features).chain(cfg.nodes.hidden.iter().copied()).chain([cfg.nodes.out]).collect();
+            let widths: Vec<i64> = std::iter::once(cfg.nodes.features)
+                .chain(cfg.nodes.hidden.iter().copied())
+                .chain([cfg.nodes.out])
+                .collect();
             node_encoder = n * widths.windows(2).map(|w| (w[0] * w[1]) as f64).sum::<f64>();
             if cfg.variant == Variant::DqGat {
                 let (s, f) = (cfg.gat.heads as f64, cfg.gat.hidden as f64);

@@ -53,7 +53,12 @@ impl GatLayer {
         let bound = (6.0 / (cfg.hidden + 1) as f64).sqrt();
         let init = nn::Init::Uniform { lo: -bound, up: bound };
         GatLayer {
-            proj: nn::linear(&p / "proj", input, cfg.heads * cfg.hidden, nn::LinearConfig { bias: false, ..Default::default() }),
+            proj: nn::linear(
+                &p / "proj",
+                input,
+                cfg.heads * cfg.hidden,
+                nn::LinearConfig { bias: false, ..Default::default() },
+            ),
             a_query: p.var("a_query", &[cfg.heads, cfg.hidden, 1], init),
             a_key: p.var("a_key", &[cfg.heads, cfg.hidden, 1], init),
             heads: cfg.heads,

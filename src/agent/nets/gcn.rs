@@ -100,7 +100,12 @@ mod tests {
         let _ = nodes.get(0).get(2).get(0).fill_(20.0);
         let mask = Tensor::from_slice(&[true, true, true]).view([1, 3]);
         let a = gcn.adjacency(&nodes, &mask);
-        assert!(a.sum_dim_intlist(-1, false, Kind::Float).allclose(&Tensor::ones([1, 3], (Kind::Float, Device::Cpu)), 1e-5, 1e-6, false));
+        assert!(a.sum_dim_intlist(-1, false, Kind::Float).allclose(
+            &Tensor::ones([1, 3], (Kind::Float, Device::Cpu)),
+            1e-5,
+            1e-6,
+            false
+        ));
         let row: Vec<f64> = (0..3).map(|j| a.double_value(&[0, 0, j])).collect();
         assert!(row[0] > row[1] && row[1] > row[2], "closer vehicles weigh more: {row:?}");
         let _ = nodes.zero_();

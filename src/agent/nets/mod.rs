@@ -72,7 +72,11 @@ impl Observation {
     }
 
     pub fn to_device(&self, device: Device) -> Observation {
-        Observation { bev: self.bev.to_device(device), nodes: self.nodes.to_device(device), mask: self.mask.to_device(device) }
+        Observation {
+            bev: self.bev.to_device(device),
+            nodes: self.nodes.to_device(device),
+            mask: self.mask.to_device(device),
+        }
     }
 }
 

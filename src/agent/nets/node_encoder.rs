@@ -28,7 +28,8 @@ pub struct NodeEncoder {
 
 impl NodeEncoder {
     pub fn new(p: nn::Path, cfg: &NodeEncoderConfig) -> NodeEncoder {
-        let widths: Vec<i64> = std::iter::once(cfg.features).chain(cfg.hidden.iter().copied()).chain([cfg.out]).collect();
+        let widths: Vec<i64> =
+            std::iter::once(cfg.features).chain(cfg.hidden.iter().copied()).chain([cfg.out]).collect();
         let layers = widths
             .windows(2)
             .enumerate()

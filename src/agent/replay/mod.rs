@@ -47,7 +47,9 @@ impl ReplayConfig {
             && (0.0..=1.0).contains(&self.alpha)
             && (0.0..=1.0).contains(&self.beta0)
             && self.epsilon > 0.0;
-        ok.then_some(()).ok_or_else(|| AgentError::Config(format!("replay: need capacity ≥ 1, α and β₀ in [0, 1], ε > 0: {self:?}")))
+        ok.then_some(()).ok_or_else(|| {
+            AgentError::Config(format!("replay: need capacity ≥ 1, α and β₀ in [0, 1], ε > 0: {self:?}"))
+        })
     }
 }
 
@@ -67,7 +69,10 @@ pub struct Transition<'a, I: ?Sized> {
 enum Next<S> {
     Own(S),
     /// The s of the slot holding push number `push`.
-    InSlot { slot: usize, push: u64 },
+    InSlot {
+        slot: usize,
+        push: u64,
+    },
 }
 
 #[derive(Debug)]

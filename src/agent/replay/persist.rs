@@ -36,7 +36,8 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
             out.into_inner().map_err(|e| e.into_error())?.sync_all()
         };
         write().map_err(|e| AgentError::io(format!("cannot write replay {}", tmp.display()), e))?;
-        std::fs::rename(&tmp, path).map_err(|e| AgentError::io(format!("cannot move replay into {}", path.display()), e))
+        std::fs::rename(&tmp, path)
+            .map_err(|e| AgentError::io(format!("cannot move replay into {}", path.display()), e))
     }
 
     fn write_to(&self, out: &mut dyn Write) -> io::Result<()> {
@@ -82,7 +83,8 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
     /// Loads a replay saved by [`save`](Self::save), with `codec` for its observations.
     pub fn load(path: &Path, codec: C) -> Result<Self, AgentError> {
         let corrupt = |reason: String| AgentError::CorruptReplay { path: path.display().to_string(), reason };
-        let file = std::fs::File::open(path).map_err(|e| AgentError::io(format!("cannot open replay {}", path.display()), e))?;
+        let file = std::fs::File::open(path)
+            .map_err(|e| AgentError::io(format!("cannot open replay {}", path.display()), e))?;
         let mut input = BufReader::new(file);
         let (cfg, counters) = read_header(&mut input).map_err(|e| corrupt(e.to_string()))?;
         let mut replay = PrioritizedReplay::new(cfg, codec).map_err(|e| corrupt(e.to_string()))?;

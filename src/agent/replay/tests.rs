@@ -25,7 +25,13 @@ fn replay(capacity: usize) -> PrioritizedReplay<BitplaneCodec> {
 fn push_episode(r: &mut PrioritizedReplay<BitplaneCodec>, stream: u32, from: usize, steps: usize) {
     for t in from..from + steps {
         let (s, s2) = (obs(t), obs(t + 1));
-        let tr = Transition { obs: &s, action: (t % 5) as i64, reward: t as f32, next_obs: &s2, done: t + 1 == from + steps };
+        let tr = Transition {
+            obs: &s,
+            action: (t % 5) as i64,
+            reward: t as f32,
+            next_obs: &s2,
+            done: t + 1 == from + steps,
+        };
         r.push(stream, tr).unwrap();
     }
 }
@@ -149,13 +155,22 @@ fn save_and_load_round_trip() {
     let _ = r.sample(4, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     r.save(&path).unwrap();
     let mut back = PrioritizedReplay::load(&path, BitplaneCodec::new(shape()).unwrap()).unwrap();
-    assert_eq!((back.len(), back.pushes, back.samples, back.max_priority), (r.len(), r.pushes, r.samples, r.max_priority));
+    assert_eq!(
+        (back.len(), back.pushes, back.samples, back.max_priority),
+        (r.len(), r.pushes, r.samples, r.max_priority)
+    );
     assert_eq!(back.tree.priorities(), r.tree.priorities());
     assert_eq!(back.last_of_stream, r.last_of_stream);
     for (x, y) in back.slots.iter().zip(&r.slots) {
-        assert_eq!((x.push, x.action, x.reward, x.done, &x.obs, &x.next), (y.push, y.action, y.reward, y.done, &y.obs, &y.next));
+        assert_eq!(
+            (x.push, x.action, x.reward, x.done, &x.obs, &x.next),
+            (y.push, y.action, y.reward, y.done, &y.obs, &y.next)
+        );
     }
-    let (s1, s2) = (r.sample(6, &mut ChaCha8Rng::seed_from_u64(5)).unwrap(), back.sample(6, &mut ChaCha8Rng::seed_from_u64(5)).unwrap());
+    let (s1, s2) = (
+        r.sample(6, &mut ChaCha8Rng::seed_from_u64(5)).unwrap(),
+        back.sample(6, &mut ChaCha8Rng::seed_from_u64(5)).unwrap(),
+    );
     assert_eq!(s1.indices, s2.indices);
     assert!(s1.next_obs.bev.equal(&s2.next_obs.bev) && s1.weights.equal(&s2.weights));
 
