@@ -1,13 +1,14 @@
 //! dqgat: train and evaluate DQ-GAT driving agents in SUMO.
 //!
 //! Layers, each depending only on those above it in this list: [`traci`] (the SUMO protocol and
-//! process), [`scenario`] (nets, traffic and ego tasks as data), [`obs`] (BEV and vehicle graph), then the applications ([`demo`],
+//! process), [`scenario`] (nets, traffic and ego tasks as data), [`obs`] (BEV and vehicle graph), [`env`] (episodes: reset, step, reward, outcome), then the applications ([`demo`],
 //! [`bench`]).
 
 pub mod agent;
 pub mod bench;
 pub mod bundled;
 pub mod demo;
+pub mod env;
 pub mod obs;
 pub mod scenario;
 pub mod traci;

@@ -2,6 +2,7 @@
 //! conflict at each junction is reported as a collision, and dense traffic runs ten simulated
 //! minutes without jams or collisions.
 
+use dqgat::scenario::conflict::foe_for_ego;
 use dqgat::scenario::measure::{measure, TrafficRun};
 use dqgat::scenario::{Catalog, Density, EpisodeFiles, Scenario, SumoOptions, EGO_ID};
 use dqgat::traci::constants as c;
@@ -69,67 +70,6 @@ async fn ego_alone_reaches_its_goal_in_every_scenario() {
         );
         client.close().await.unwrap();
     }
-}
-
-/// The centre line driven inside the junction from `from` to `to` (following split interiors).
-fn interior(s: &Scenario, from: &str, to: &str) -> Vec<[f64; 2]> {
-    let c = s.net.connections.iter().find(|c| c.from == from && c.to == to && !c.via.is_empty()).unwrap();
-    let mut shape = Vec::new();
-    let mut via = Some(c.via.clone());
-    while let Some(id) = via {
-        let edge = &s.net.edges[id.rsplit_once('_').unwrap().0];
-        shape.extend(edge.lanes.iter().find(|l| l.id == id).unwrap().shape.iter().copied());
-        via = s.net.internal_via.get(&id).cloned();
-    }
-    shape
-}
-
-/// Arc lengths along `a` and `b` of their first crossing (or shared point), if any.
-fn crossing(a: &[[f64; 2]], b: &[[f64; 2]]) -> Option<(f64, f64)> {
-    let len = |p: [f64; 2], q: [f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]);
-    let mut sa = 0.0;
-    for wa in a.windows(2) {
-        let mut sb = 0.0;
-        for wb in b.windows(2) {
-            let (r, q) = ([wa[1][0] - wa[0][0], wa[1][1] - wa[0][1]], [wb[1][0] - wb[0][0], wb[1][1] - wb[0][1]]);
-            let den = r[0] * q[1] - r[1] * q[0];
-            if den.abs() > 1e-12 {
-                let d = [wb[0][0] - wa[0][0], wb[0][1] - wa[0][1]];
-                let (t, u) = ((d[0] * q[1] - d[1] * q[0]) / den, (d[0] * r[1] - d[1] * r[0]) / den);
-                if (-1e-6..=1.0 + 1e-6).contains(&t) && (-1e-6..=1.0 + 1e-6).contains(&u) {
-                    return Some((sa + t * len(wa[0], wa[1]), sb + u * len(wb[0], wb[1])));
-                }
-            }
-            sb += len(wb[0], wb[1]);
-        }
-        sa += len(wa[0], wa[1]);
-    }
-    None
-}
-
-/// A foe for the ego at the scenario's junction: a traffic route from another approach whose
-/// movement there conflicts with the ego's (the net's right-of-way matrix) and whose path inside
-/// the junction crosses the ego's; returns the route cut to start on the edge entering the
-/// junction, and the arc lengths of the crossing along the ego's and the foe's interiors.
-fn foe_for_ego(s: &Scenario) -> Option<(Vec<String>, f64, f64)> {
-    let ego_move = (s.ego.route[0].as_str(), s.ego.route[1].as_str());
-    let ego_path = interior(s, ego_move.0, ego_move.1);
-    // Major-road approaches first: the ego must yield to them.
-    let mut approaches: Vec<_> = s.traffic.approaches.iter().filter(|a| a.edge() != ego_move.0).collect();
-    approaches.sort_by_key(|a| std::cmp::Reverse(s.net.edges[a.edge()].priority));
-    for a in approaches {
-        for r in &a.routes {
-            let Some(k) = r.edges.windows(2).position(|w| s.net.edges[&w[0]].to == s.junction) else { continue };
-            let m = (r.edges[k].as_str(), r.edges[k + 1].as_str());
-            if m.0 == ego_move.0 || !s.net.movements_conflict(&s.junction, ego_move, m) {
-                continue;
-            }
-            if let Some((se, sf)) = crossing(&ego_path, &interior(s, m.0, m.1)) {
-                return Some((r.edges[k..].to_vec(), se, sf));
-            }
-        }
-    }
-    None
 }
 
 #[tokio::test(flavor = "current_thread")]

@@ -84,7 +84,7 @@ impl Scene {
     /// The scene from the step's subscription results: the context subscription centred on
     /// `ego_id` (it includes the ego itself). `None` if the ego is not in it (not inserted yet, or gone).
     pub fn from_context(time: f64, ego_id: &str, subs: &[SubscriptionResponse]) -> Option<Scene> {
-        let objects = subs.iter().find(|s| s.object_id == ego_id).and_then(|s| s.context_objects())?;
+        let objects = subs.iter().filter(|s| s.object_id == ego_id).find_map(|s| s.context_objects())?;
         let mut ego = None;
         let mut others = Vec::with_capacity(objects.len());
         for (id, vars) in objects {

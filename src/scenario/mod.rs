@@ -4,6 +4,7 @@
 
 pub mod build;
 pub mod catalog;
+pub mod conflict;
 pub mod draw;
 pub mod measure;
 pub mod net;

@@ -1,0 +1,200 @@
+//! `Env::reset` and `Env::step`. Per step the env sends one message (the ego's speed and the step)
+//! and reads everything from subscriptions: the observation's context around the ego, the ego's
+//! road position, and the simulation's colliding / teleporting / arrived vehicles.
+
+use super::{EnvConfig, EnvError, Outcome, Pid};
+use crate::obs::{Observation, Observer, Scene};
+use crate::scenario::{Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw, EGO_ID};
+use crate::traci::constants as c;
+use crate::traci::{simulation, vehicle, Client, Pipeline, SubscriptionResponse, SumoConfig};
+
+/// What a step returns.
+#[derive(Debug, Clone)]
+pub struct StepResult {
+    pub observation: Observation,
+    pub reward: f64,
+    /// `Some` on the last step of the episode.
+    pub outcome: Option<Outcome>,
+}
+
+/// The simulation settings of every episode: collisions stay observable (`warn`: the ego is not
+/// removed before we see it) and nothing teleports (a jam ends in a timeout instead).
+fn sumo_options() -> SumoOptions {
+    SumoOptions { collision_action: "warn".into(), time_to_teleport: -1.0, ..SumoOptions::default() }
+}
+
+const EGO_VARS: [u8; 2] = [c::VAR_ROAD_ID, c::VAR_LANEPOSITION];
+const SIM_VARS: [u8; 3] = [c::VAR_COLLIDING_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_IDS, c::VAR_ARRIVED_VEHICLES_IDS];
+
+pub struct Env {
+    pub config: EnvConfig,
+    pub scenario: Scenario,
+    observer: Observer,
+    client: Option<Client>,
+    files: Option<EpisodeFiles>,
+    pid: Pid,
+    /// Simulation time when the ego appeared, s.
+    started: f64,
+    now: f64,
+    speed: f64,
+    running: bool,
+    last: Option<Observation>,
+}
+
+impl Env {
+    /// The static map is built here, once; SUMO starts on the first reset.
+    pub fn new(scenario: &Scenario, config: EnvConfig) -> Self {
+        let observer = Observer::new(scenario, config.bev.clone(), config.graph.clone());
+        let pid = Pid::new(config.pid.clone());
+        Self {
+            config,
+            scenario: scenario.clone(),
+            observer,
+            client: None,
+            files: None,
+            pid,
+            started: 0.0,
+            now: 0.0,
+            speed: 0.0,
+            running: false,
+            last: None,
+        }
+    }
+
+    /// The SUMO process id (the same across resets).
+    pub fn sumo_pid(&self) -> Option<u32> {
+        self.client.as_ref().and_then(|c| c.process()).map(|p| p.pid())
+    }
+
+    /// A new episode with `density` traffic (or none) drawn from `seed`: background traffic for the
+    /// scenario's warm-up, then the ego at its start, standing.
+    pub async fn reset(&mut self, density: Option<Density>, seed: u64) -> Result<Observation, EnvError> {
+        self.running = false;
+        let s = &self.scenario;
+        let horizon_s = s.warmup_s + s.time_limit_s + self.config.insert_timeout_s + 10.0;
+        let files = EpisodeFiles::write(s, density.map(|density| TrafficDraw { density, seed, horizon_s }))?;
+        let args = s.sumo_args(&files, seed, &sumo_options());
+        match &mut self.client {
+            Some(client) => client.load(&args).await?,
+            None => self.client = Some(Client::start(&SumoConfig::new(args)).await?),
+        }
+        self.files = Some(files);
+        let client = self.client.as_mut().expect("started above");
+        client.step_to(s.warmup_s).await?;
+        client.exec(vehicle::add(EGO_ID, &s.ego_departure())).await?;
+        let mut waited = 0.0;
+        while !client.exec(vehicle::ids()).await?.iter().any(|v| v == EGO_ID) {
+            if waited >= self.config.insert_timeout_s {
+                return Err(EnvError::EgoNotInserted { scenario: s.name.clone(), seed, seconds: waited });
+            }
+            client.step().await?;
+            waited += 0.1;
+        }
+        client.exec(vehicle::set_speed_mode(EGO_ID, self.config.speed_mode)).await?;
+        client.exec(vehicle::set_speed(EGO_ID, 0.0)).await?;
+        client.exec(self.observer.subscription(EGO_ID)).await?;
+        client.exec(vehicle::subscribe(EGO_ID, &EGO_VARS)).await?;
+        client.exec(simulation::subscribe("", &SIM_VARS)).await?;
+        self.started = client.exec(simulation::time()).await?;
+        self.observer.reset();
+        self.pid.reset();
+        let subs = client.step().await?;
+        self.now = self.started + 0.1;
+        let scene = Scene::from_context(self.now, EGO_ID, &subs).ok_or(EnvError::NotRunning)?;
+        self.speed = scene.ego.speed;
+        let obs = self.observer.observe(scene);
+        self.last = Some(obs.clone());
+        self.running = true;
+        Ok(obs)
+    }
+
+    /// Applies `action` (an index into the target speeds) for one step.
+    pub async fn step(&mut self, action: usize) -> Result<StepResult, EnvError> {
+        if !self.running {
+            return Err(EnvError::NotRunning);
+        }
+        let n = self.config.actions_kmh.len();
+        let target = *self.config.actions_kmh.get(action).ok_or(EnvError::BadAction { action, n })? / 3.6;
+        let v = self.pid.next_speed(target, self.speed, 0.1);
+        let client = self.client.as_mut().ok_or(EnvError::NotRunning)?;
+        let mut p = Pipeline::new();
+        let _ = p.push(vehicle::set_speed(EGO_ID, v));
+        let step = p.push(simulation::step());
+        let subs = client.run(&mut p).await?.take(step)?;
+        self.now += 0.1;
+        let outcome = self.outcome(&subs).await?;
+        let scene = Scene::from_context(self.now, EGO_ID, &subs);
+        let observation = match scene {
+            Some(scene) => {
+                self.speed = scene.ego.speed;
+                self.observer.observe(scene)
+            }
+            None => self.last.clone().ok_or(EnvError::NotRunning)?,
+        };
+        let r = &self.config.reward;
+        let reward = match outcome {
+            Some(Outcome::Collision { .. }) => r.collision,
+            _ => r.per_kmh * self.speed * 3.6,
+        };
+        if outcome.is_some() {
+            self.running = false;
+        }
+        self.last = Some(observation.clone());
+        Ok(StepResult { observation, reward, outcome })
+    }
+
+    /// Collision first, then success, then the ego's disappearance, then the time limit.
+    async fn outcome(&mut self, subs: &[SubscriptionResponse]) -> Result<Option<Outcome>, EnvError> {
+        let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
+        let ids = |var: u8| -> Vec<String> { sim.and_then(|v| v.get(var)).and_then(Result::ok).unwrap_or_default() };
+        if ids(c::VAR_COLLIDING_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
+            let client = self.client.as_mut().ok_or(EnvError::NotRunning)?;
+            let collisions = client.exec(simulation::collisions()).await?;
+            let col = collisions.into_iter().find(|c| c.collider == EGO_ID || c.victim == EGO_ID);
+            let (other, kind, lane) = match col {
+                Some(c) => (if c.collider == EGO_ID { c.victim } else { c.collider }, c.kind, c.lane),
+                None => (String::new(), String::new(), String::new()),
+            };
+            return Ok(Some(Outcome::Collision { other, kind, lane }));
+        }
+        let ego = subs.iter().find(|r| r.object_id == EGO_ID && r.variables().is_some()).and_then(|r| r.variables());
+        if let Some(vars) = ego {
+            let edge: String = vars.get(c::VAR_ROAD_ID).and_then(Result::ok).unwrap_or_default();
+            let pos: f64 = vars.get(c::VAR_LANEPOSITION).and_then(Result::ok).unwrap_or(0.0);
+            if self.scenario.ego.reached_goal(&edge, pos) {
+                return Ok(Some(Outcome::Success));
+            }
+        } else {
+            let reason = if ids(c::VAR_TELEPORT_STARTING_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
+                "the ego was teleported"
+            } else if ids(c::VAR_ARRIVED_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
+                "the ego left its route's end before the goal"
+            } else {
+                "the ego vanished from the simulation"
+            };
+            return Ok(Some(Outcome::Error { reason: reason.into() }));
+        }
+        if self.now - self.started >= self.scenario.time_limit_s - 1e-9 {
+            return Ok(Some(Outcome::Timeout));
+        }
+        Ok(None)
+    }
+
+    /// The SUMO connection, for tools and tests that stage situations (policies never get it).
+    pub fn sumo(&mut self) -> Option<&mut Client> {
+        self.client.as_mut()
+    }
+
+    /// Episode time so far, s.
+    pub fn elapsed(&self) -> f64 {
+        self.now - self.started
+    }
+
+    /// Ends SUMO.
+    pub async fn close(mut self) -> Result<(), EnvError> {
+        if let Some(client) = self.client.take() {
+            client.close().await?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,90 @@
+//! The driving environment: one scenario episode at a time on one SUMO process (reused across
+//! episodes with TraCI `load`). The agent picks a target speed each 0.1 s step; a PID turns it into
+//! the ego's speed, SUMO's lane following steers, and every step returns the observation (BEV and
+//! vehicle graph), the reward and, at the end, the outcome.
+
+pub mod episode;
+pub mod pid;
+
+pub use episode::{Env, StepResult};
+pub use pid::{Pid, PidConfig};
+
+use crate::obs::{BevConfig, GraphConfig};
+use serde::{Deserialize, Serialize};
+
+/// Why an episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "lowercase", tag = "outcome")]
+pub enum Outcome {
+    /// The ego reached its goal without a collision.
+    Success,
+    /// The ego collided (as collider or victim), junction interiors included.
+    Collision { other: String, kind: String, lane: String },
+    /// The time limit passed (the paper recounts such jammed episodes with a fresh seed).
+    Timeout,
+    /// The ego left the simulation without reaching its goal or colliding (teleported or removed):
+    /// must not happen; counted separately, with SUMO's reason.
+    Error { reason: String },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Reward of the step with a collision (the episode ends).
+    pub collision: f64,
+    /// Reward per km/h of ego speed on every other step.
+    pub per_kmh: f64,
+}
+
+impl Default for RewardConfig {
+    /// The paper: −50 on a collision, `v/40` (km/h) otherwise.
+    fn default() -> Self {
+        Self { collision: -50.0, per_kmh: 1.0 / 40.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// The discrete action space: target speeds, km/h.
+    pub actions_kmh: Vec<f64>,
+    pub pid: PidConfig,
+    pub reward: RewardConfig,
+    /// SUMO speed mode of the ego: 38 = keep the acceleration and deceleration limits (bits 1, 2),
+    /// drop the safe-speed and right-of-way checks (bits 0, 3) and disregard right of way inside
+    /// junctions (bit 5), so that the agent can collide.
+    pub speed_mode: i32,
+    pub bev: BevConfig,
+    pub graph: GraphConfig,
+    /// Give up inserting the ego after this long, s (its start must be free).
+    pub insert_timeout_s: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            actions_kmh: vec![0.0, 10.0, 20.0, 30.0, 40.0],
+            pid: PidConfig::default(),
+            reward: RewardConfig::default(),
+            speed_mode: 38,
+            bev: BevConfig::default(),
+            graph: GraphConfig::default(),
+            insert_timeout_s: 60.0,
+        }
+    }
+}
+
+/// Why the environment could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Traci(#[from] crate::traci::TraciError),
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    #[error("SUMO could not insert the ego at its start in {scenario} within {seconds} s (seed {seed}): its start is blocked")]
+    EgoNotInserted { scenario: String, seed: u64, seconds: f64 },
+    #[error("action {action} is not one of the {n} actions")]
+    BadAction { action: usize, n: usize },
+    #[error("step before reset, or after the episode ended: call reset first")]
+    NotRunning,
+}

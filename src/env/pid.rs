@@ -1,0 +1,106 @@
+//! Longitudinal control: a PID on speed error turns the agent's target speed into an acceleration
+//! within the ego's limits; the env applies it as next step's speed (`v + a·dt`).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    /// Acceleration per m/s of speed error, 1/s.
+    pub kp: f64,
+    /// Per m of accumulated error, 1/s².
+    pub ki: f64,
+    /// Per m/s² of error change, dimensionless.
+    pub kd: f64,
+    /// Largest acceleration, m/s².
+    pub max_accel: f64,
+    /// Largest braking deceleration (positive), m/s².
+    pub max_decel: f64,
+    /// Bound on the integral term's contribution, m/s² (anti-windup).
+    pub max_integral_accel: f64,
+}
+
+impl Default for PidConfig {
+    /// Proportional only: SUMO applies the commanded speed exactly, a pure integrator with no
+    /// disturbance, so P has no steady-state error and I would only wind up while the acceleration
+    /// limit binds. With kp = 2/s at 10 Hz the error shrinks by 20 % a step: no overshoot, within
+    /// 0.1 km/h of a new target about 2 s after the limit stops binding. I and D stay available.
+    fn default() -> Self {
+        Self { kp: 2.0, ki: 0.0, kd: 0.0, max_accel: 3.0, max_decel: 6.0, max_integral_accel: 0.5 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pid {
+    pub config: PidConfig,
+    integral: f64,
+    last_error: Option<f64>,
+}
+
+impl Pid {
+    pub fn new(config: PidConfig) -> Self {
+        Self { config, integral: 0.0, last_error: None }
+    }
+
+    pub fn reset(&mut self) {
+        self.integral = 0.0;
+        self.last_error = None;
+    }
+
+    /// The acceleration towards `target` (m/s) at `speed` (m/s), for a step of `dt` s.
+    pub fn accel(&mut self, target: f64, speed: f64, dt: f64) -> f64 {
+        let c = &self.config;
+        let error = target - speed;
+        let bound = if c.ki > 0.0 { c.max_integral_accel / c.ki } else { 0.0 };
+        self.integral = (self.integral + error * dt).clamp(-bound, bound);
+        let derivative = self.last_error.map_or(0.0, |e| (error - e) / dt);
+        self.last_error = Some(error);
+        (c.kp * error + c.ki * self.integral + c.kd * derivative).clamp(-c.max_decel, c.max_accel)
+    }
+
+    /// The speed to command for the next step: never negative, never past `target` in one step.
+    pub fn next_speed(&mut self, target: f64, speed: f64, dt: f64) -> f64 {
+        let a = self.accel(target, speed, dt);
+        let v = speed + a * dt;
+        let v = if (target - speed) * (target - v) < 0.0 { target } else { v };
+        v.max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reaches_and_holds_each_target_on_a_speed_integrator() {
+        for target_kmh in [0.0, 10.0, 20.0, 30.0, 40.0] {
+            let target = target_kmh / 3.6;
+            let mut pid = Pid::new(PidConfig::default());
+            let mut v = 5.0;
+            let mut trace = Vec::new();
+            for _ in 0..100 {
+                v = pid.next_speed(target, v, 0.1);
+                trace.push(v);
+            }
+            // Within 0.1 km/h from 6 s on, and no overshoot beyond it at any time.
+            assert!(trace[60..].iter().all(|s| (s - target).abs() * 3.6 < 0.1), "{target_kmh} km/h: {:?}", &trace[55..65]);
+            let (lo, hi) = (target.min(5.0), target.max(5.0));
+            assert!(trace.iter().all(|s| *s >= lo - 1e-9 && *s <= hi + 1e-9), "{target_kmh} km/h overshoots");
+        }
+    }
+
+    #[test]
+    fn respects_the_acceleration_limits() {
+        let mut pid = Pid::new(PidConfig::default());
+        assert_eq!(pid.accel(20.0, 0.0, 0.1), 3.0);
+        pid.reset();
+        assert_eq!(pid.accel(0.0, 20.0, 0.1), -6.0);
+        pid.reset();
+        assert_eq!(pid.next_speed(0.0, 0.3, 1.0), 0.0, "stops, never reverses");
+        let mut with_i = Pid::new(PidConfig { ki: 1.0, ..PidConfig::default() });
+        for _ in 0..1000 {
+            with_i.accel(30.0, 0.0, 0.1);
+        }
+        assert!(with_i.accel(30.0, 30.0, 0.1) <= 0.5 + 1e-9, "the integral is bounded (anti-windup)");
+    }
+}

@@ -1,0 +1,135 @@
+//! The environment on live SUMO: the PID reaches and holds every target speed, reaching the goal is
+//! a success, driving at 40 km/h into dense traffic ends in collisions SUMO reports, standing still
+//! times out, and one SUMO process serves every episode.
+
+use dqgat::env::{Env, EnvConfig, Outcome};
+use dqgat::scenario::conflict::foe_for_ego;
+use dqgat::scenario::{Catalog, Density};
+use dqgat::traci::{route, vehicle};
+use std::path::PathBuf;
+
+fn catalog() -> Catalog {
+    Catalog::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
+}
+
+/// Runs `action` until the episode ends; returns the outcome, the rewards and the ego speeds (km/h).
+async fn run(env: &mut Env, density: Option<Density>, seed: u64, action: usize) -> (Outcome, Vec<f64>, Vec<f64>) {
+    env.reset(density, seed).await.unwrap();
+    let (mut rewards, mut speeds) = (Vec::new(), Vec::new());
+    loop {
+        let r = env.step(action).await.unwrap();
+        rewards.push(r.reward);
+        speeds.push(r.observation.scene.ego.speed * 3.6);
+        if let Some(o) = r.outcome {
+            return (o, rewards, speeds);
+        }
+    }
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn pid_reaches_and_holds_every_target_speed_on_an_empty_road() {
+    let cat = catalog();
+    let mut env = Env::new(cat.get("int-cross").unwrap(), EnvConfig::default());
+    for (action, target) in [(1, 10.0), (2, 20.0), (3, 30.0), (4, 40.0)] {
+        let (outcome, rewards, speeds) = run(&mut env, None, 1, action).await;
+        assert_eq!(outcome, Outcome::Success, "{target} km/h on an empty road reaches the goal");
+        // Accelerating at 3 m/s² to 40 km/h takes 3.7 s; from 5 s on the speed holds within 0.2 km/h.
+        let held = &speeds[50.min(speeds.len())..];
+        assert!(!held.is_empty() && held.iter().all(|v| (v - target).abs() < 0.2), "{target} km/h: held {held:?}");
+        let peak = speeds.iter().cloned().fold(0.0, f64::max);
+        assert!(peak < target + 0.2, "{target} km/h: overshoot to {peak}");
+        // Reward v/40 per step.
+        let last = *rewards.last().unwrap();
+        assert!((last - speeds.last().unwrap() / 40.0).abs() < 1e-9);
+    }
+    env.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn standing_still_times_out_with_zero_reward() {
+    let cat = catalog();
+    let s = cat.get("t-left").unwrap();
+    let mut env = Env::new(s, EnvConfig::default());
+    let (outcome, rewards, speeds) = run(&mut env, Some(Density::Regular), 3, 0).await;
+    assert_eq!(outcome, Outcome::Timeout);
+    assert_eq!(rewards.len(), (s.time_limit_s / 0.1).round() as usize - 1, "the time limit counts from the ego's appearance");
+    assert!(rewards.iter().all(|r| *r == 0.0) && speeds.iter().all(|v| *v == 0.0));
+    env.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_forced_collision_ends_the_episode_as_a_collision_in_every_scenario() {
+    for s in &catalog().scenarios {
+        let (foe_route, ego_s, foe_s) = foe_for_ego(s).unwrap();
+        let mut env = Env::new(s, EnvConfig::default());
+        env.reset(None, 1).await.unwrap();
+        // Drive at 30 km/h; a foe that ignores everyone reaches the crossing point when the ego does.
+        let v = 30.0 / 3.6;
+        let ego_to_crossing = s.ego.start_before_stop_line_m + ego_s;
+        let accel_loss = v * v / (2.0 * 3.0); // distance lost to the 3 m/s² start: v²/2a
+        let foe_start = s.net.edges[&foe_route[0]].length() - (ego_to_crossing + accel_loss - foe_s);
+        // A foe edge shorter than the ego's way to the crossing: insert the foe later instead.
+        let delay_steps = if foe_start < 0.0 { (-foe_start / v / 0.1).round() as usize } else { 0 };
+        let foe = vehicle::Departure {
+            type_id: "ego".into(),
+            depart_pos: format!("{:.2}", foe_start.max(0.0)),
+            depart_speed: format!("{v:.3}"),
+            depart_lane: "best".into(),
+            ..vehicle::Departure::on_route("foe_route")
+        };
+        env.sumo().unwrap().exec(route::add("foe_route", foe_route.clone())).await.unwrap();
+        let mut outcome = None;
+        let mut rewards = Vec::new();
+        let mut foe_ready = false;
+        for step in 0.. {
+            if step == delay_steps {
+                env.sumo().unwrap().exec(vehicle::add("foe", &foe)).await.unwrap();
+            }
+            if outcome.is_some() {
+                break;
+            }
+            let r = env.step(3).await.unwrap();
+            rewards.push(r.reward);
+            outcome = r.outcome;
+            if !foe_ready && step >= delay_steps {
+                let client = env.sumo().unwrap();
+                if client.exec(vehicle::ids()).await.unwrap().iter().any(|v| v == "foe") {
+                    client.exec(vehicle::set_speed_mode("foe", 32)).await.unwrap();
+                    client.exec(vehicle::set_speed("foe", v)).await.unwrap();
+                    foe_ready = true;
+                }
+            }
+        }
+        match outcome.unwrap() {
+            Outcome::Collision { other, .. } => assert_eq!(other, "foe", "{}", s.name),
+            other => panic!("{}: {other:?} instead of a collision", s.name),
+        }
+        assert_eq!(*rewards.last().unwrap(), -50.0, "{}", s.name);
+        assert!(rewards[..rewards.len() - 1].iter().all(|r| (0.0..=1.0).contains(r)), "{}", s.name);
+        env.close().await.unwrap();
+    }
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn one_sumo_process_serves_every_episode() {
+    let cat = catalog();
+    let mut env = Env::new(cat.get("int-left").unwrap(), EnvConfig::default());
+    let mut pids = Vec::new();
+    for seed in 1..=4 {
+        let (outcome, rewards, _) = run(&mut env, Some(Density::Dense), seed, 2).await;
+        assert!(!rewards.is_empty() && !matches!(outcome, Outcome::Error { .. }), "seed {seed}: {outcome:?}");
+        pids.push(env.sumo_pid().unwrap());
+    }
+    assert!(pids.windows(2).all(|w| w[0] == w[1]), "one SUMO process reused via load: {pids:?}");
+    env.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn same_seed_same_episode() {
+    let cat = catalog();
+    let mut env = Env::new(cat.get("roundabout").unwrap(), EnvConfig::default());
+    let a = run(&mut env, Some(Density::Dense), 11, 2).await;
+    let b = run(&mut env, Some(Density::Dense), 11, 2).await;
+    assert_eq!(a, b);
+    env.close().await.unwrap();
+}
