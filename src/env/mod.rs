@@ -5,9 +5,11 @@
 
 pub mod episode;
 pub mod pid;
+pub mod policy;
 
 pub use episode::{Env, StepResult};
 pub use pid::{Pid, PidConfig};
+pub use policy::{Constant, Policy, Random};
 
 use crate::obs::{BevConfig, GraphConfig};
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,94 @@
+//! Policies: observation in, action (an index into the env's target speeds) out. A policy sees
+//! nothing of SUMO beyond the observation.
+
+use crate::obs::Observation;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub trait Policy: Send {
+    /// As on the command line (`constant:40`, `random`).
+    fn name(&self) -> String;
+    /// A new episode starts; `seed` is the episode's (for policies with randomness).
+    fn reset(&mut self, _seed: u64) {}
+    fn act(&mut self, observation: &Observation) -> usize;
+}
+
+/// Always the same target speed.
+#[derive(Debug, Clone)]
+pub struct Constant {
+    pub action: usize,
+    pub kmh: f64,
+}
+
+impl Constant {
+    /// The action whose target is exactly `kmh` among `actions_kmh`.
+    pub fn new(kmh: f64, actions_kmh: &[f64]) -> Result<Self, String> {
+        let action = actions_kmh.iter().position(|a| (a - kmh).abs() < 1e-9).ok_or_else(|| {
+            let list: Vec<String> = actions_kmh.iter().map(|a| format!("{a}")).collect();
+            format!("constant:{kmh} is not an action: the target speeds are {} km/h", list.join(", "))
+        })?;
+        Ok(Self { action, kmh })
+    }
+}
+
+impl Policy for Constant {
+    fn name(&self) -> String {
+        format!("constant:{}", self.kmh)
+    }
+
+    fn act(&mut self, _: &Observation) -> usize {
+        self.action
+    }
+}
+
+/// A uniformly random action each step, from an RNG seeded per episode.
+#[derive(Debug, Clone)]
+pub struct Random {
+    actions: usize,
+    rng: ChaCha8Rng,
+}
+
+impl Random {
+    pub fn new(actions: usize) -> Self {
+        Self { actions, rng: ChaCha8Rng::seed_from_u64(0) }
+    }
+}
+
+impl Policy for Random {
+    fn name(&self) -> String {
+        "random".into()
+    }
+
+    fn reset(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn act(&mut self, _: &Observation) -> usize {
+        self.rng.gen_range(0..self.actions)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_picks_the_matching_action_or_says_which_exist() {
+        let actions = [0.0, 10.0, 20.0, 30.0, 40.0];
+        assert_eq!(Constant::new(30.0, &actions).unwrap().action, 3);
+        let err = Constant::new(35.0, &actions).unwrap_err();
+        assert!(err.contains("0, 10, 20, 30, 40 km/h"), "{err}");
+    }
+
+    #[test]
+    fn random_is_seeded_per_episode() {
+        let draw = |seed| {
+            let mut p = Random::new(5);
+            p.reset(seed);
+            (0..50).map(|_| p.rng.gen_range(0..5)).collect::<Vec<usize>>()
+        };
+        assert_eq!(draw(3), draw(3));
+        assert_ne!(draw(3), draw(4));
+        assert!(draw(3).iter().all(|a| *a < 5));
+    }
+}
