@@ -235,7 +235,7 @@ fn bench_traci(steps: usize, warmup: f64, radius: f64, seed: u64) -> Result<()> 
 
 // --- agent benchmarks (issue 6) ---
 fn bench_infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>) -> Result<()> {
-    if !(seconds > 0.0) || threads < 1 || batches.iter().any(|&b| b < 1) {
+    if seconds.is_nan() || seconds <= 0.0 || threads < 1 || batches.iter().any(|&b| b < 1) {
         bail!("--seconds must be > 0, --threads ≥ 1 and every --batches entry ≥ 1");
     }
     if let Some(bad) = nets.iter().find(|n| !["paper", "cpu"].contains(&n.as_str())) {

@@ -55,10 +55,9 @@ fn the_learner_finds_the_optimal_q_of_a_graph_observed_chain() {
         let stored: Vec<_> = (0..16).map(|_| codec.encode(&observe(s, &mut rng)).unwrap()).collect();
         let obs = codec.decode_batch(&stored.iter().collect::<Vec<_>>());
         let q = tch::no_grad(|| learner.online().q_values(&obs, Mode::EVAL)).unwrap();
-        for a in 0..2 {
-            let column = q.select(1, a as i64);
-            let worst = (column - want[a]).abs().max().double_value(&[]);
-            assert!(worst < 0.1, "state {s} action {a}: Q within {worst:.3} of Q* = {:.3}", want[a]);
+        for (a, &q_star) in want.iter().enumerate() {
+            let worst = (q.select(1, a as i64) - q_star).abs().max().double_value(&[]);
+            assert!(worst < 0.1, "state {s} action {a}: Q within {worst:.3} of Q* = {q_star:.3}");
         }
         if (want[0] - want[1]).abs() > 0.1 {
             let greedy = learner.act(&obs, Mode::EVAL).unwrap();
@@ -87,6 +86,9 @@ fn the_target_network_is_synced_every_t_steps() {
 
 #[test]
 fn the_same_seed_gives_the_same_training_run() {
+    // Fixed before both runs: the learning test in this binary also sets 1, and float reductions
+    // are only reproducible at a fixed thread count.
+    tch::set_num_threads(1);
     let run = || {
         let mut replay = chain_replay(64, 5);
         let mut learner = D3qn::new(&small_net(), small_learner(), Device::Cpu).unwrap();

@@ -85,11 +85,8 @@ pub fn double_dqn_targets(
 
 impl D3qn {
     pub fn new(net: &QNetConfig, cfg: D3qnConfig, device: Device) -> Result<D3qn, AgentError> {
-        if !(cfg.gamma >= 0.0 && cfg.gamma <= 1.0)
-            || cfg.batch_size == 0
-            || cfg.target_sync_every == 0
-            || !(cfg.learning_rate > 0.0)
-        {
+        let lr_ok = cfg.learning_rate.is_finite() && cfg.learning_rate > 0.0;
+        if !(0.0..=1.0).contains(&cfg.gamma) || cfg.batch_size == 0 || cfg.target_sync_every == 0 || !lr_ok {
             return Err(AgentError::Config(format!("learner: need γ in [0, 1], lr > 0, batch ≥ 1, T ≥ 1: {cfg:?}")));
         }
         // tch's generator is process-global: hold a lock from seeding to the last initialisation so

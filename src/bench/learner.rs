@@ -139,9 +139,10 @@ impl LearnerBench {
     ) -> Result<LearnerRow, BenchError> {
         let cfg = D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, ..D3qnConfig::default() };
         let mut learner = D3qn::new(net, cfg, Device::Cpu)?;
-        // Warm-up: the first steps of a new shape pay for oneDNN kernel generation and allocations
-        // (seconds each for the CPU-sized net, measured).
-        for _ in 0..if name == "paper" { 1 } else { 5 } {
+        // Warm-up: the first steps pay for oneDNN kernel generation and for growing the heap; in
+        // the first learner of a process the CPU-sized net's steps stay several times slower for
+        // tens of steps (measured), so it gets 40 warm-up steps (about 10 s).
+        for _ in 0..if name == "paper" { 1 } else { 40 } {
             learner.train_step(replay)?;
         }
         let mut times: Vec<f64> = (0..steps)
