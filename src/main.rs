@@ -44,12 +44,8 @@ enum Command {
     },
     /// Run a scenario's background traffic with no ego and measure flows, speeds, types, jams, collisions.
     Traffic {
-        #[arg(long)]
-        scenario: String,
-        #[arg(long = "traffic", value_enum, default_value_t = Density::Regular)]
-        density: Density,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        episode: EpisodeArgs,
         /// Run this many seeds (seed, seed+1, …) and also print the mean.
         #[arg(long, default_value_t = 1)]
         seeds: u64,
@@ -71,12 +67,8 @@ enum Command {
     /// Run a scenario with SUMO driving the ego; write each step's BEV (PNG) and vehicle graph (JSON)
     /// and a contact sheet.
     Render {
-        #[arg(long)]
-        scenario: String,
-        #[arg(long = "traffic", value_enum, default_value_t = Density::Regular)]
-        density: Density,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        episode: EpisodeArgs,
         /// 0.1 s steps to render (fewer if the ego arrives first).
         #[arg(long, default_value_t = 100)]
         steps: usize,
@@ -95,6 +87,17 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// Which scenario, traffic density and seed.
+#[derive(clap::Args)]
+struct EpisodeArgs {
+    #[arg(long)]
+    scenario: String,
+    #[arg(long = "traffic", value_enum, default_value_t = Density::Regular)]
+    density: Density,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Subcommand)]
@@ -250,14 +253,21 @@ fn bench_learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize
     if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
         bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
     }
-    let plan = dqgat::bench::learner::LearnerBench { paper_steps, cpu_steps, replay_transitions, threads, ..Default::default() };
+    let plan = dqgat::bench::learner::LearnerBench {
+        paper_steps,
+        cpu_steps,
+        replay_transitions,
+        threads,
+        ..Default::default()
+    };
     print!("{}", plan.run()?.markdown());
     Ok(())
 }
 
 /// 2 for bad input (an unknown scenario, a missing or malformed file), 1 for everything else.
 fn exit_code(e: &anyhow::Error) -> i32 {
-    let input = e.chain().any(|c| c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error()));
+    let input =
+        e.chain().any(|c| c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error()));
     if input {
         2
     } else {
@@ -272,11 +282,19 @@ fn main() {
         .init();
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json } => demo(seed, target_kmh, max_steps, json),
-        Command::Render { scenario, density, seed, steps, out, catalog } => {
+        Command::Render { episode: EpisodeArgs { scenario, density, seed }, steps, out, catalog } => {
             cli::render::render(cli::render::RenderArgs { scenario, density, seed, steps, out, catalog })
         }
         Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
-        Command::Traffic { scenario, density, seed, seeds, duration, warmup, catalog, json, export } => {
+        Command::Traffic {
+            episode: EpisodeArgs { scenario, density, seed },
+            seeds,
+            duration,
+            warmup,
+            catalog,
+            json,
+            export,
+        } => {
             let args = cli::scenarios::TrafficArgs { scenario, density, seed, seeds, duration, warmup, json, export };
             cli::scenarios::traffic(catalog, args)
         }

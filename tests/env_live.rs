@@ -52,7 +52,11 @@ async fn standing_still_times_out_with_zero_reward() {
     let mut env = Env::new(s, EnvConfig::default());
     let (outcome, rewards, speeds) = run(&mut env, Some(Density::Regular), 3, 0).await;
     assert_eq!(outcome, Outcome::Timeout);
-    assert_eq!(rewards.len(), (s.time_limit_s / 0.1).round() as usize - 1, "the time limit counts from the ego's appearance");
+    assert_eq!(
+        rewards.len(),
+        (s.time_limit_s / 0.1).round() as usize - 1,
+        "the time limit counts from the ego's appearance"
+    );
     assert!(rewards.iter().all(|r| *r == 0.0) && speeds.iter().all(|v| *v == 0.0));
     env.close().await.unwrap();
 }

@@ -59,7 +59,10 @@ async fn ego_pixels_lie_on_drivable_area_and_route_along_every_route() {
             }
         }
         client.close().await.unwrap();
-        println!("{}: {frames} frames, worst share of ego pixels on drivable {worst_drivable:.3}, on route {worst_route:.3}", s.name);
+        println!(
+            "{}: {frames} frames, worst share of ego pixels on drivable {worst_drivable:.3}, on route {worst_route:.3}",
+            s.name
+        );
         assert_eq!(edges, s.ego.route, "{}: drove the whole route", s.name);
         assert!(frames > 50, "{}: {frames} frames", s.name);
         assert_eq!(worst_drivable, 1.0, "{}: ego pixels off the drivable area", s.name);
@@ -115,7 +118,13 @@ async fn graph_nodes_are_the_vehicles_sumo_reports_in_range() {
             let want: Vec<&String> = expected.iter().map(|e| &e.1).collect();
             assert_eq!(got, want, "{name} step {step}");
             for (raw, e) in obs.graph.raw[1..].iter().zip(&expected) {
-                assert!((raw[0] - e.2[0]).abs() < 1e-6 && (raw[1] - e.2[1]).abs() < 1e-6, "{name}: {} at {:?} vs {:?}", e.1, &raw[..2], e.2);
+                assert!(
+                    (raw[0] - e.2[0]).abs() < 1e-6 && (raw[1] - e.2[1]).abs() < 1e-6,
+                    "{name}: {} at {:?} vs {:?}",
+                    e.1,
+                    &raw[..2],
+                    e.2
+                );
             }
             checked_nodes += got.len();
         }

@@ -5,8 +5,8 @@
 use dqgat::obs::graph::{FEATURES, NORMALISATION};
 use dqgat::obs::map::{StaticMap, DRIVABLE, ROUTE};
 use dqgat::obs::raster::BitGrid;
-use std::sync::Arc;
 use dqgat::obs::{BevConfig, BevRenderer, GraphBuilder, GraphConfig, Layer, Scene, VehicleState};
+use std::sync::Arc;
 
 fn car(id: &str, centre: [f64; 2], angle_deg: f64, length: f64, width: f64) -> VehicleState {
     // SUMO reports the front bumper: half a length ahead of the centre along the heading.
@@ -115,13 +115,20 @@ fn rotate(p: [f64; 2], pivot: [f64; 2], a: f64) -> [f64; 2] {
 }
 
 fn rotated(v: &VehicleState, pivot: [f64; 2], deg: f64) -> VehicleState {
-    VehicleState { front: rotate(v.front, pivot, deg.to_radians()), angle_deg: (v.angle_deg - deg).rem_euclid(360.0), ..v.clone() }
+    VehicleState {
+        front: rotate(v.front, pivot, deg.to_radians()),
+        angle_deg: (v.angle_deg - deg).rem_euclid(360.0),
+        ..v.clone()
+    }
 }
 
 #[test]
 fn the_same_scene_rotated_by_any_angle_gives_the_same_observation() {
     let map = empty_map();
-    let cfg = BevConfig { channels: vec![Layer::Vehicles, Layer::Ego, Layer::Others, Layer::OthersSpeedX], ..BevConfig::default() };
+    let cfg = BevConfig {
+        channels: vec![Layer::Vehicles, Layer::Ego, Layer::Others, Layer::OthersSpeedX],
+        ..BevConfig::default()
+    };
     let renderer = BevRenderer::new(cfg, map.clone());
     let ego = car("ego", [1.37, -2.11], 17.0, 4.6, 1.9);
     let others = vec![
@@ -186,7 +193,9 @@ fn static_layers_follow_the_map_and_markings_are_carved() {
 #[test]
 fn graph_keeps_the_nearest_within_the_region_up_to_the_maximum() {
     let ego = car("ego", [0.0, 0.0], 0.0, 4.6, 1.9);
-    let mut others: Vec<VehicleState> = (0..40).map(|i| car(&format!("v{i}"), [(i as f64) * 1.3 - 20.0, 5.0 + i as f64 * 0.7], 0.0, 4.0, 2.0)).collect();
+    let mut others: Vec<VehicleState> = (0..40)
+        .map(|i| car(&format!("v{i}"), [(i as f64) * 1.3 - 20.0, 5.0 + i as f64 * 0.7], 0.0, 4.0, 2.0))
+        .collect();
     others.push(car("far-behind", [0.0, -20.0], 0.0, 4.0, 2.0)); // 20 m behind: outside (15 m)
     others.push(car("far-left", [-40.0, 0.0], 0.0, 4.0, 2.0)); // 40 m left: outside (35 m)
     let scene = Scene { time: 0.0, ego, others };

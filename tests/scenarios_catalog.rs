@@ -24,7 +24,8 @@ fn catalog_holds_the_six_paper_scenarios() {
     assert_eq!(names, ["int-cross", "int-left", "t-left", "t-merge", "five-way", "roundabout"]);
     let display: Vec<&str> = cat.scenarios.iter().map(|s| s.display.as_str()).collect();
     assert_eq!(display, ["Int-Cross", "Int-Left", "T-Left", "T-Merge", "Five-Way", "Roundabout"]);
-    let unseen: Vec<&str> = cat.scenarios.iter().filter(|s| s.set == ScenarioSet::Unseen).map(|s| s.name.as_str()).collect();
+    let unseen: Vec<&str> =
+        cat.scenarios.iter().filter(|s| s.set == ScenarioSet::Unseen).map(|s| s.name.as_str()).collect();
     assert_eq!(unseen, ["five-way", "roundabout"]);
     for s in &cat.scenarios {
         let j = &s.net.junctions[&s.junction];
@@ -40,7 +41,13 @@ fn catalog_holds_the_six_paper_scenarios() {
             s.name
         );
         for lane in s.net.normal_edges().flat_map(|e| e.lanes.iter()) {
-            assert!((lane.width - 3.5).abs() < 1e-9 || s.name == "roundabout", "{}: lane {} width {}", s.name, lane.id, lane.width);
+            assert!(
+                (lane.width - 3.5).abs() < 1e-9 || s.name == "roundabout",
+                "{}: lane {} width {}",
+                s.name,
+                lane.id,
+                lane.width
+            );
         }
         for e in s.net.source_edges() {
             assert!(e.length() >= 150.0, "{}: approach {} is only {:.0} m", s.name, e.id, e.length());
@@ -71,7 +78,13 @@ fn traffic_covers_every_approach_and_legal_movement_with_dense_at_least_1_8_time
             .flat_map(|r| r.edges.windows(2).map(|w| (w[0].clone(), w[1].clone())))
             .collect();
         for c in &s.net.connections {
-            assert!(driven.contains(&(c.from.clone(), c.to.clone())), "{}: movement {} -> {} unused", s.name, c.from, c.to);
+            assert!(
+                driven.contains(&(c.from.clone(), c.to.clone())),
+                "{}: movement {} -> {} unused",
+                s.name,
+                c.from,
+                c.to
+            );
         }
         for (i, a) in t.approaches.iter().enumerate() {
             let (r, d) = (t.approach_vph(i, Density::Regular), t.approach_vph(i, Density::Dense));
@@ -89,11 +102,8 @@ fn vehicle_types_are_varied() {
     assert!(text.contains("length=\"12.5\""), "a truck of at least 12 m");
     assert!(text.contains("speedFactor=\"normc("), "spread speed factors");
     assert!(text.contains("jmTimegapMinor"), "aggressive drivers at the junction");
-    let probs: f64 = text
-        .split("probability=\"")
-        .skip(1)
-        .map(|s| s.split('"').next().unwrap().parse::<f64>().unwrap())
-        .sum();
+    let probs: f64 =
+        text.split("probability=\"").skip(1).map(|s| s.split('"').next().unwrap().parse::<f64>().unwrap()).sum();
     assert!((probs - 1.0).abs() < 1e-9, "type probabilities sum to {probs}");
 }
 
@@ -185,7 +195,9 @@ async fn a_seventh_scenario_is_only_a_new_folder() {
     let root = temp_catalog("seventh");
     let dir = root.join("sumo-nets/y-left");
     std::fs::create_dir_all(&dir).unwrap();
-    for (f, text) in [("y.nod.xml", Y_NODES), ("y.edg.xml", Y_EDGES), ("y.netccfg", Y_CFG), ("scenario.toml", Y_SCENARIO)] {
+    for (f, text) in
+        [("y.nod.xml", Y_NODES), ("y.edg.xml", Y_EDGES), ("y.netccfg", Y_CFG), ("scenario.toml", Y_SCENARIO)]
+    {
         std::fs::write(dir.join(f), text).unwrap();
     }
     std::fs::write(root.join("routes/y.toml"), Y_TRAFFIC).unwrap();
@@ -247,7 +259,9 @@ fn rewrite(path: &Path, from: &str, to: &str) {
 
 #[test]
 fn catalog_errors_name_the_file_and_the_problem() {
-    let e = broken("unknown-key", |r| rewrite(&r.join("sumo-nets/t-left/scenario.toml"), "warmup_s = 60", "warmup_s = 60\nwarm_up = 3"));
+    let e = broken("unknown-key", |r| {
+        rewrite(&r.join("sumo-nets/t-left/scenario.toml"), "warmup_s = 60", "warmup_s = 60\nwarm_up = 3")
+    });
     assert!(e.contains("t-left/scenario.toml") && e.contains("unknown field `warm_up`") && e.contains("line"), "{e}");
     let e = broken("missing-net", |r| std::fs::remove_file(r.join("sumo-nets/roundabout/roundabout.net.xml")).unwrap());
     assert!(e.contains("cannot read") && e.contains("roundabout.net.xml"), "{e}");
@@ -257,15 +271,27 @@ fn catalog_errors_name_the_file_and_the_problem() {
         std::fs::write(&p, &text[..text.len() / 2]).unwrap();
     });
     assert!(e.contains("five-way.net.xml"), "{e}");
-    let e = broken("bad-route", |r| rewrite(&r.join("sumo-nets/int-left/scenario.toml"), "\"S2C\", \"C2W\"", "\"S2C\", \"C2X\""));
+    let e = broken("bad-route", |r| {
+        rewrite(&r.join("sumo-nets/int-left/scenario.toml"), "\"S2C\", \"C2W\"", "\"S2C\", \"C2X\"")
+    });
     assert!(e.contains("int-left/scenario.toml") && e.contains("edge `C2X`"), "{e}");
-    let e = broken("disconnected", |r| rewrite(&r.join("routes/t-junction.toml"), "[\"W2C\", \"C2E\"]", "[\"W2C\", \"C2W\"]"));
+    let e = broken("disconnected", |r| {
+        rewrite(&r.join("routes/t-junction.toml"), "[\"W2C\", \"C2E\"]", "[\"W2C\", \"C2W\"]")
+    });
     assert!(e.contains("t-junction.toml") && e.contains("no connection from `W2C` to `C2W`"), "{e}");
-    let e = broken("too-close", |r| rewrite(&r.join("sumo-nets/t-merge/scenario.toml"), "start_before_stop_line_m = 60", "start_before_stop_line_m = 10"));
+    let e = broken("too-close", |r| {
+        rewrite(
+            &r.join("sumo-nets/t-merge/scenario.toml"),
+            "start_before_stop_line_m = 60",
+            "start_before_stop_line_m = 10",
+        )
+    });
     assert!(e.contains("t-merge/scenario.toml") && e.contains(">= 40"), "{e}");
     let e = broken("no-density", |r| rewrite(&r.join("routes/roundabout.toml"), ", dense = 560", ""));
     assert!(e.contains("roundabout.toml") && e.contains("no `dense`"), "{e}");
-    let e = broken("bad-junction", |r| rewrite(&r.join("sumo-nets/t-left/scenario.toml"), "junction = \"C\"", "junction = \"Q\""));
+    let e = broken("bad-junction", |r| {
+        rewrite(&r.join("sumo-nets/t-left/scenario.toml"), "junction = \"C\"", "junction = \"Q\"")
+    });
     assert!(e.contains("junction `Q` is not in"), "{e}");
     let cat = catalog();
     let e = cat.get("t-right").unwrap_err();
@@ -286,7 +312,10 @@ fn cli_input_errors_are_one_line_with_exit_code_2() {
     let out = run(&["scenarios", "--catalog", root.join("sumo-nets").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("t-left/scenario.toml") && err.contains("training") && err.trim().lines().count() == 1, "{err}");
+    assert!(
+        err.contains("t-left/scenario.toml") && err.contains("training") && err.trim().lines().count() == 1,
+        "{err}"
+    );
     let out = run(&["scenarios", "--catalog", "/no/such/dir"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read /no/such/dir"));

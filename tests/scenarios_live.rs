@@ -83,7 +83,8 @@ async fn forced_conflict_at_every_scenario_junction_is_a_collision() {
         let ego_edge = s.net.edges[&s.ego.route[0]].length();
         let ego_pos = ego_edge - 25.0;
         let foe_pos = s.net.edges[&foe_route[0]].length() - (25.0 + ego_s - foe_s);
-        let ego = vehicle::Departure { depart_pos: format!("{ego_pos:.2}"), depart_speed: "8".into(), ..s.ego_departure() };
+        let ego =
+            vehicle::Departure { depart_pos: format!("{ego_pos:.2}"), depart_speed: "8".into(), ..s.ego_departure() };
         client.exec(vehicle::add(EGO_ID, &ego)).await.unwrap();
         client.exec(route::add("foe_route", foe_route.clone())).await.unwrap();
         let foe = vehicle::Departure {
@@ -107,12 +108,14 @@ async fn forced_conflict_at_every_scenario_junction_is_a_collision() {
                 break;
             }
         }
-        let col = found.unwrap_or_else(|| panic!("{}: no collision reported at {} (foe on {foe_route:?})", s.name, s.junction));
+        let col = found
+            .unwrap_or_else(|| panic!("{}: no collision reported at {} (foe on {foe_route:?})", s.name, s.junction));
         let mut pair = [col.collider.as_str(), col.victim.as_str()];
         pair.sort();
         assert_eq!(pair, ["ego", "foe"], "{}: {col:?}", s.name);
         let inside = col.lane.starts_with(&format!(":{}_", s.junction));
-        let just_after = s.net.edges.get(col.lane.rsplit_once('_').map_or("", |(e, _)| e)).is_some_and(|e| e.from == s.junction);
+        let just_after =
+            s.net.edges.get(col.lane.rsplit_once('_').map_or("", |(e, _)| e)).is_some_and(|e| e.from == s.junction);
         assert!(inside || just_after, "{}: collision at the junction, not at {}: {col:?}", s.name, col.lane);
         println!("{}: {} collision ego/foe on {} (foe route {foe_route:?})", s.name, col.kind, col.lane);
         client.close().await.unwrap();
@@ -122,12 +125,19 @@ async fn forced_conflict_at_every_scenario_junction_is_a_collision() {
 #[tokio::test(flavor = "current_thread")]
 async fn ten_minutes_of_dense_traffic_have_no_jams_or_collisions() {
     for s in &catalog().scenarios {
-        let run = TrafficRun { density: Density::Dense, seed: 1, duration_s: 600.0, warmup_s: None, options: SumoOptions::default() };
+        let run = TrafficRun {
+            density: Density::Dense,
+            seed: 1,
+            duration_s: 600.0,
+            warmup_s: None,
+            options: SumoOptions::default(),
+        };
         let r = measure(s, &run).await.unwrap();
         assert_eq!(r.teleports, 0, "{}: vehicles teleported (a jam): {r:?}", s.name);
         assert_eq!(r.colliding_vehicles, 0, "{}: background vehicles collided: {r:?}", s.name);
         assert!(r.vehicles_seen > 100, "{}: only {} vehicles in 10 minutes", s.name, r.vehicles_seen);
-        let truck = r.vehicle_types.get("truck").copied().unwrap_or(0) + r.vehicle_types.get("bus").copied().unwrap_or(0);
+        let truck =
+            r.vehicle_types.get("truck").copied().unwrap_or(0) + r.vehicle_types.get("bus").copied().unwrap_or(0);
         assert!(truck > 0 && r.vehicle_types.len() >= 6, "{}: type mix {:?}", s.name, r.vehicle_types);
     }
 }
@@ -142,7 +152,8 @@ async fn measured_flows_match_the_stated_demand_over_five_seeds() {
             let mut measured = vec![0.0; s.traffic.approaches.len()];
             let mut waiting = vec![0usize; s.traffic.approaches.len()];
             for seed in 1..=5 {
-                let run = TrafficRun { density, seed, duration_s: 600.0, warmup_s: None, options: SumoOptions::default() };
+                let run =
+                    TrafficRun { density, seed, duration_s: 600.0, warmup_s: None, options: SumoOptions::default() };
                 let r = measure(s, &run).await.unwrap();
                 for (i, a) in r.approaches.iter().enumerate() {
                     measured[i] += a.measured_vph / 5.0;

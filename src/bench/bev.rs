@@ -80,7 +80,12 @@ impl BevBench {
         let map_pixels = map.grid.width * map.grid.height;
         let renderer = BevRenderer::new(cfg.clone(), map);
         let scenes = self.scenes(scenario, &cfg, 64);
-        let mut bev = Bev { channels: 3, height: cfg.height(), width: cfg.width(), data: vec![0; 3 * cfg.height() * cfg.width()] };
+        let mut bev = Bev {
+            channels: 3,
+            height: cfg.height(),
+            width: cfg.width(),
+            data: vec![0; 3 * cfg.height() * cfg.width()],
+        };
         // Best of five rounds after a warm-up round: the figure of an undisturbed core.
         let timed = |f: &mut dyn FnMut(&Scene)| {
             let round = (self.frames / ROUNDS).max(1);
@@ -139,11 +144,22 @@ impl BevBench {
         };
         (0..n)
             .map(|k| {
-                let ego = VehicleState { id: "ego".into(), front, angle_deg: ego_angle, speed: 5.0, accel: 0.5, length: 4.6, width: 1.9 };
+                let ego = VehicleState {
+                    id: "ego".into(),
+                    front,
+                    angle_deg: ego_angle,
+                    speed: 5.0,
+                    accel: 0.5,
+                    length: 4.6,
+                    width: 1.9,
+                };
                 let frame = crate::obs::EgoFrame::of(&ego);
                 let others = (0..self.vehicles)
                     .map(|i| {
-                        let p = [rng.gen_range(-cfg.behind_m..cfg.ahead_m), rng.gen_range(-cfg.half_width_m..cfg.half_width_m)];
+                        let p = [
+                            rng.gen_range(-cfg.behind_m..cfg.ahead_m),
+                            rng.gen_range(-cfg.half_width_m..cfg.half_width_m),
+                        ];
                         let long = rng.gen_bool(0.1);
                         VehicleState {
                             id: format!("v{i}"),

@@ -40,7 +40,8 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let s = cat.get(&a.scenario)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut observer = Observer::new(s, BevConfig::default(), GraphConfig::default());
-    let ego_only = BevRenderer::new(BevConfig { channels: vec![Layer::Ego], ..BevConfig::default() }, observer.bev.map().clone());
+    let ego_only =
+        BevRenderer::new(BevConfig { channels: vec![Layer::Ego], ..BevConfig::default() }, observer.bev.map().clone());
     let horizon_s = s.warmup_s + a.steps as f64 * 0.1 + 10.0;
     let files = EpisodeFiles::write(s, Some(TrafficDraw { density: a.density, seed: a.seed, horizon_s }))?;
     let rt = super::runtime()?;
@@ -70,7 +71,14 @@ pub fn render(a: RenderArgs) -> Result<()> {
             save_png(&rgb, &png)?;
             let g = &obs.graph;
             let names = ["x", "y", "d", "psi", "vx", "vy", "ax", "ay", "w", "l"];
-            let json = GraphFile { time, ids: &g.ids, features: names, raw: &g.raw, normalised: g.normalised(), mask: g.mask() };
+            let json = GraphFile {
+                time,
+                ids: &g.ids,
+                features: names,
+                raw: &g.raw,
+                normalised: g.normalised(),
+                mask: g.mask(),
+            };
             super::write_atomically(&a.out.join(format!("graph_{step:05}.json")), &serde_json::to_string(&json)?)?;
             frames.push(rgb);
             // The episode would end at the goal (and the static map ends a little after it).
@@ -87,7 +95,15 @@ pub fn render(a: RenderArgs) -> Result<()> {
     }
     let sheet = a.out.join("contact_sheet.png");
     save_png(&contact_sheet(&frames), &sheet)?;
-    println!("{} frames of {} ({} traffic, seed {}) in {}; contact sheet {}", frames.len(), s.display, a.density, a.seed, a.out.display(), sheet.display());
+    println!(
+        "{} frames of {} ({} traffic, seed {}) in {}; contact sheet {}",
+        frames.len(),
+        s.display,
+        a.density,
+        a.seed,
+        a.out.display(),
+        sheet.display()
+    );
     Ok(())
 }
 
@@ -103,7 +119,11 @@ pub fn colour(bev: &Bev, ego: &Bev) -> RgbImage {
             [245, 245, 245]
         } else if bev.channels > 1 && bev.at(1, r, c) != 0 {
             // The route over a marking (carved out of the road channel) shows darker.
-            if bev.at(0, r, c) != 0 { [60, 110, 220] } else { [25, 45, 110] }
+            if bev.at(0, r, c) != 0 {
+                [60, 110, 220]
+            } else {
+                [25, 45, 110]
+            }
         } else if bev.at(0, r, c) != 0 {
             [95, 95, 100]
         } else {

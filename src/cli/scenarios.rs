@@ -66,17 +66,29 @@ pub fn list(dir: Option<PathBuf>, json: bool) -> Result<()> {
         return Ok(());
     }
     println!("{} scenarios in {}", rows.len(), cat.dir.display());
-    println!("{:<11} {:<11} {:<7} {:>8}  {:<34} description", "name", "display", "set", "route m", "vehicles/h per approach lane");
+    println!(
+        "{:<11} {:<11} {:<7} {:>8}  {:<34} description",
+        "name", "display", "set", "route m", "vehicles/h per approach lane"
+    );
     for r in &rows {
         let dens: Vec<String> = r
             .densities
             .iter()
             .map(|d| {
-                let (lo, hi) = d.vph_per_lane.iter().fold((f64::MAX, 0.0f64), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
+                let (lo, hi) =
+                    d.vph_per_lane.iter().fold((f64::MAX, 0.0f64), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
                 format!("{} {lo:.0}-{hi:.0}", d.density)
             })
             .collect();
-        println!("{:<11} {:<11} {:<7} {:>8.1}  {:<34} {}", r.name, r.display, r.set, r.ego_route_length_m, dens.join(", "), r.description);
+        println!(
+            "{:<11} {:<11} {:<7} {:>8.1}  {:<34} {}",
+            r.name,
+            r.display,
+            r.set,
+            r.ego_route_length_m,
+            dens.join(", "),
+            r.description
+        );
     }
     Ok(())
 }
@@ -109,7 +121,13 @@ pub fn traffic(dir: Option<PathBuf>, a: TrafficArgs) -> Result<()> {
     let rt = super::runtime()?;
     let mut reports = Vec::new();
     for seed in a.seed..a.seed + a.seeds {
-        let run = TrafficRun { density: a.density, seed, duration_s: a.duration, warmup_s: a.warmup, options: SumoOptions::default() };
+        let run = TrafficRun {
+            density: a.density,
+            seed,
+            duration_s: a.duration,
+            warmup_s: a.warmup,
+            options: SumoOptions::default(),
+        };
         let r = rt.block_on(measure(scenario, &run))?;
         if !a.json {
             print_report(&r);
@@ -129,7 +147,10 @@ fn print_report(r: &TrafficReport) {
         "{} {} seed {}: {:.0} s measured after {:.0} s warm-up ({:.1} s wall)",
         r.scenario, r.density, r.seed, r.measured_s, r.warmup_s, r.wall_s
     );
-    println!("  {:<10} {:<7} {:>5} {:>11} {:>12} {:>8} {:>12}", "approach", "edge", "lanes", "stated v/h", "measured v/h", "ratio", "waiting end");
+    println!(
+        "  {:<10} {:<7} {:>5} {:>11} {:>12} {:>8} {:>12}",
+        "approach", "edge", "lanes", "stated v/h", "measured v/h", "ratio", "waiting end"
+    );
     for f in &r.approaches {
         let ratio = if f.stated_vph > 0.0 { f.measured_vph / f.stated_vph } else { f64::NAN };
         println!(
@@ -140,7 +161,10 @@ fn print_report(r: &TrafficReport) {
     let total: usize = r.vehicle_types.values().sum();
     let mix: Vec<String> =
         r.vehicle_types.iter().map(|(t, n)| format!("{t} {:.0}%", 100.0 * *n as f64 / total.max(1) as f64)).collect();
-    println!("  mean speed {:.1} km/h, vehicles seen {}, max at once {}", r.mean_speed_kmh, r.vehicles_seen, r.max_vehicles);
+    println!(
+        "  mean speed {:.1} km/h, vehicles seen {}, max at once {}",
+        r.mean_speed_kmh, r.vehicles_seen, r.max_vehicles
+    );
     println!("  types: {}", mix.join(", "));
     println!("  teleports {}, vehicles in collisions {}", r.teleports, r.colliding_vehicles);
 }

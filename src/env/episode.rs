@@ -24,7 +24,8 @@ fn sumo_options() -> SumoOptions {
 }
 
 const EGO_VARS: [u8; 2] = [c::VAR_ROAD_ID, c::VAR_LANEPOSITION];
-const SIM_VARS: [u8; 3] = [c::VAR_COLLIDING_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_IDS, c::VAR_ARRIVED_VEHICLES_IDS];
+const SIM_VARS: [u8; 3] =
+    [c::VAR_COLLIDING_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_IDS, c::VAR_ARRIVED_VEHICLES_IDS];
 
 pub struct Env {
     pub config: EnvConfig,

@@ -83,7 +83,11 @@ mod tests {
                 trace.push(v);
             }
             // Within 0.1 km/h from 6 s on, and no overshoot beyond it at any time.
-            assert!(trace[60..].iter().all(|s| (s - target).abs() * 3.6 < 0.1), "{target_kmh} km/h: {:?}", &trace[55..65]);
+            assert!(
+                trace[60..].iter().all(|s| (s - target).abs() * 3.6 < 0.1),
+                "{target_kmh} km/h: {:?}",
+                &trace[55..65]
+            );
             let (lo, hi) = (target.min(5.0), target.max(5.0));
             assert!(trace.iter().all(|s| *s >= lo - 1e-9 && *s <= hi + 1e-9), "{target_kmh} km/h overshoots");
         }

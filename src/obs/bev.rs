@@ -74,7 +74,8 @@ impl Default for BevConfig {
 impl BevConfig {
     /// The DenseBEV baseline's input: road, route, vehicles and the two speed layers.
     pub fn dense_bev() -> Self {
-        let channels = vec![Layer::DrivableMarked, Layer::Route, Layer::Vehicles, Layer::OthersSpeedX, Layer::OthersSpeedY];
+        let channels =
+            vec![Layer::DrivableMarked, Layer::Route, Layer::Vehicles, Layer::OthersSpeedX, Layer::OthersSpeedY];
         Self { channels, ..Self::default() }
     }
 
@@ -138,7 +139,12 @@ impl BevRenderer {
     /// A new frame of `scene`.
     pub fn render(&self, scene: &Scene) -> Bev {
         let (h, w) = (self.config.height(), self.config.width());
-        let mut bev = Bev { channels: self.config.channels.len(), height: h, width: w, data: vec![0; self.config.channels.len() * h * w] };
+        let mut bev = Bev {
+            channels: self.config.channels.len(),
+            height: h,
+            width: w,
+            data: vec![0; self.config.channels.len() * h * w],
+        };
         self.render_into(scene, &mut bev.data);
         bev
     }
@@ -191,7 +197,11 @@ impl BevRenderer {
                 }
             } else {
                 for g in gathered.iter_mut() {
-                    *g = if inside(x, y) { map.grid.data[(y >> 16) as usize * mw as usize + (x >> 16) as usize] } else { 0 };
+                    *g = if inside(x, y) {
+                        map.grid.data[(y >> 16) as usize * mw as usize + (x >> 16) as usize]
+                    } else {
+                        0
+                    };
                     x += dc[0];
                     y += dc[1];
                 }

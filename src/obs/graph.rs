@@ -107,7 +107,8 @@ impl GraphBuilder {
             raw.push(self.features(scene, v, p));
             ids.push(v.id.clone());
         }
-        let seen: Vec<(String, f64)> = std::iter::once(&scene.ego).chain(&scene.others).map(|v| (v.id.clone(), v.yaw())).collect();
+        let seen: Vec<(String, f64)> =
+            std::iter::once(&scene.ego).chain(&scene.others).map(|v| (v.id.clone(), v.yaw())).collect();
         self.last_yaw.retain(|id, _| seen.iter().any(|(s, _)| s == id));
         for (id, yaw) in seen {
             self.last_yaw.insert(id, (scene.time, yaw));

@@ -5,7 +5,7 @@
 
 use super::raster::{BitGrid, Px};
 use crate::scenario::catalog::point_along;
-use crate::scenario::net::{Net, Point};
+use crate::scenario::net::{offset_polyline, Net, Point};
 use crate::scenario::Scenario;
 
 pub const DRIVABLE: u8 = 1;
@@ -85,7 +85,8 @@ impl StaticMap {
     fn paint_markings(&mut self, net: &Net) {
         for lane in net.normal_edges().flat_map(|e| e.lanes.iter()) {
             for side in [-0.5, 0.5] {
-                let line: Vec<Px> = offset(&lane.shape, side * lane.width).iter().map(|p| self.px(*p)).collect();
+                let line: Vec<Px> =
+                    offset_polyline(&lane.shape, side * lane.width).iter().map(|p| self.px(*p)).collect();
                 self.grid.stroke_polyline(&line, MARKING_WIDTH_M / self.resolution, MARKING);
             }
         }
@@ -108,7 +109,11 @@ impl StaticMap {
             for via in vias {
                 let mut lane_id = Some(via);
                 while let Some(id) = lane_id {
-                    let Some(lane) = id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id)) else {
+                    let Some(lane) = id
+                        .rsplit_once('_')
+                        .and_then(|(e, _)| net.edges.get(e))
+                        .and_then(|e| e.lanes.iter().find(|l| l.id == id))
+                    else {
                         break;
                     };
                     let (shape, width) = (lane.shape.clone(), lane.width);
@@ -134,17 +139,4 @@ fn route_bounds(s: &Scenario) -> (Point, Point) {
     let lo = pts.iter().fold([f64::INFINITY; 2], |a, p| [a[0].min(p[0]), a[1].min(p[1])]);
     let hi = pts.iter().fold([f64::NEG_INFINITY; 2], |a, p| [a[0].max(p[0]), a[1].max(p[1])]);
     (lo, hi)
-}
-
-/// A polyline moved sideways by `d` (left positive), segment by segment.
-fn offset(shape: &[Point], d: f64) -> Vec<Point> {
-    let mut out = Vec::with_capacity(shape.len() * 2);
-    for w in shape.windows(2) {
-        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
-        let len = dx.hypot(dy).max(1e-9);
-        let (nx, ny) = (-dy / len * d, dx / len * d);
-        out.push([w[0][0] + nx, w[0][1] + ny]);
-        out.push([w[1][0] + nx, w[1][1] + ny]);
-    }
-    out
 }

@@ -1,7 +1,10 @@
 //! One scenario's observation pipeline: the context subscription to ask SUMO for, and the BEV and
 //! vehicle graph of each step's scene.
 
-use super::{context_radius, static_map, Bev, BevConfig, BevRenderer, GraphBuilder, GraphConfig, Scene, VehicleGraph, CONTEXT_VARS};
+use super::{
+    context_radius, static_map, Bev, BevConfig, BevRenderer, GraphBuilder, GraphConfig, Scene, VehicleGraph,
+    CONTEXT_VARS,
+};
 use crate::scenario::Scenario;
 use crate::traci::constants as c;
 use crate::traci::request::Subscribe;

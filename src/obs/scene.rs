@@ -6,7 +6,8 @@ use crate::traci::{Position2D, SubscriptionResponse};
 use nalgebra::{Isometry2, Point2, Vector2};
 
 /// The variables the observation's context subscription asks SUMO for, per vehicle.
-pub const CONTEXT_VARS: [u8; 6] = [c::VAR_POSITION, c::VAR_ANGLE, c::VAR_SPEED, c::VAR_ACCELERATION, c::VAR_LENGTH, c::VAR_WIDTH];
+pub const CONTEXT_VARS: [u8; 6] =
+    [c::VAR_POSITION, c::VAR_ANGLE, c::VAR_SPEED, c::VAR_ACCELERATION, c::VAR_LENGTH, c::VAR_WIDTH];
 
 /// One vehicle as SUMO reports it.
 #[derive(Debug, Clone, PartialEq)]

@@ -38,7 +38,10 @@ pub fn net_configs(dir: &Path) -> Result<Vec<PathBuf>, ScenarioError> {
 pub fn build_all(dir: &Path, check: bool) -> Result<Vec<NetBuild>, ScenarioError> {
     let configs = net_configs(dir)?;
     if configs.is_empty() {
-        return Err(ScenarioError::Invalid { path: dir.to_path_buf(), message: "no */*.netccfg net recipes here".into() });
+        return Err(ScenarioError::Invalid {
+            path: dir.to_path_buf(),
+            message: "no */*.netccfg net recipes here".into(),
+        });
     }
     configs.iter().map(|c| build_one(c, check)).collect()
 }

@@ -49,7 +49,15 @@ pub struct EgoVehicle {
 impl Default for EgoVehicle {
     /// A mid-size passenger car, 4.6 × 1.9 m.
     fn default() -> Self {
-        Self { length_m: 4.6, width_m: 1.9, min_gap_m: 2.0, accel: 3.0, decel: 5.0, emergency_decel: 9.0, max_speed: 16.7 }
+        Self {
+            length_m: 4.6,
+            width_m: 1.9,
+            min_gap_m: 2.0,
+            accel: 3.0,
+            decel: 5.0,
+            emergency_decel: 9.0,
+            max_speed: 16.7,
+        }
     }
 }
 
@@ -154,15 +162,14 @@ pub struct Catalog {
 impl Catalog {
     pub fn load(dir: &Path) -> Result<Catalog, ScenarioError> {
         let entries = std::fs::read_dir(dir).map_err(|e| ScenarioError::io(dir, e))?;
-        let mut folders: Vec<PathBuf> = entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join("scenario.toml").is_file())
-            .collect();
+        let mut folders: Vec<PathBuf> =
+            entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.join("scenario.toml").is_file()).collect();
         folders.sort();
         if folders.is_empty() {
             return Err(ScenarioError::Invalid {
                 path: dir.to_path_buf(),
-                message: "no scenario folders (a folder with a scenario.toml) here; pass --catalog <sumo-nets dir>".into(),
+                message: "no scenario folders (a folder with a scenario.toml) here; pass --catalog <sumo-nets dir>"
+                    .into(),
             });
         }
         let mut nets: BTreeMap<PathBuf, Arc<Net>> = BTreeMap::new();
@@ -217,7 +224,10 @@ fn load_scenario(
     };
     match net.junctions.get(&raw.junction) {
         Some(j) if j.kind == "unregulated" => {
-            return Err(invalid(format!("junction `{}` is unregulated: SUMO does not detect collisions there", raw.junction)))
+            return Err(invalid(format!(
+                "junction `{}` is unregulated: SUMO does not detect collisions there",
+                raw.junction
+            )))
         }
         Some(_) => {}
         None => return Err(invalid(format!("junction `{}` is not in {}", raw.junction, net_file.display()))),

@@ -13,7 +13,8 @@ pub fn interior(s: &Scenario, from: &str, to: &str) -> Vec<Point> {
     let mut shape = Vec::new();
     let mut via = Some(c.via.clone());
     while let Some(id) = via {
-        let lane = id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id));
+        let lane =
+            id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id));
         let Some(lane) = lane else { break };
         shape.extend(lane.shape.iter().copied());
         via = net.internal_via.get(&id).cloned();

@@ -2,7 +2,7 @@
 //! boundaries, the ego route in blue, its start (green) and goal (red). For the docs and for users
 //! checking a new scenario; the observation rasterizer is separate.
 
-use super::net::{Net, Point};
+use super::net::{offset_polyline, Net, Point};
 use super::{Scenario, ScenarioError};
 use plotters::prelude::*;
 use std::path::Path;
@@ -70,30 +70,23 @@ fn lane_quads(shape: &[Point], width: f64) -> Vec<[Point; 4]> {
             let len = dx.hypot(dy);
             (len > 1e-9).then(|| {
                 let (nx, ny) = (-dy / len * width / 2.0, dx / len * width / 2.0);
-                [[w[0][0] + nx, w[0][1] + ny], [w[1][0] + nx, w[1][1] + ny], [w[1][0] - nx, w[1][1] - ny], [w[0][0] - nx, w[0][1] - ny]]
+                [
+                    [w[0][0] + nx, w[0][1] + ny],
+                    [w[1][0] + nx, w[1][1] + ny],
+                    [w[1][0] - nx, w[1][1] - ny],
+                    [w[0][0] - nx, w[0][1] - ny],
+                ]
             })
         })
         .collect()
-}
-
-/// Offsets a polyline sideways by `d` (left positive), segment by segment.
-fn offset(shape: &[Point], d: f64) -> Vec<Point> {
-    let mut out = Vec::new();
-    for w in shape.windows(2) {
-        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
-        let len = dx.hypot(dy).max(1e-9);
-        let (nx, ny) = (-dy / len * d, dx / len * d);
-        out.push([w[0][0] + nx, w[0][1] + ny]);
-        out.push([w[1][0] + nx, w[1][1] + ny]);
-    }
-    out
 }
 
 /// Draws `scenario`'s net to a PNG at `out` (written to a temporary file, then renamed): the whole
 /// net, or with `window` the square of that half-size (m) around the scenario's junction.
 pub fn draw_scenario(scenario: &Scenario, out: &Path, window: Option<f64>) -> Result<(), ScenarioError> {
     let tmp = out.with_extension("tmp.png");
-    draw(scenario, &tmp, window).map_err(|m| ScenarioError::Invalid { path: out.to_path_buf(), message: format!("cannot draw: {m}") })?;
+    draw(scenario, &tmp, window)
+        .map_err(|m| ScenarioError::Invalid { path: out.to_path_buf(), message: format!("cannot draw: {m}") })?;
     std::fs::rename(&tmp, out).map_err(|e| ScenarioError::io(out, e))
 }
 
@@ -117,7 +110,7 @@ fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), Str
     // Lane markings between neighbouring lanes of an edge (lanes are numbered from the right).
     for edge in net.normal_edges() {
         for lane in edge.lanes.iter().take(edge.lanes.len().saturating_sub(1)) {
-            let line: Vec<_> = offset(&lane.shape, 0.5 * lane.width).iter().map(|p| view.px(*p)).collect();
+            let line: Vec<_> = offset_polyline(&lane.shape, 0.5 * lane.width).iter().map(|p| view.px(*p)).collect();
             root.draw(&PathElement::new(line, marking)).map_err(err)?;
         }
     }
@@ -144,7 +137,11 @@ fn draw_ego<DB: DrawingBackend>(
             for c in net.connections.iter().filter(|c| &c.from == edge && &c.to == next && !c.via.is_empty()) {
                 let mut via = Some(c.via.clone());
                 while let Some(id) = via.take() {
-                    let Some(lane) = id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id)) else {
+                    let Some(lane) = id
+                        .rsplit_once('_')
+                        .and_then(|(e, _)| net.edges.get(e))
+                        .and_then(|e| e.lanes.iter().find(|l| l.id == id))
+                    else {
                         break;
                     };
                     for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
@@ -177,7 +174,7 @@ mod tests {
 
     #[test]
     fn offset_moves_left_for_positive_distance() {
-        let o = offset(&[[0.0, 0.0], [0.0, 10.0]], 2.0);
+        let o = super::offset_polyline(&[[0.0, 0.0], [0.0, 10.0]], 2.0);
         assert_eq!(o, vec![[-2.0, 0.0], [-2.0, 10.0]]);
     }
 }

@@ -69,10 +69,13 @@ pub async fn measure(scenario: &Scenario, run: &TrafficRun) -> Result<TrafficRep
     let horizon_s = traffic_horizon_s(warmup_s, run.duration_s);
     let files = EpisodeFiles::write(scenario, Some(TrafficDraw { density: run.density, seed: run.seed, horizon_s }))?;
     let mut client = Client::start(&SumoConfig::new(scenario.sumo_args(&files, run.seed, &run.options))).await?;
-    let sim_vars = [c::VAR_DEPARTED_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_NUMBER, c::VAR_COLLIDING_VEHICLES_NUMBER];
+    let sim_vars =
+        [c::VAR_DEPARTED_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_NUMBER, c::VAR_COLLIDING_VEHICLES_NUMBER];
     client.exec(simulation::subscribe("", &sim_vars)).await?;
     let ctx = [c::VAR_SPEED, c::VAR_TYPE];
-    client.exec(junction::subscribe_context(&scenario.junction, c::CMD_GET_VEHICLE_VARIABLE, CONTEXT_RADIUS_M, &ctx)).await?;
+    client
+        .exec(junction::subscribe_context(&scenario.junction, c::CMD_GET_VEHICLE_VARIABLE, CONTEXT_RADIUS_M, &ctx))
+        .await?;
     let started = Instant::now();
     let steps_warmup = (warmup_s / run.options.step_length).round() as usize;
     let steps_total = steps_warmup + (run.duration_s / run.options.step_length).round() as usize;
@@ -115,8 +118,10 @@ impl Accumulator {
 
     fn add(&mut self, scenario: &Scenario, sub: &crate::traci::SubscriptionResponse, measuring: bool) {
         if let Some(vars) = sub.variables() {
-            self.teleports += vars.get::<i32>(c::VAR_TELEPORT_STARTING_VEHICLES_NUMBER).and_then(Result::ok).unwrap_or(0) as usize;
-            self.collisions += vars.get::<i32>(c::VAR_COLLIDING_VEHICLES_NUMBER).and_then(Result::ok).unwrap_or(0) as usize;
+            self.teleports +=
+                vars.get::<i32>(c::VAR_TELEPORT_STARTING_VEHICLES_NUMBER).and_then(Result::ok).unwrap_or(0) as usize;
+            self.collisions +=
+                vars.get::<i32>(c::VAR_COLLIDING_VEHICLES_NUMBER).and_then(Result::ok).unwrap_or(0) as usize;
             if measuring {
                 let ids: Vec<String> = vars.get(c::VAR_DEPARTED_VEHICLES_IDS).and_then(Result::ok).unwrap_or_default();
                 for a in ids.iter().filter_map(|id| scenario.traffic.approach_of(id)) {
@@ -140,7 +145,14 @@ impl Accumulator {
         }
     }
 
-    fn report(self, scenario: &Scenario, run: &TrafficRun, warmup_s: f64, pending: &[String], wall_s: f64) -> TrafficReport {
+    fn report(
+        self,
+        scenario: &Scenario,
+        run: &TrafficRun,
+        warmup_s: f64,
+        pending: &[String],
+        wall_s: f64,
+    ) -> TrafficReport {
         let spec = &scenario.traffic;
         let hours = run.duration_s / 3600.0;
         let approaches = spec

@@ -46,7 +46,9 @@ impl ScenarioError {
 
     pub(crate) fn toml(path: &Path, e: toml::de::Error) -> Self {
         // toml's message spans several lines (a source excerpt); keep the first, plus the line number.
-        let line = e.span().map(|s| 1 + std::fs::read_to_string(path).map_or(0, |t| t[..s.start.min(t.len())].lines().count().saturating_sub(1)));
+        let line = e.span().map(|s| {
+            1 + std::fs::read_to_string(path).map_or(0, |t| t[..s.start.min(t.len())].lines().count().saturating_sub(1))
+        });
         let first = e.message().lines().next().unwrap_or("invalid TOML").to_string();
         let message = match line {
             Some(l) => format!("line {l}: {first}"),

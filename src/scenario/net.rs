@@ -192,7 +192,9 @@ impl Net {
 
     /// Whether the movements `a` and `b` (each `(from, to)`) conflict at `junction`.
     pub fn movements_conflict(&self, junction: &str, a: (&str, &str), b: (&str, &str)) -> bool {
-        let (Some(j), Some(i), Some(k)) = (self.junctions.get(junction), self.link_index(a.0, a.1), self.link_index(b.0, b.1)) else {
+        let (Some(j), Some(i), Some(k)) =
+            (self.junctions.get(junction), self.link_index(a.0, a.1), self.link_index(b.0, b.1))
+        else {
             return false;
         };
         j.foes.get(i).and_then(|row| row.get(k)).copied().unwrap_or(false)
@@ -204,7 +206,8 @@ impl Net {
         let mut lane = Some(via);
         for _ in 0..8 {
             let Some(id) = lane else { break };
-            let Some(l) = id.rsplit_once('_').and_then(|(e, _)| self.edges.get(e)?.lanes.iter().find(|l| l.id == id)) else {
+            let Some(l) = id.rsplit_once('_').and_then(|(e, _)| self.edges.get(e)?.lanes.iter().find(|l| l.id == id))
+            else {
                 break;
             };
             total += l.length;
@@ -255,12 +258,30 @@ fn number<T: std::str::FromStr>(a: &BTreeMap<String, String>, elem: &str, key: &
     s.parse().map_err(|_| format!("<{elem}> `{key}`=\"{s}\" is not a number"))
 }
 
-fn number_or<T: std::str::FromStr>(a: &BTreeMap<String, String>, elem: &str, key: &str, default: T) -> Result<T, String> {
+fn number_or<T: std::str::FromStr>(
+    a: &BTreeMap<String, String>,
+    elem: &str,
+    key: &str,
+    default: T,
+) -> Result<T, String> {
     if a.contains_key(key) {
         number(a, elem, key)
     } else {
         Ok(default)
     }
+}
+
+/// A polyline moved sideways by `d` m (left positive), segment by segment (joints not mitred).
+pub fn offset_polyline(shape: &[Point], d: f64) -> Vec<Point> {
+    let mut out = Vec::with_capacity(shape.len() * 2);
+    for w in shape.windows(2) {
+        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+        let len = dx.hypot(dy).max(1e-9);
+        let (nx, ny) = (-dy / len * d, dx / len * d);
+        out.push([w[0][0] + nx, w[0][1] + ny]);
+        out.push([w[1][0] + nx, w[1][1] + ny]);
+    }
+    out
 }
 
 /// `x,y[,z] x,y[,z] …` → points (z dropped).
@@ -389,9 +410,10 @@ mod tests {
 
     #[test]
     fn malformed_net_names_the_file_and_the_problem() {
-        let err = Net::parse("<net><edge id=\"a\"><lane id=\"a_0\" index=\"x\"/></edge></net>", Path::new("bad.net.xml"))
-            .unwrap_err()
-            .to_string();
+        let err =
+            Net::parse("<net><edge id=\"a\"><lane id=\"a_0\" index=\"x\"/></edge></net>", Path::new("bad.net.xml"))
+                .unwrap_err()
+                .to_string();
         assert!(err.contains("bad.net.xml") && err.contains("index"), "{err}");
         let err = Net::parse("<net></net>", Path::new("empty.net.xml")).unwrap_err().to_string();
         assert!(err.contains("not a SUMO network"), "{err}");

@@ -64,7 +64,13 @@ impl EpisodeFiles {
 
     /// Copies the route file into `out` and writes a SUMO configuration beside it with the
     /// episode's settings, so the traffic can be watched in `sumo-gui -c <file>`; returns its path.
-    pub fn export(&self, scenario: &Scenario, seed: u64, opts: &SumoOptions, out: &Path) -> Result<PathBuf, ScenarioError> {
+    pub fn export(
+        &self,
+        scenario: &Scenario,
+        seed: u64,
+        opts: &SumoOptions,
+        out: &Path,
+    ) -> Result<PathBuf, ScenarioError> {
         std::fs::create_dir_all(out).map_err(|e| ScenarioError::io(out, e))?;
         let name = self.routes.file_name().unwrap_or_default().to_string_lossy().into_owned();
         let routes = out.join(&name);

@@ -160,7 +160,12 @@ impl TrafficSpec {
             let _ = writeln!(x, "    <routeDistribution id=\"{}\">", a.name);
             for (k, r) in a.routes.iter().enumerate() {
                 let p = r.weight / total;
-                let _ = writeln!(x, "        <route id=\"{}_{k}\" edges=\"{}\" probability=\"{p:.6}\"/>", a.name, r.edges.join(" "));
+                let _ = writeln!(
+                    x,
+                    "        <route id=\"{}_{k}\" edges=\"{}\" probability=\"{p:.6}\"/>",
+                    a.name,
+                    r.edges.join(" ")
+                );
             }
             x.push_str("    </routeDistribution>\n");
         }
@@ -197,7 +202,8 @@ fn check_approaches(approaches: &[Approach], net: &Net) -> Result<Vec<u32>, Stri
     }
     let mut lanes = Vec::new();
     for (i, a) in approaches.iter().enumerate() {
-        let valid_name = !a.name.is_empty() && a.name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-');
+        let valid_name =
+            !a.name.is_empty() && a.name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-');
         if !valid_name {
             return Err(format!("approach name `{}` must be non-empty lowercase letters, digits or '-'", a.name));
         }
