@@ -93,34 +93,9 @@ impl StaticMap {
     }
 
     fn paint_route(&mut self, scenario: &Scenario) {
-        let net = &scenario.net;
-        let route = &scenario.ego.route;
-        for (k, edge) in route.iter().enumerate() {
-            for lane in net.edges[edge].lanes.clone() {
-                self.fill_lane(&lane.shape, lane.width, ROUTE);
-            }
-            let Some(next) = route.get(k + 1) else { continue };
-            let vias: Vec<String> = net
-                .connections
-                .iter()
-                .filter(|c| &c.from == edge && &c.to == next && !c.via.is_empty())
-                .map(|c| c.via.clone())
-                .collect();
-            for via in vias {
-                let mut lane_id = Some(via);
-                while let Some(id) = lane_id {
-                    let Some(lane) = id
-                        .rsplit_once('_')
-                        .and_then(|(e, _)| net.edges.get(e))
-                        .and_then(|e| e.lanes.iter().find(|l| l.id == id))
-                    else {
-                        break;
-                    };
-                    let (shape, width) = (lane.shape.clone(), lane.width);
-                    self.fill_lane(&shape, width, ROUTE);
-                    lane_id = net.internal_via.get(&id).cloned();
-                }
-            }
+        let lanes: Vec<(Vec<Point>, f64)> = scenario.route_lanes().iter().map(|l| (l.shape.clone(), l.width)).collect();
+        for (shape, width) in lanes {
+            self.fill_lane(&shape, width, ROUTE);
         }
     }
 }

@@ -150,6 +150,17 @@ impl Scenario {
     pub fn densities(&self) -> &'static [Density] {
         &Density::ALL
     }
+
+    /// The lanes of the ego's route: every lane of its edges and the junction interiors between them.
+    pub fn route_lanes(&self) -> Vec<&super::net::Lane> {
+        let net = &self.net;
+        let route = &self.ego.route;
+        let mut lanes: Vec<&super::net::Lane> = route.iter().flat_map(|e| net.edges[e].lanes.iter()).collect();
+        for w in route.windows(2) {
+            lanes.extend(net.interior_lanes(&w[0], &w[1]));
+        }
+        lanes
+    }
 }
 
 /// All scenarios of a catalog directory, sorted: training set first, then by name.

@@ -10,16 +10,7 @@ pub fn interior(s: &Scenario, from: &str, to: &str) -> Vec<Point> {
     let Some(c) = net.connections.iter().find(|c| c.from == from && c.to == to && !c.via.is_empty()) else {
         return Vec::new();
     };
-    let mut shape = Vec::new();
-    let mut via = Some(c.via.clone());
-    while let Some(id) = via {
-        let lane =
-            id.rsplit_once('_').and_then(|(e, _)| net.edges.get(e)).and_then(|e| e.lanes.iter().find(|l| l.id == id));
-        let Some(lane) = lane else { break };
-        shape.extend(lane.shape.iter().copied());
-        via = net.internal_via.get(&id).cloned();
-    }
-    shape
+    net.via_chain(&c.via).iter().flat_map(|l| l.shape.iter().copied()).collect()
 }
 
 /// Arc lengths along `a` and `b` of their first crossing (or shared point), if any.

@@ -126,30 +126,9 @@ fn draw_ego<DB: DrawingBackend>(
     let net = &scenario.net;
     let route_style = RGBColor(40, 110, 230).mix(0.55).filled();
     let ego = &scenario.ego;
-    let lanes_of = |edge: &str| net.edges[edge].lanes.clone();
-    for (k, edge) in ego.route.iter().enumerate() {
-        for lane in lanes_of(edge) {
-            for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
-                root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
-            }
-        }
-        if let Some(next) = ego.route.get(k + 1) {
-            for c in net.connections.iter().filter(|c| &c.from == edge && &c.to == next && !c.via.is_empty()) {
-                let mut via = Some(c.via.clone());
-                while let Some(id) = via.take() {
-                    let Some(lane) = id
-                        .rsplit_once('_')
-                        .and_then(|(e, _)| net.edges.get(e))
-                        .and_then(|e| e.lanes.iter().find(|l| l.id == id))
-                    else {
-                        break;
-                    };
-                    for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
-                        root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
-                    }
-                    via = net.internal_via.get(&id).cloned();
-                }
-            }
+    for lane in scenario.route_lanes() {
+        for q in lane_quads(&lane.shape, lane.width * 0.5).iter().filter(|q| view.visible(&q[..])) {
+            root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), route_style))?;
         }
     }
     let first = &net.edges[&ego.route[0]].lanes[0].shape;

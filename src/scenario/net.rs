@@ -200,20 +200,39 @@ impl Net {
         j.foes.get(i).and_then(|row| row.get(k)).copied().unwrap_or(false)
     }
 
-    /// Length driven inside a junction from internal lane `via` on (following split interiors), m.
-    pub fn interior_length(&self, via: &str) -> f64 {
-        let mut total = 0.0;
-        let mut lane = Some(via);
-        for _ in 0..8 {
-            let Some(id) = lane else { break };
-            let Some(l) = id.rsplit_once('_').and_then(|(e, _)| self.edges.get(e)?.lanes.iter().find(|l| l.id == id))
-            else {
-                break;
-            };
-            total += l.length;
-            lane = self.internal_via.get(id).map(String::as_str);
+    /// A lane by id (`<edge>_<index>`, internal lanes included).
+    pub fn lane(&self, id: &str) -> Option<&Lane> {
+        let (edge, _) = id.rsplit_once('_')?;
+        self.edges.get(edge)?.lanes.iter().find(|l| l.id == id)
+    }
+
+    /// The internal lanes a connection drives from its `via` lane on (junctions with an internal
+    /// waiting position split a connection's interior in two).
+    pub fn via_chain(&self, via: &str) -> Vec<&Lane> {
+        let mut out = Vec::new();
+        let mut next = Some(via);
+        while let Some(lane) = next.and_then(|id| self.lane(id)) {
+            out.push(lane);
+            next = self.internal_via.get(&lane.id).map(String::as_str);
+            if out.len() > 8 {
+                break; // a cycle would be a broken net; never loop forever
+            }
         }
-        total
+        out
+    }
+
+    /// Every internal lane of every connection from edge `from` to edge `to`.
+    pub fn interior_lanes(&self, from: &str, to: &str) -> Vec<&Lane> {
+        self.connections
+            .iter()
+            .filter(|c| c.from == from && c.to == to && !c.via.is_empty())
+            .flat_map(|c| self.via_chain(&c.via))
+            .collect()
+    }
+
+    /// Length driven inside a junction from internal lane `via` on, m.
+    pub fn interior_length(&self, via: &str) -> f64 {
+        self.via_chain(via).iter().map(|l| l.length).sum()
     }
 
     /// Edges that start at a dead end (where traffic enters the network).
