@@ -203,17 +203,10 @@ fn demo(seed: u64, target_kmh: f64, max_steps: usize, json: Option<std::path::Pa
     println!("  nearest vehicle    {:.1} m (front bumpers)", r.nearest_vehicle_m);
     println!("  simulation         {} steps in {:.2} s wall = {:.0} steps/s", r.steps, r.wall_s, r.steps_per_s);
     if let Some(path) = json {
-        write_atomically(&path, &serde_json::to_string_pretty(&r)?)?;
+        cli::write_atomically(&path, &serde_json::to_string_pretty(&r)?)?;
         println!("  report             {}", path.display());
     }
     Ok(())
-}
-
-/// Temp file + rename, so a crash never leaves a half-written report.
-fn write_atomically(path: &std::path::Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
 }
 
 fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: usize, seed: u64) -> Result<()> {

@@ -18,14 +18,8 @@ async fn start_with_ego(s: &Scenario, files: &EpisodeFiles, seed: u64, warmup: f
         .await
         .expect("SUMO must start (run .ci/setup to install it)");
     client.step_to(warmup).await.unwrap();
-    client.exec(vehicle::add(EGO_ID, &s.ego_departure())).await.unwrap();
-    for _ in 0..600 {
-        client.step().await.unwrap();
-        if client.exec(vehicle::ids()).await.unwrap().iter().any(|v| v == EGO_ID) {
-            return client;
-        }
-    }
-    panic!("{}: the ego was never inserted", s.name)
+    s.insert_ego(&mut client, 600).await.unwrap().unwrap_or_else(|| panic!("{}: the ego was never inserted", s.name));
+    client
 }
 
 #[tokio::test(flavor = "current_thread")]

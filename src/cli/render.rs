@@ -48,16 +48,9 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let frames = rt.block_on(async {
         let mut client = Client::start(&SumoConfig::new(s.sumo_args(&files, a.seed, &SumoOptions::default()))).await?;
         client.step_to(s.warmup_s).await?;
-        client.exec(vehicle::add(EGO_ID, &s.ego_departure())).await?;
-        // SUMO inserts the ego once there is a gap at its start.
-        let mut waited = 0;
-        while !client.exec(vehicle::ids()).await?.iter().any(|v| v == EGO_ID) {
-            client.step().await?;
-            waited += 1;
-            if waited > 600 {
-                bail!("SUMO could not insert the ego in {} within 60 s (seed {})", s.name, a.seed);
-            }
-        }
+        let Some(waited) = s.insert_ego(&mut client, 600).await? else {
+            bail!("SUMO could not insert the ego in {} within 60 s (seed {})", s.name, a.seed);
+        };
         client.exec(observer.subscription(EGO_ID)).await?;
         let mut frames = Vec::new();
         for step in 0..a.steps {

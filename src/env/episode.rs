@@ -82,14 +82,13 @@ impl Env {
         self.files = Some(files);
         let client = self.client.as_mut().expect("started above");
         client.step_to(s.warmup_s).await?;
-        client.exec(vehicle::add(EGO_ID, &s.ego_departure())).await?;
-        let mut waited = 0.0;
-        while !client.exec(vehicle::ids()).await?.iter().any(|v| v == EGO_ID) {
-            if waited >= self.config.insert_timeout_s {
-                return Err(EnvError::EgoNotInserted { scenario: s.name.clone(), seed, seconds: waited });
-            }
-            client.step().await?;
-            waited += 0.1;
+        let max_steps = (self.config.insert_timeout_s / 0.1).round() as usize;
+        if s.insert_ego(client, max_steps).await?.is_none() {
+            return Err(EnvError::EgoNotInserted {
+                scenario: s.name.clone(),
+                seed,
+                seconds: self.config.insert_timeout_s,
+            });
         }
         client.exec(vehicle::set_speed_mode(EGO_ID, self.config.speed_mode)).await?;
         client.exec(vehicle::set_speed(EGO_ID, 0.0)).await?;

@@ -1,7 +1,8 @@
 //! The SUMO command line for a scenario episode, and the generated route file it reads.
 
 use super::{Density, Scenario, ScenarioError};
-use crate::traci::vehicle::Departure;
+use crate::traci::vehicle::{self, Departure};
+use crate::traci::{Client, TraciError};
 use std::path::{Path, PathBuf};
 
 /// Simulation settings shared by every scenario run.
@@ -35,16 +36,19 @@ pub struct TrafficDraw {
 /// The generated route file of one episode (background traffic, or none) in a private temporary
 /// folder (removed on drop). It holds the ego's vType and route too.
 pub struct EpisodeFiles {
-    dir: PathBuf,
+    dir: tempfile::TempDir,
     pub routes: PathBuf,
 }
 
 impl EpisodeFiles {
     pub fn write(scenario: &Scenario, traffic: Option<TrafficDraw>) -> Result<EpisodeFiles, ScenarioError> {
-        let dir = std::env::temp_dir().join(format!("dqgat-{}-{}-{}", scenario.name, std::process::id(), unique()));
-        std::fs::create_dir_all(&dir).map_err(|e| ScenarioError::io(&dir, e))?;
+        let tmp = std::env::temp_dir();
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("dqgat-{}-", scenario.name))
+            .tempdir_in(&tmp)
+            .map_err(|e| ScenarioError::io(&tmp, e))?;
         let label = traffic.map_or("empty".to_string(), |t| format!("{}.seed{}", t.density, t.seed));
-        let routes = dir.join(format!("{}.{label}.rou.xml", scenario.name));
+        let routes = dir.path().join(format!("{}.{label}.rou.xml", scenario.name));
         let ego = format!(
             "{}    <route id=\"ego\" edges=\"{}\"/>\n",
             scenario.ego.vehicle.vtype_xml(),
@@ -59,7 +63,7 @@ impl EpisodeFiles {
     }
 
     pub fn dir(&self) -> &Path {
-        &self.dir
+        self.dir.path()
     }
 
     /// Copies the route file into `out` and writes a SUMO configuration beside it with the
@@ -75,9 +79,7 @@ impl EpisodeFiles {
         let name = self.routes.file_name().unwrap_or_default().to_string_lossy().into_owned();
         let routes = out.join(&name);
         std::fs::copy(&self.routes, &routes).map_err(|e| ScenarioError::io(&routes, e))?;
-        let exported = EpisodeFiles { dir: PathBuf::new(), routes };
-        let args = scenario.sumo_args(&exported, seed, opts);
-        std::mem::forget(exported); // it does not own `out`
+        let args = scenario.sumo_args_with_routes(&routes, seed, opts);
         let mut xml = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<configuration>\n");
         for pair in args.chunks(2) {
             if let [k, v] = pair {
@@ -89,18 +91,6 @@ impl EpisodeFiles {
         std::fs::write(&cfg, xml).map_err(|e| ScenarioError::io(&cfg, e))?;
         Ok(cfg)
     }
-}
-
-impl Drop for EpisodeFiles {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
-fn unique() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 /// The vehicle id of the ego in every episode.
@@ -119,16 +109,36 @@ impl Scenario {
         }
     }
 
+    /// Adds the ego at its start and steps until SUMO has inserted it (SUMO waits for a gap at the
+    /// start); returns the steps waited, or `None` if it was still not in after `max_steps`.
+    pub async fn insert_ego(&self, client: &mut Client, max_steps: usize) -> Result<Option<usize>, TraciError> {
+        client.exec(vehicle::add(EGO_ID, &self.ego_departure())).await?;
+        for waited in 0..=max_steps {
+            if client.exec(vehicle::ids()).await?.iter().any(|v| v == EGO_ID) {
+                return Ok(Some(waited));
+            }
+            if waited < max_steps {
+                client.step().await?;
+            }
+        }
+        Ok(None)
+    }
+
     /// SUMO arguments for one episode: the net, vehicle types, generated traffic (or none), the seed.
     /// Collisions count as physical overlap (`mingap-factor 0`) and are checked inside junctions.
     pub fn sumo_args(&self, files: &EpisodeFiles, seed: u64, opts: &SumoOptions) -> Vec<String> {
+        self.sumo_args_with_routes(&files.routes, seed, opts)
+    }
+
+    /// As [`Scenario::sumo_args`] with a route file of one's own (an exported copy).
+    pub fn sumo_args_with_routes(&self, routes: &Path, seed: u64, opts: &SumoOptions) -> Vec<String> {
         let mut args: Vec<String> = vec![
             "--net-file".into(),
             absolute(&self.net_file),
             "--additional-files".into(),
             absolute(&self.traffic.vtypes),
             "--route-files".into(),
-            absolute(&files.routes),
+            absolute(routes),
         ];
         let settings = [
             ("--step-length", opts.step_length.to_string()),
