@@ -9,6 +9,8 @@ pub mod bench;
 pub mod bundled;
 pub mod demo;
 pub mod env;
+pub mod eval;
 pub mod obs;
+pub mod plot;
 pub mod scenario;
 pub mod traci;

@@ -77,6 +77,8 @@ enum Command {
         #[arg(long)]
         catalog: Option<PathBuf>,
     },
+    /// Evaluate a policy headless: S.R. and C.T. per scenario and density (the paper's Table I).
+    Eval(cli::eval::EvalArgs),
     /// Build, check or draw the scenario nets.
     Nets {
         #[command(subcommand)]
@@ -259,8 +261,10 @@ fn bench_learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize
 
 /// 2 for bad input (an unknown scenario, a missing or malformed file), 1 for everything else.
 fn exit_code(e: &anyhow::Error) -> i32 {
-    let input =
-        e.chain().any(|c| c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error()));
+    let input = e.chain().any(|c| {
+        c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error())
+            || c.downcast_ref::<dqgat::eval::EvalError>().is_some_and(|s| s.is_input_error())
+    });
     if input {
         2
     } else {
@@ -291,6 +295,7 @@ fn main() {
             let args = cli::scenarios::TrafficArgs { scenario, density, seed, seeds, duration, warmup, json, export };
             cli::scenarios::traffic(catalog, args)
         }
+        Command::Eval(args) => cli::eval::eval(args),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)

@@ -4,7 +4,7 @@
 
 use dqgat::env::{Env, EnvConfig, Outcome};
 use dqgat::scenario::conflict::foe_for_ego;
-use dqgat::scenario::{Catalog, Density};
+use dqgat::scenario::{Catalog, Density, Scenario};
 use dqgat::traci::{route, vehicle};
 use std::path::PathBuf;
 
@@ -13,8 +13,14 @@ fn catalog() -> Catalog {
 }
 
 /// Runs `action` until the episode ends; returns the outcome, the rewards and the ego speeds (km/h).
-async fn run(env: &mut Env, density: Option<Density>, seed: u64, action: usize) -> (Outcome, Vec<f64>, Vec<f64>) {
-    env.reset(density, seed).await.unwrap();
+async fn run(
+    env: &mut Env,
+    s: &Scenario,
+    density: Option<Density>,
+    seed: u64,
+    action: usize,
+) -> (Outcome, Vec<f64>, Vec<f64>) {
+    env.reset(s, density, seed).await.unwrap();
     let (mut rewards, mut speeds) = (Vec::new(), Vec::new());
     loop {
         let r = env.step(action).await.unwrap();
@@ -29,9 +35,10 @@ async fn run(env: &mut Env, density: Option<Density>, seed: u64, action: usize) 
 #[tokio::test(flavor = "current_thread")]
 async fn pid_reaches_and_holds_every_target_speed_on_an_empty_road() {
     let cat = catalog();
-    let mut env = Env::new(cat.get("int-cross").unwrap(), EnvConfig::default());
+    let s = cat.get("int-cross").unwrap();
+    let mut env = Env::new(EnvConfig::default());
     for (action, target) in [(1, 10.0), (2, 20.0), (3, 30.0), (4, 40.0)] {
-        let (outcome, rewards, speeds) = run(&mut env, None, 1, action).await;
+        let (outcome, rewards, speeds) = run(&mut env, s, None, 1, action).await;
         assert_eq!(outcome, Outcome::Success, "{target} km/h on an empty road reaches the goal");
         // Accelerating at 3 m/s² to 40 km/h takes 3.7 s; from 5 s on the speed holds within 0.2 km/h.
         let held = &speeds[50.min(speeds.len())..];
@@ -49,9 +56,9 @@ async fn pid_reaches_and_holds_every_target_speed_on_an_empty_road() {
 async fn standing_still_times_out_with_zero_reward() {
     let cat = catalog();
     let s = cat.get("t-left").unwrap();
-    let mut env = Env::new(s, EnvConfig::default());
-    let (outcome, rewards, speeds) = run(&mut env, Some(Density::Regular), 3, 0).await;
-    assert_eq!(outcome, Outcome::Timeout);
+    let mut env = Env::new(EnvConfig::default());
+    let (outcome, rewards, speeds) = run(&mut env, s, Some(Density::Regular), 3, 0).await;
+    assert!(matches!(outcome, Outcome::Timeout { .. }), "{outcome:?}");
     assert_eq!(
         rewards.len(),
         (s.time_limit_s / 0.1).round() as usize - 1,
@@ -65,8 +72,8 @@ async fn standing_still_times_out_with_zero_reward() {
 async fn a_forced_collision_ends_the_episode_as_a_collision_in_every_scenario() {
     for s in &catalog().scenarios {
         let (foe_route, ego_s, foe_s) = foe_for_ego(s).unwrap();
-        let mut env = Env::new(s, EnvConfig::default());
-        env.reset(None, 1).await.unwrap();
+        let mut env = Env::new(EnvConfig::default());
+        env.reset(s, None, 1).await.unwrap();
         // Drive at 30 km/h; a foe that ignores everyone reaches the crossing point when the ego does.
         let v = 30.0 / 3.6;
         let ego_to_crossing = s.ego.start_before_stop_line_m + ego_s;
@@ -115,13 +122,15 @@ async fn a_forced_collision_ends_the_episode_as_a_collision_in_every_scenario() 
 }
 
 #[tokio::test(flavor = "current_thread")]
-async fn one_sumo_process_serves_every_episode() {
+async fn one_sumo_process_serves_every_episode_of_every_scenario() {
     let cat = catalog();
-    let mut env = Env::new(cat.get("int-left").unwrap(), EnvConfig::default());
+    let mut env = Env::new(EnvConfig::default());
     let mut pids = Vec::new();
     for seed in 1..=4 {
-        let (outcome, rewards, _) = run(&mut env, Some(Density::Dense), seed, 2).await;
+        let s = cat.get(if seed % 2 == 0 { "int-left" } else { "t-merge" }).unwrap();
+        let (outcome, rewards, _) = run(&mut env, s, Some(Density::Dense), seed, 2).await;
         assert!(!rewards.is_empty() && !matches!(outcome, Outcome::Error { .. }), "seed {seed}: {outcome:?}");
+        assert_eq!(env.scenario().unwrap().name, s.name);
         pids.push(env.sumo_pid().unwrap());
     }
     assert!(pids.windows(2).all(|w| w[0] == w[1]), "one SUMO process reused via load: {pids:?}");
@@ -131,9 +140,10 @@ async fn one_sumo_process_serves_every_episode() {
 #[tokio::test(flavor = "current_thread")]
 async fn same_seed_same_episode() {
     let cat = catalog();
-    let mut env = Env::new(cat.get("roundabout").unwrap(), EnvConfig::default());
-    let a = run(&mut env, Some(Density::Dense), 11, 2).await;
-    let b = run(&mut env, Some(Density::Dense), 11, 2).await;
+    let s = cat.get("roundabout").unwrap();
+    let mut env = Env::new(EnvConfig::default());
+    let a = run(&mut env, s, Some(Density::Dense), 11, 2).await;
+    let b = run(&mut env, s, Some(Density::Dense), 11, 2).await;
     assert_eq!(a, b);
     env.close().await.unwrap();
 }

@@ -1,5 +1,6 @@
 //! Command handlers of the `dqgat` binary, grouped by subject.
 
+pub mod eval;
 pub mod render;
 pub mod scenarios;
 

@@ -2,11 +2,12 @@
 //! and reads everything from subscriptions: the observation's context around the ego, the ego's
 //! road position, and the simulation's colliding / teleporting / arrived vehicles.
 
-use super::{EnvConfig, EnvError, Outcome, Pid};
+use super::{Driver, EnvConfig, EnvError, Outcome, Pid};
 use crate::obs::{Observation, Observer, Scene};
 use crate::scenario::{Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw, EGO_ID};
 use crate::traci::constants as c;
 use crate::traci::{simulation, vehicle, Client, Pipeline, SubscriptionResponse, SumoConfig};
+use std::collections::HashMap;
 
 /// What a step returns.
 #[derive(Debug, Clone)]
@@ -27,10 +28,16 @@ const EGO_VARS: [u8; 2] = [c::VAR_ROAD_ID, c::VAR_LANEPOSITION];
 const SIM_VARS: [u8; 3] =
     [c::VAR_COLLIDING_VEHICLES_IDS, c::VAR_TELEPORT_STARTING_VEHICLES_IDS, c::VAR_ARRIVED_VEHICLES_IDS];
 
+/// SUMO's speed mode with every check on: safe speed, the acceleration limits, right of way.
+const SPEED_MODE_ALL_CHECKS: i32 = 31;
+
 pub struct Env {
     pub config: EnvConfig,
-    pub scenario: Scenario,
-    observer: Observer,
+    /// The current episode's scenario (None before the first reset).
+    scenario: Option<Scenario>,
+    /// One observer (static map) per scenario seen, built on first use.
+    observers: HashMap<String, Observer>,
+    driver: Driver,
     client: Option<Client>,
     files: Option<EpisodeFiles>,
     pid: Pid,
@@ -43,14 +50,14 @@ pub struct Env {
 }
 
 impl Env {
-    /// The static map is built here, once; SUMO starts on the first reset.
-    pub fn new(scenario: &Scenario, config: EnvConfig) -> Self {
-        let observer = Observer::new(scenario, config.bev.clone(), config.graph.clone());
+    /// SUMO starts on the first reset; later resets reuse it, whatever the scenario.
+    pub fn new(config: EnvConfig) -> Self {
         let pid = Pid::new(config.pid.clone());
         Self {
             config,
-            scenario: scenario.clone(),
-            observer,
+            scenario: None,
+            observers: HashMap::new(),
+            driver: Driver::Policy,
             client: None,
             files: None,
             pid,
@@ -67,11 +74,31 @@ impl Env {
         self.client.as_ref().and_then(|c| c.process()).map(|p| p.pid())
     }
 
-    /// A new episode with `density` traffic (or none) drawn from `seed`: background traffic for the
-    /// scenario's warm-up, then the ego at its start, standing.
-    pub async fn reset(&mut self, density: Option<Density>, seed: u64) -> Result<Observation, EnvError> {
+    /// Who drives the ego from the next reset on.
+    pub fn set_driver(&mut self, driver: Driver) {
+        self.driver = driver;
+    }
+
+    /// The current episode's scenario.
+    pub fn scenario(&self) -> Option<&Scenario> {
+        self.scenario.as_ref()
+    }
+
+    /// A new episode of `scenario` with `density` traffic (or none) drawn from `seed`: background
+    /// traffic for the scenario's warm-up, then the ego at its start, standing.
+    pub async fn reset(
+        &mut self,
+        scenario: &Scenario,
+        density: Option<Density>,
+        seed: u64,
+    ) -> Result<Observation, EnvError> {
         self.running = false;
-        let s = &self.scenario;
+        if !self.observers.contains_key(&scenario.name) {
+            let observer = Observer::new(scenario, self.config.bev.clone(), self.config.graph.clone());
+            self.observers.insert(scenario.name.clone(), observer);
+        }
+        self.scenario = Some(scenario.clone());
+        let s = scenario;
         let horizon_s = s.warmup_s + s.time_limit_s + self.config.insert_timeout_s + 10.0;
         let files = EpisodeFiles::write(s, density.map(|density| TrafficDraw { density, seed, horizon_s }))?;
         let args = s.sumo_args(&files, seed, &sumo_options());
@@ -90,19 +117,32 @@ impl Env {
                 seconds: self.config.insert_timeout_s,
             });
         }
-        client.exec(vehicle::set_speed_mode(EGO_ID, self.config.speed_mode)).await?;
-        client.exec(vehicle::set_speed(EGO_ID, 0.0)).await?;
-        client.exec(self.observer.subscription(EGO_ID)).await?;
+        let observer = self.observers.get_mut(&s.name).expect("inserted above");
+        match self.driver {
+            Driver::Policy => {
+                client.exec(vehicle::set_speed_mode(EGO_ID, self.config.speed_mode)).await?;
+                client.exec(vehicle::set_speed(EGO_ID, 0.0)).await?;
+            }
+            Driver::Sumo => {
+                client.exec(vehicle::set_speed_mode(EGO_ID, SPEED_MODE_ALL_CHECKS)).await?;
+                let top = self.config.actions_kmh.iter().copied().fold(0.0, f64::max) / 3.6;
+                client.exec(vehicle::set_max_speed(EGO_ID, top)).await?;
+            }
+        }
+        let radius = crate::obs::context_radius(&self.config.bev).max(self.config.sensing_radius_m);
+        client
+            .exec(vehicle::subscribe_context(EGO_ID, c::CMD_GET_VEHICLE_VARIABLE, radius, &crate::obs::CONTEXT_VARS))
+            .await?;
         client.exec(vehicle::subscribe(EGO_ID, &EGO_VARS)).await?;
         client.exec(simulation::subscribe("", &SIM_VARS)).await?;
         self.started = client.exec(simulation::time()).await?;
-        self.observer.reset();
+        observer.reset();
         self.pid.reset();
         let subs = client.step().await?;
         self.now = self.started + 0.1;
         let scene = Scene::from_context(self.now, EGO_ID, &subs).ok_or(EnvError::NotRunning)?;
         self.speed = scene.ego.speed;
-        let obs = self.observer.observe(scene);
+        let obs = observer.observe(scene);
         self.last = Some(obs.clone());
         self.running = true;
         Ok(obs)
@@ -118,18 +158,25 @@ impl Env {
         let v = self.pid.next_speed(target, self.speed, 0.1);
         let client = self.client.as_mut().ok_or(EnvError::NotRunning)?;
         let mut p = Pipeline::new();
-        let _ = p.push(vehicle::set_speed(EGO_ID, v));
+        if self.driver == Driver::Policy {
+            let _ = p.push(vehicle::set_speed(EGO_ID, v));
+        }
         let step = p.push(simulation::step());
         let subs = client.run(&mut p).await?.take(step)?;
         self.now += 0.1;
         let outcome = self.outcome(&subs).await?;
         let scene = Scene::from_context(self.now, EGO_ID, &subs);
-        let observation = match scene {
-            Some(scene) => {
+        let observer = self.scenario.as_ref().and_then(|s| self.observers.get_mut(&s.name));
+        let observation = match (scene, observer) {
+            (Some(scene), Some(observer)) => {
                 self.speed = scene.ego.speed;
-                self.observer.observe(scene)
+                observer.observe(scene)
             }
-            None => self.last.clone().ok_or(EnvError::NotRunning)?,
+            _ => self.last.clone().ok_or(EnvError::NotRunning)?,
+        };
+        let outcome = match outcome {
+            Some(Outcome::Timeout { .. }) => Some(Outcome::Timeout { jammed: super::is_queued(&observation.scene) }),
+            other => other,
         };
         let r = &self.config.reward;
         let reward = match outcome {
@@ -157,11 +204,12 @@ impl Env {
             };
             return Ok(Some(Outcome::Collision { other, kind, lane }));
         }
+        let scenario = self.scenario.as_ref().ok_or(EnvError::NotRunning)?;
         let ego = subs.iter().find(|r| r.object_id == EGO_ID && r.variables().is_some()).and_then(|r| r.variables());
         if let Some(vars) = ego {
             let edge: String = vars.get(c::VAR_ROAD_ID).and_then(Result::ok).unwrap_or_default();
             let pos: f64 = vars.get(c::VAR_LANEPOSITION).and_then(Result::ok).unwrap_or(0.0);
-            if self.scenario.ego.reached_goal(&edge, pos) {
+            if scenario.ego.reached_goal(&edge, pos) {
                 return Ok(Some(Outcome::Success));
             }
         } else {
@@ -174,8 +222,8 @@ impl Env {
             };
             return Ok(Some(Outcome::Error { reason: reason.into() }));
         }
-        if self.now - self.started >= self.scenario.time_limit_s - 1e-9 {
-            return Ok(Some(Outcome::Timeout));
+        if self.now - self.started >= scenario.time_limit_s - 1e-9 {
+            return Ok(Some(Outcome::Timeout { jammed: false })); // decided from the scene in step
         }
         Ok(None)
     }

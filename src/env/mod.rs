@@ -3,13 +3,19 @@
 //! the ego's speed, SUMO's lane following steers, and every step returns the observation (BEV and
 //! vehicle graph), the reward and, at the end, the outcome.
 
+pub mod conflicts;
 pub mod episode;
+pub mod fsm_ttc;
+pub mod path;
 pub mod pid;
 pub mod policy;
+pub mod seeds;
 
+pub use conflicts::ConflictMap;
 pub use episode::{Env, StepResult};
+pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use pid::{Pid, PidConfig};
-pub use policy::{Constant, Policy, Random};
+pub use policy::{Constant, Driver, Policy, Random, SumoDriver};
 
 use crate::obs::{BevConfig, GraphConfig};
 use serde::{Deserialize, Serialize};
@@ -22,8 +28,9 @@ pub enum Outcome {
     Success,
     /// The ego collided (as collider or victim), junction interiors included.
     Collision { other: String, kind: String, lane: String },
-    /// The time limit passed (the paper recounts such jammed episodes with a fresh seed).
-    Timeout,
+    /// The time limit passed. `jammed`: the ego stood behind a standing vehicle at the end (a
+    /// traffic jam, which the paper recounts with a fresh seed); otherwise the policy froze.
+    Timeout { jammed: bool },
     /// The ego left the simulation without reaching its goal or colliding (teleported or removed):
     /// must not happen; counted separately, with SUMO's reason.
     Error { reason: String },
@@ -60,6 +67,10 @@ pub struct EnvConfig {
     pub graph: GraphConfig,
     /// Give up inserting the ego after this long, s (its start must be free).
     pub insert_timeout_s: f64,
+    /// The observation's scene holds every vehicle within this distance of the ego, m (at least
+    /// the BEV's farthest corner). The BEV and the graph keep only their own region of it; a
+    /// policy that reads the scene (FSM-TTC) sees this far: 100 m is 7 s at 50 km/h.
+    pub sensing_radius_m: f64,
 }
 
 impl Default for EnvConfig {
@@ -72,8 +83,23 @@ impl Default for EnvConfig {
             bev: BevConfig::default(),
             graph: GraphConfig::default(),
             insert_timeout_s: 60.0,
+            sensing_radius_m: 100.0,
         }
     }
+}
+
+/// Whether the ego stands in a queue: a standing vehicle just ahead of it in its direction.
+pub fn is_queued(scene: &crate::obs::Scene) -> bool {
+    const AHEAD_M: f64 = 12.0;
+    let frame = scene.ego_frame();
+    let ego = &scene.ego;
+    ego.speed < 0.5
+        && scene.others.iter().any(|v| {
+            let p = frame.point(v.centre());
+            let rear_x = p[0] - v.length / 2.0;
+            let along = crate::env::path::angle_between(v.yaw(), ego.yaw()) < 0.6;
+            v.speed < 0.5 && along && p[1].abs() < 1.6 && rear_x > 0.0 && rear_x - ego.length / 2.0 < AHEAD_M
+        })
 }
 
 /// Why the environment could not go on.

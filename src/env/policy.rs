@@ -1,16 +1,52 @@
 //! Policies: observation in, action (an index into the env's target speeds) out. A policy sees
-//! nothing of SUMO beyond the observation.
+//! nothing of SUMO beyond the observation and the scenario's static data (its net and route);
+//! the one exception is [`SumoDriver`], which hands the ego to SUMO's own driver model.
 
 use crate::obs::Observation;
+use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+/// Who drives the ego.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Driver {
+    /// The policy's target speeds through the env's speed controller, SUMO's safety checks off.
+    #[default]
+    Policy,
+    /// SUMO's car-following and junction model with every safety check on (speed mode 31); the
+    /// policy's actions are ignored.
+    Sumo,
+}
 
 pub trait Policy: Send {
     /// As on the command line (`constant:40`, `random`).
     fn name(&self) -> String;
-    /// A new episode starts; `seed` is the episode's (for policies with randomness).
-    fn reset(&mut self, _seed: u64) {}
+    /// A new episode starts in `scenario`; `seed` is the episode's (for policies with randomness).
+    fn reset(&mut self, _scenario: &Scenario, _seed: u64) {}
     fn act(&mut self, observation: &Observation) -> usize;
+    /// Who drives: the policy, unless it hands the ego to SUMO.
+    fn driver(&self) -> Driver {
+        Driver::Policy
+    }
+}
+
+/// SUMO's own careful driver as a reference policy: the env lets SUMO drive the ego with all its
+/// checks (right of way, safe speed) and the same top speed as the largest action.
+#[derive(Debug, Clone, Default)]
+pub struct SumoDriver;
+
+impl Policy for SumoDriver {
+    fn name(&self) -> String {
+        "sumo".into()
+    }
+
+    fn act(&mut self, _: &Observation) -> usize {
+        0
+    }
+
+    fn driver(&self) -> Driver {
+        Driver::Sumo
+    }
 }
 
 /// Always the same target speed.
@@ -59,7 +95,7 @@ impl Policy for Random {
         "random".into()
     }
 
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, _: &Scenario, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
@@ -84,7 +120,7 @@ mod tests {
     fn random_is_seeded_per_episode() {
         let draw = |seed| {
             let mut p = Random::new(5);
-            p.reset(seed);
+            p.rng = ChaCha8Rng::seed_from_u64(seed);
             (0..50).map(|_| p.rng.gen_range(0..5)).collect::<Vec<usize>>()
         };
         assert_eq!(draw(3), draw(3));

@@ -1,0 +1,156 @@
+//! `dqgat eval`: arguments → a validated [`EvalPlan`] → trials → result files and the table.
+
+use anyhow::{bail, Context, Result};
+use dqgat::env::FsmTtcConfig;
+use dqgat::eval::{self, EvalError, EvalPlan, EvalResults, PolicySpec};
+use dqgat::scenario::Density;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// fsm-ttc, sumo, constant:V (km/h), random or dqgat.
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// Checkpoint folder for --policy dqgat (default: the model shipped in models/).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// TOML file with the policy's settings (FSM-TTC thresholds; see configs/fsm-ttc.toml).
+    #[arg(long)]
+    pub policy_config: Option<PathBuf>,
+    /// `all` or a comma-separated list of scenario names.
+    #[arg(long, default_value = "all")]
+    pub scenarios: String,
+    #[arg(long = "traffic", value_enum, value_delimiter = ',', default_value = "regular,dense")]
+    pub densities: Vec<Density>,
+    /// Trials per scenario and density.
+    #[arg(long, default_value_t = 300)]
+    pub trials: u32,
+    /// First seed; evaluation seeds start at 1000000000 (training never uses them).
+    #[arg(long, default_value_t = dqgat::env::seeds::EVALUATION_BASE)]
+    pub seed_base: u64,
+    /// Timeouts are rerun with a fresh seed up to this often (the paper's recount).
+    #[arg(long, default_value_t = eval::DEFAULT_MAX_RECOUNTS)]
+    pub max_recounts: u32,
+    /// Parallel SUMO instances (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Result folder (default: results/<policy>; with --compare: results/compare).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Merge these result folders into one table and plot instead of running trials.
+    #[arg(long, num_args = 1..)]
+    pub compare: Vec<PathBuf>,
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn eval(a: EvalArgs) -> Result<()> {
+    if !a.compare.is_empty() {
+        return compare(&a);
+    }
+    let plan = plan(&a)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(plan.policy.name().replace(':', "-")));
+    prepare_out(&out)?;
+    let n = plan.scenarios.len() * plan.densities.len() * plan.trials as usize;
+    eprintln!("dqgat eval: {} on {n} trials with {} jobs -> {}", plan.policy.name(), plan.jobs, out.display());
+    let results = eval::run(&plan)?;
+    results.write(&out)?;
+    eval::plot::draw(std::slice::from_ref(&results), &out)?;
+    print!("{}", eval::results::markdown(std::slice::from_ref(&results)));
+    eprintln!("wrote {}/results.{{json,csv,md}}, trials.csv, sr_ct.{{svg,png}}", out.display());
+    Ok(())
+}
+
+fn plan(a: &EvalArgs) -> Result<EvalPlan> {
+    let Some(name) = a.policy.as_deref() else {
+        bail!(EvalError::Input(format!("--policy is required: one of {}", eval::POLICY_NAMES)));
+    };
+    let fsm = match &a.policy_config {
+        Some(path) if name == "fsm-ttc" => read_fsm_config(path)?,
+        Some(_) => bail!(EvalError::Input(format!("--policy-config is only for --policy fsm-ttc, not `{name}`"))),
+        None => FsmTtcConfig::default(),
+    };
+    if let Some(model) = &a.model {
+        if !model.is_dir() {
+            bail!(EvalError::Input(format!("--model {}: no such folder (a dqgat checkpoint folder)", model.display())));
+        }
+    }
+    let policy = PolicySpec::parse(name, a.model.clone(), fsm)?;
+    if let PolicySpec::Dqgat { model } = &policy {
+        if !model.is_dir() {
+            bail!(EvalError::Input(format!(
+                "no model at {}: train one with `dqgat train` or pass --model DIR",
+                model.display()
+            )));
+        }
+    }
+    let cat = super::scenarios::catalog(a.catalog.clone())?;
+    let scenarios = if a.scenarios == "all" {
+        cat.scenarios.clone()
+    } else {
+        let mut v = Vec::new();
+        for name in a.scenarios.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            v.push(cat.get(name)?.clone());
+        }
+        v
+    };
+    let mut densities = a.densities.clone();
+    densities.dedup();
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let env = policy.env_config()?;
+    let plan = EvalPlan {
+        policy,
+        scenarios,
+        densities,
+        trials: a.trials,
+        seed_base: a.seed_base,
+        max_recounts: a.max_recounts,
+        jobs,
+        env,
+        progress: !a.quiet,
+    };
+    plan.validate()?;
+    if !plan.uses_evaluation_seeds() {
+        eprintln!(
+            "dqgat eval: note: seeds from {} are training seeds; this is a tuning run, not an evaluation (results say so)",
+            plan.seed_base
+        );
+    }
+    Ok(plan)
+}
+
+fn read_fsm_config(path: &Path) -> Result<FsmTtcConfig> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| EvalError::Input(format!("--policy-config {}: {e}", path.display())))?;
+    let config: FsmTtcConfig = toml::from_str(&text).map_err(|e| {
+        let msg = e.message().to_string();
+        EvalError::Input(format!("--policy-config {}: {msg}", path.display()))
+    })?;
+    Ok(config)
+}
+
+fn prepare_out(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create the result folder {}", out.display()))
+}
+
+fn compare(a: &EvalArgs) -> Result<()> {
+    if a.policy.is_some() {
+        bail!(EvalError::Input("--compare merges existing result folders: drop --policy".into()));
+    }
+    let mut sets = Vec::new();
+    for dir in &a.compare {
+        sets.push(EvalResults::read(dir)?);
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results/compare"));
+    prepare_out(&out)?;
+    let md = eval::results::markdown(&sets);
+    eval::results::write_atomically(&out.join("results.md"), &md)?;
+    eval::results::write_atomically(&out.join("results.csv"), &eval::results::cells_csv(&sets))?;
+    eval::plot::draw(&sets, &out)?;
+    print!("{md}");
+    eprintln!("wrote {}/results.{{md,csv}}, sr_ct.{{svg,png}}", out.display());
+    Ok(())
+}

@@ -1,0 +1,174 @@
+//! The headless benchmark of the paper's Sec. V-C: any policy, 300 trials per scenario and
+//! density on parallel SUMO instances, success rate (S.R.) and completion time (C.T.) per cell,
+//! written as `results.json`, `results.csv`, `trials.csv`, `results.md` and the S.R.–C.T. plot.
+
+pub mod plot;
+pub mod results;
+pub mod run;
+
+pub use results::{CellSummary, EvalResults, TrialRecord};
+pub use run::run;
+
+use crate::env::{Constant, EnvConfig, FsmTtc, FsmTtcConfig, Policy, Random, SumoDriver};
+use crate::scenario::{Density, Scenario};
+use std::path::PathBuf;
+
+/// A trial that times out is rerun with a fresh seed (the paper's "recount") up to this often.
+pub const DEFAULT_MAX_RECOUNTS: u32 = 5;
+
+/// Seeds of attempt `a` of trial `i` are `base + a·RECOUNT_STRIDE + i`: a function of the trial
+/// alone, so results do not depend on which worker ran what.
+pub const RECOUNT_STRIDE: u64 = 1_000_000;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error("{0}")]
+    Input(String),
+    #[error(transparent)]
+    Env(#[from] crate::env::EnvError),
+    #[error(transparent)]
+    Agent(#[from] crate::agent::AgentError),
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot read the results in {path}: {reason}")]
+    BadResults { path: PathBuf, reason: String },
+    #[error("cannot draw {path}: {reason}")]
+    Plot { path: PathBuf, reason: String },
+}
+
+impl EvalError {
+    /// Bad arguments or files given by the user (exit status 2).
+    pub fn is_input_error(&self) -> bool {
+        matches!(self, EvalError::Input(_) | EvalError::BadResults { .. })
+    }
+}
+
+/// A policy as named on the command line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PolicySpec {
+    FsmTtc(FsmTtcConfig),
+    Sumo,
+    Constant(f64),
+    Random,
+    /// A trained network from a checkpoint directory.
+    Dqgat {
+        model: PathBuf,
+    },
+}
+
+/// The policies `--policy` accepts, for error messages.
+pub const POLICY_NAMES: &str = "fsm-ttc, sumo, constant:V (V in km/h), random, dqgat";
+
+impl PolicySpec {
+    /// `fsm-ttc`, `sumo`, `constant:40`, `random` or `dqgat` (with `model`).
+    pub fn parse(name: &str, model: Option<PathBuf>, fsm: FsmTtcConfig) -> Result<PolicySpec, EvalError> {
+        let spec = match name {
+            "fsm-ttc" => PolicySpec::FsmTtc(fsm),
+            "sumo" => PolicySpec::Sumo,
+            "random" => PolicySpec::Random,
+            "dqgat" => PolicySpec::Dqgat { model: model.clone().unwrap_or_else(default_model) },
+            other => match other.strip_prefix("constant:").map(str::parse::<f64>) {
+                Some(Ok(v)) => PolicySpec::Constant(v),
+                _ => return Err(EvalError::Input(format!("unknown policy `{other}`: choose from {POLICY_NAMES}"))),
+            },
+        };
+        if model.is_some() && !matches!(spec, PolicySpec::Dqgat { .. }) {
+            return Err(EvalError::Input(format!("--model is only for --policy dqgat, not `{name}`")));
+        }
+        Ok(spec)
+    }
+
+    /// The env settings the policy needs (a network fixes the BEV's resolution).
+    pub fn env_config(&self) -> Result<EnvConfig, EvalError> {
+        let config = EnvConfig::default();
+        match self {
+            PolicySpec::Dqgat { model } => dqgat_env(model, config),
+            _ => Ok(config),
+        }
+    }
+
+    /// A fresh policy (one per worker).
+    pub fn build(&self, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
+        Ok(match self {
+            PolicySpec::FsmTtc(c) => Box::new(FsmTtc::new(c.clone(), &env.actions_kmh)),
+            PolicySpec::Sumo => Box::new(SumoDriver),
+            PolicySpec::Constant(v) => Box::new(Constant::new(*v, &env.actions_kmh).map_err(EvalError::Input)?),
+            PolicySpec::Random => Box::new(Random::new(env.actions_kmh.len())),
+            PolicySpec::Dqgat { model } => dqgat_policy(model)?,
+        })
+    }
+
+    /// The name results carry (`constant:40`, `dqgat`).
+    pub fn name(&self) -> String {
+        match self {
+            PolicySpec::FsmTtc(_) => "fsm-ttc".into(),
+            PolicySpec::Sumo => "sumo".into(),
+            PolicySpec::Constant(v) => format!("constant:{v}"),
+            PolicySpec::Random => "random".into(),
+            PolicySpec::Dqgat { .. } => "dqgat".into(),
+        }
+    }
+}
+
+/// The model `--policy dqgat` uses without `--model`: the one shipped in `models/`.
+pub fn default_model() -> PathBuf {
+    let local = PathBuf::from("models/dqgat-cpu");
+    if local.exists() {
+        return local;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/dqgat-cpu")
+}
+
+/// A validated evaluation: everything resolved before any SUMO or tensor work.
+#[derive(Debug, Clone)]
+pub struct EvalPlan {
+    pub policy: PolicySpec,
+    pub scenarios: Vec<Scenario>,
+    pub densities: Vec<Density>,
+    pub trials: u32,
+    pub seed_base: u64,
+    pub max_recounts: u32,
+    pub jobs: usize,
+    pub env: EnvConfig,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+impl EvalPlan {
+    /// The seed of attempt `attempt` of trial `trial`.
+    pub fn seed(&self, trial: u32, attempt: u32) -> u64 {
+        self.seed_base + attempt as u64 * RECOUNT_STRIDE + trial as u64
+    }
+
+    /// Whether every seed the plan can use lies in the evaluation range.
+    pub fn uses_evaluation_seeds(&self) -> bool {
+        let span = (self.max_recounts as u64 + 1) * RECOUNT_STRIDE;
+        crate::env::seeds::is_evaluation(self.seed_base, span)
+    }
+
+    /// Checks the numbers (the CLI has checked names and paths).
+    pub fn validate(&self) -> Result<(), EvalError> {
+        let bad = |m: String| Err(EvalError::Input(m));
+        if self.trials == 0 || self.trials as u64 > RECOUNT_STRIDE {
+            return bad(format!("--trials must be in 1..={RECOUNT_STRIDE}, got {}", self.trials));
+        }
+        if self.jobs == 0 {
+            return bad("--jobs must be at least 1".into());
+        }
+        if self.scenarios.is_empty() || self.densities.is_empty() {
+            return bad("no scenario or no traffic density to evaluate".into());
+        }
+        if self.seed_base.checked_add((self.max_recounts as u64 + 1) * RECOUNT_STRIDE).is_none() {
+            return bad(format!("--seed-base {} is too large", self.seed_base));
+        }
+        Ok(())
+    }
+}
+
+// Wired to agent::QPolicy in the next commit.
+fn dqgat_env(model: &std::path::Path, _config: EnvConfig) -> Result<EnvConfig, EvalError> {
+    Err(EvalError::Input(format!("--policy dqgat ({}) is not available in this build", model.display())))
+}
+fn dqgat_policy(model: &std::path::Path) -> Result<Box<dyn Policy>, EvalError> {
+    Err(EvalError::Input(format!("--policy dqgat ({}) is not available in this build", model.display())))
+}

@@ -1,0 +1,114 @@
+//! `sr_ct.svg` / `sr_ct.png`: success rate against completion time per policy, as the paper's
+//! Fig. 7 — (a) the training scenarios, (b) the unseen ones; a solid marker at the mean over the
+//! set's scenario × density cells, a shaded box of ± one standard deviation around it.
+
+use super::{EvalError, EvalResults};
+use crate::plot::{ensure_font, PALETTE};
+use crate::scenario::ScenarioSet;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// A policy's point in one panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetPoint {
+    pub policy: String,
+    /// Mean and standard deviation over the cells of C.T. (s) and S.R. (%).
+    pub ct: (f64, f64),
+    pub sr: (f64, f64),
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len().max(1) as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    (m, (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+}
+
+/// One point per policy with successes in `set`.
+pub fn set_points(sets: &[EvalResults], set: ScenarioSet) -> Vec<SetPoint> {
+    sets.iter()
+        .filter_map(|r| {
+            let cells: Vec<_> = r.cells.iter().filter(|c| c.set == set).collect();
+            let cts: Vec<f64> = cells.iter().filter_map(|c| c.completion_mean_s).collect();
+            if cells.is_empty() || cts.is_empty() {
+                return None;
+            }
+            let srs: Vec<f64> = cells.iter().map(|c| c.success_rate).collect();
+            Some(SetPoint { policy: r.policy.clone(), ct: mean_std(&cts), sr: mean_std(&srs) })
+        })
+        .collect()
+}
+
+/// Writes `sr_ct.svg` and `sr_ct.png` into `dir`.
+pub fn draw(sets: &[EvalResults], dir: &Path) -> Result<(), EvalError> {
+    let svg = dir.join("sr_ct.svg");
+    let png = dir.join("sr_ct.png");
+    ensure_font().map_err(|reason| EvalError::Plot { path: svg.clone(), reason })?;
+    let size = (1100, 480);
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        panels(&root, sets).map_err(|e| EvalError::Plot { path: svg.clone(), reason: e.to_string() })?;
+        root.present().map_err(|e| EvalError::Plot { path: svg.clone(), reason: e.to_string() })?;
+    }
+    let root = BitMapBackend::new(&png, size).into_drawing_area();
+    panels(&root, sets).map_err(|e| EvalError::Plot { path: png.clone(), reason: e.to_string() })?;
+    root.present().map_err(|e| EvalError::Plot { path: png.clone(), reason: e.to_string() })?;
+    Ok(())
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sets: &[EvalResults]) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let halves = root.split_evenly((1, 2));
+    let titles = [(ScenarioSet::Train, "(a) training scenarios"), (ScenarioSet::Unseen, "(b) unseen scenarios")];
+    for (area, (set, title)) in halves.iter().zip(titles) {
+        panel(area, sets, set, title)?;
+    }
+    Ok(())
+}
+
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    sets: &[EvalResults],
+    set: ScenarioSet,
+    title: &str,
+) -> DrawResult<DB> {
+    let points = set_points(sets, set);
+    let x_max = points.iter().map(|p| p.ct.0 + p.ct.1).fold(10.0, f64::max) * 1.15;
+    let y_min = points.iter().map(|p| p.sr.0 - p.sr.1).fold(80.0, f64::min).max(0.0);
+    let y_min = (y_min / 10.0).floor() * 10.0;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..x_max, y_min..102.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("completion time C.T. (s)")
+        .y_desc("success rate S.R. (%)")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (i, p) in points.iter().enumerate() {
+        let (r, g, b) = PALETTE[i % PALETTE.len()];
+        let color = RGBColor(r, g, b);
+        let lo = (p.ct.0 - p.ct.1, (p.sr.0 - p.sr.1).max(y_min));
+        let hi = (p.ct.0 + p.ct.1, (p.sr.0 + p.sr.1).min(102.0));
+        chart.draw_series(std::iter::once(Rectangle::new([lo, hi], color.mix(0.18).filled())))?;
+        chart
+            .draw_series(std::iter::once(Circle::new((p.ct.0, p.sr.0), 6, color.filled())))?
+            .label(format!("{} ({:.1} %, {:.1} s)", p.policy, p.sr.0, p.ct.0))
+            .legend(move |(x, y)| Circle::new((x, y), 5, color.filled()));
+    }
+    if !points.is_empty() {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+    }
+    Ok(())
+}

@@ -1,0 +1,182 @@
+//! Runs a plan's trials on `jobs` worker threads, each with its own SUMO (one env reused across
+//! every scenario and trial it takes) and its own policy instance. A trial's episodes depend only
+//! on its seeds, so the results are the same whatever the number of workers.
+
+use super::results::{EvalResults, Timing, TrialRecord};
+use super::{EvalError, EvalPlan};
+use crate::env::{Env, EnvError, Outcome, Policy};
+use crate::scenario::{Density, Scenario};
+use crate::traci::TraciError;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::time::Instant;
+
+/// A SUMO that dies mid-trial is restarted and the trial rerun this often before giving up.
+const SUMO_RESTARTS: u32 = 3;
+
+#[derive(Debug, Clone)]
+struct Job<'p> {
+    scenario: &'p Scenario,
+    density: Density,
+    trial: u32,
+}
+
+/// What a worker reports per trial.
+struct Done {
+    record: TrialRecord,
+    env_steps: u64,
+}
+
+pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
+    plan.validate()?;
+    let jobs: Vec<Job> = plan
+        .scenarios
+        .iter()
+        .flat_map(|scenario| {
+            plan.densities
+                .iter()
+                .flat_map(move |&density| (0..plan.trials).map(move |trial| Job { scenario, density, trial }))
+        })
+        .collect();
+    // Build one policy up front: a missing or broken model fails here, before any SUMO starts.
+    drop(plan.policy.build(&plan.env)?);
+    let bar = progress_bar(plan, jobs.len() as u64);
+    let started = Instant::now();
+    let next = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<Result<Done, EvalError>>();
+    let mut records = Vec::with_capacity(jobs.len());
+    let mut env_steps = 0;
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        for _ in 0..plan.jobs.min(jobs.len()) {
+            let tx = tx.clone();
+            let (jobs, next, stop) = (&jobs, &next, &stop);
+            scope.spawn(move || worker(plan, jobs, next, stop, tx));
+        }
+        drop(tx);
+        for msg in rx {
+            match msg {
+                Ok(done) => {
+                    env_steps += done.env_steps;
+                    bar.inc(1);
+                    records.push(done.record);
+                }
+                Err(e) => {
+                    stop.store(true, Ordering::Relaxed);
+                    failure.get_or_insert(e);
+                }
+            }
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let timing = Timing { wall_s, jobs: plan.jobs, env_steps, env_steps_per_s: env_steps as f64 / wall_s };
+    Ok(EvalResults::new(plan, records, timing))
+}
+
+fn progress_bar(plan: &EvalPlan, n: u64) -> indicatif::ProgressBar {
+    if !plan.progress {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(n);
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} trials ({per_sec}, eta {eta})",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.set_prefix(format!("eval {}", plan.policy.name()));
+    bar
+}
+
+fn worker(
+    plan: &EvalPlan,
+    jobs: &[Job],
+    next: &AtomicUsize,
+    stop: &AtomicBool,
+    tx: mpsc::Sender<Result<Done, EvalError>>,
+) {
+    let result = (|| -> Result<(), EvalError> {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| EvalError::Input(format!("cannot start an async runtime: {e}")))?;
+        let mut policy = plan.policy.build(&plan.env)?;
+        let mut env = new_env(plan, policy.as_ref());
+        while !stop.load(Ordering::Relaxed) {
+            let Some(job) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+            let mut restarts = 0;
+            let done = loop {
+                match rt.block_on(trial(plan, &mut env, policy.as_mut(), job)) {
+                    Err(EnvError::Traci(e)) if is_fatal(&e) && restarts < SUMO_RESTARTS => {
+                        tracing::warn!("SUMO failed in {} trial {}: {e}; restarting it", job.scenario.name, job.trial);
+                        restarts += 1;
+                        env = new_env(plan, policy.as_ref());
+                    }
+                    other => break other?,
+                }
+            };
+            if tx.send(Ok(done)).is_err() {
+                break;
+            }
+        }
+        let _ = rt.block_on(env.close());
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = tx.send(Err(e));
+    }
+}
+
+fn is_fatal(e: &TraciError) -> bool {
+    e.is_fatal()
+}
+
+fn new_env(plan: &EvalPlan, policy: &dyn Policy) -> Env {
+    let mut env = Env::new(plan.env.clone());
+    env.set_driver(policy.driver());
+    env
+}
+
+/// One trial: episodes with the trial's seeds until one does not time out (or the recounts run
+/// out); an ego SUMO cannot insert (its start blocked by a queue) also takes the next seed.
+async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Job<'_>) -> Result<Done, EnvError> {
+    let (s, density) = (job.scenario, job.density);
+    let mut record = TrialRecord::new(&s.name, density, job.trial);
+    let mut env_steps = 0;
+    for attempt in 0..=plan.max_recounts {
+        let seed = plan.seed(job.trial, attempt);
+        record.seed = seed;
+        record.attempts = attempt + 1;
+        let mut obs = match env.reset(s, Some(density), seed).await {
+            Err(EnvError::EgoNotInserted { .. }) => {
+                record.not_inserted += 1;
+                record.outcome = "unstarted".into();
+                continue;
+            }
+            other => other?,
+        };
+        policy.reset(s, seed);
+        let (mut reward, mut steps) = (0.0, 0u32);
+        let outcome = loop {
+            let step = env.step(policy.act(&obs)).await?;
+            reward += step.reward;
+            steps += 1;
+            obs = step.observation;
+            if let Some(o) = step.outcome {
+                break o;
+            }
+        };
+        env_steps += steps as u64;
+        record.finish(&outcome, env.elapsed(), reward, steps);
+        if outcome == (Outcome::Timeout { jammed: true }) && attempt < plan.max_recounts {
+            record.recounted += 1;
+            continue;
+        }
+        break;
+    }
+    Ok(Done { record, env_steps })
+}
