@@ -140,6 +140,18 @@ enum BenchCommand {
         catalog: Option<PathBuf>,
     },
     /// Steps/s of step + context subscription + setSpeed: dqgat vs SUMO's Python client vs SUMO alone.
+    /// Env steps/s of FSM-TTC episodes, observations included, with the time per part.
+    Env {
+        /// Episodes per scenario.
+        #[arg(long, default_value_t = 5)]
+        episodes: usize,
+        #[arg(long = "traffic", value_enum, default_value_t = Density::Dense)]
+        density: Density,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
     Traci {
         #[arg(long, default_value_t = 3000)]
         steps: usize,
@@ -218,6 +230,17 @@ fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: 
     let cat = cli::scenarios::catalog(catalog)?;
     let plan = dqgat::bench::bev::BevBench { frames, vehicles, seed };
     print!("{}", plan.run(cat.get(scenario)?).markdown());
+    Ok(())
+}
+
+fn bench_env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let cat = cli::scenarios::catalog(catalog)?;
+    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed };
+    let report = runtime()?.block_on(plan.run(&cat.scenarios))?;
+    print!("{}", report.markdown());
     Ok(())
 }
 
@@ -302,6 +325,9 @@ fn main() {
         }
         Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
             bench_bev(catalog, &scenario, frames, vehicles, seed)
+        }
+        Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog } } => {
+            bench_env(catalog, episodes, density, seed)
         }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
             bench_traci(steps, warmup, radius, seed)

@@ -58,13 +58,40 @@ async fn standing_still_times_out_with_zero_reward() {
     let s = cat.get("t-left").unwrap();
     let mut env = Env::new(EnvConfig::default());
     let (outcome, rewards, speeds) = run(&mut env, s, Some(Density::Regular), 3, 0).await;
-    assert!(matches!(outcome, Outcome::Timeout { .. }), "{outcome:?}");
+    assert_eq!(outcome, Outcome::Timeout { jammed: false }, "nothing stands ahead: the policy froze");
     assert_eq!(
         rewards.len(),
         (s.time_limit_s / 0.1).round() as usize - 1,
         "the time limit counts from the ego's appearance"
     );
     assert!(rewards.iter().all(|r| *r == 0.0) && speeds.iter().all(|v| *v == 0.0));
+    env.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn standing_behind_a_standing_vehicle_at_the_time_limit_is_a_jam() {
+    let cat = catalog();
+    let s = cat.get("t-merge").unwrap();
+    let mut env = Env::new(EnvConfig::default());
+    env.reset(s, None, 1).await.unwrap();
+    // A car stands 8 m ahead of the ego's front on its lane; the ego creeps up and stops behind it.
+    let blocker = vehicle::Departure {
+        depart_pos: format!("{:.1}", s.ego.start_pos_m + 8.0 + 5.0),
+        depart_lane: "0".into(),
+        ..vehicle::Departure::on_route("ego")
+    };
+    env.sumo().unwrap().exec(vehicle::add("blocker", &blocker)).await.unwrap();
+    let mut outcome = env.step(0).await.unwrap().outcome;
+    env.sumo().unwrap().exec(vehicle::set_speed("blocker", 0.0)).await.unwrap();
+    while outcome.is_none() {
+        // 10 km/h until 3 m behind its 5 m body, then stand.
+        let client = env.sumo().unwrap();
+        let gap = client.exec(vehicle::lane_position("blocker")).await.unwrap()
+            - 5.0
+            - client.exec(vehicle::lane_position("ego")).await.unwrap();
+        outcome = env.step(if gap > 3.0 { 1 } else { 0 }).await.unwrap().outcome;
+    }
+    assert_eq!(outcome.unwrap(), Outcome::Timeout { jammed: true });
     env.close().await.unwrap();
 }
 

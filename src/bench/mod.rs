@@ -1,6 +1,7 @@
 //! Benchmarks behind `dqgat bench …`: measured on the machine at hand, reported, never asserted.
 
 pub mod bev;
+pub mod env;
 pub mod traci;
 // agent benchmarks (issue 6)
 pub mod infer;

@@ -42,6 +42,10 @@ pub struct EvalArgs {
     pub compare: Vec<PathBuf>,
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// Allow seeds outside the evaluation range (to tune a policy on training seeds; the
+    /// results say so).
+    #[arg(long)]
+    pub tuning: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -113,11 +117,14 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         progress: !a.quiet,
     };
     plan.validate()?;
-    if !plan.uses_evaluation_seeds() {
-        eprintln!(
-            "dqgat eval: note: seeds from {} are training seeds; this is a tuning run, not an evaluation (results say so)",
-            plan.seed_base
-        );
+    drop(plan.policy.build(&plan.env)?); // a bad constant or a broken model fails here
+    if !plan.uses_evaluation_seeds() && !a.tuning {
+        let range = dqgat::env::seeds::EVALUATION;
+        bail!(EvalError::Input(format!(
+            "--seed-base {}: trials and recounts would use seeds outside the evaluation range {}..{} (training may use them); \
+             pick a base in that range, or pass --tuning to tune on training seeds",
+            plan.seed_base, range.start, range.end
+        )));
     }
     Ok(plan)
 }

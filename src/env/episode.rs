@@ -9,6 +9,18 @@ use crate::traci::constants as c;
 use crate::traci::{simulation, vehicle, Client, Pipeline, SubscriptionResponse, SumoConfig};
 use std::collections::HashMap;
 
+/// Where an env's time went since it was created, s (for `dqgat bench env`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnvTimes {
+    /// In resets: loading SUMO, the warm-up, inserting the ego.
+    pub reset_s: f64,
+    /// In steps, waiting for SUMO (the command round trip and the simulation step).
+    pub sumo_s: f64,
+    /// In steps, building observations (BEV and graph) and outcomes.
+    pub observe_s: f64,
+    pub steps: u64,
+}
+
 /// What a step returns.
 #[derive(Debug, Clone)]
 pub struct StepResult {
@@ -47,6 +59,7 @@ pub struct Env {
     speed: f64,
     running: bool,
     last: Option<Observation>,
+    times: EnvTimes,
 }
 
 impl Env {
@@ -66,6 +79,7 @@ impl Env {
             speed: 0.0,
             running: false,
             last: None,
+            times: EnvTimes::default(),
         }
     }
 
@@ -87,6 +101,18 @@ impl Env {
     /// A new episode of `scenario` with `density` traffic (or none) drawn from `seed`: background
     /// traffic for the scenario's warm-up, then the ego at its start, standing.
     pub async fn reset(
+        &mut self,
+        scenario: &Scenario,
+        density: Option<Density>,
+        seed: u64,
+    ) -> Result<Observation, EnvError> {
+        let t0 = std::time::Instant::now();
+        let obs = self.reset_inner(scenario, density, seed).await;
+        self.times.reset_s += t0.elapsed().as_secs_f64();
+        obs
+    }
+
+    async fn reset_inner(
         &mut self,
         scenario: &Scenario,
         density: Option<Density>,
@@ -162,7 +188,11 @@ impl Env {
             let _ = p.push(vehicle::set_speed(EGO_ID, v));
         }
         let step = p.push(simulation::step());
+        let t0 = std::time::Instant::now();
         let subs = client.run(&mut p).await?.take(step)?;
+        let t1 = std::time::Instant::now();
+        self.times.sumo_s += (t1 - t0).as_secs_f64();
+        self.times.steps += 1;
         self.now += 0.1;
         let outcome = self.outcome(&subs).await?;
         let scene = Scene::from_context(self.now, EGO_ID, &subs);
@@ -187,6 +217,7 @@ impl Env {
             self.running = false;
         }
         self.last = Some(observation.clone());
+        self.times.observe_s += t1.elapsed().as_secs_f64();
         Ok(StepResult { observation, reward, outcome })
     }
 
@@ -231,6 +262,11 @@ impl Env {
     /// The SUMO connection, for tools and tests that stage situations (policies never get it).
     pub fn sumo(&mut self) -> Option<&mut Client> {
         self.client.as_mut()
+    }
+
+    /// Where this env's time went so far.
+    pub fn times(&self) -> EnvTimes {
+        self.times
     }
 
     /// Episode time so far, s.

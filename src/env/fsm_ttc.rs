@@ -22,7 +22,8 @@ const STANDING_MPS: f64 = 0.5;
 /// How far ahead along its path the ego looks for vehicles in its way, m.
 const LOOK_AHEAD_M: f64 = 80.0;
 
-/// Thresholds of FSM-TTC. Defaults were chosen on training seeds only (docs/RESULTS.md says how).
+/// Thresholds of FSM-TTC. `accept_gap_s` and `creep` were chosen by a grid on training seeds only
+/// (docs/RESULTS.md has the grid); the rest are physical or geometric settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FsmTtcConfig {
@@ -30,7 +31,9 @@ pub struct FsmTtcConfig {
     pub cruise_kmh: f64,
     /// Speed while creeping to the edge of the conflict area, km/h.
     pub creep_kmh: f64,
-    /// Creep forward from the stop line while waiting for a gap.
+    /// Creep forward from the stop line to the edge of the first conflict area while waiting for
+    /// a gap. Off by default: on training seeds it raised timeouts (SUMO's drivers stop for an
+    /// ego standing in the junction, and queues lock) without saving time (docs/RESULTS.md).
     pub creep: bool,
     /// A gap is accepted when each foe is this far in time from the ego at the meeting point, s.
     pub accept_gap_s: f64,
@@ -54,8 +57,6 @@ pub struct FsmTtcConfig {
     pub min_gap_m: f64,
     /// Extra length added to each end of a conflict area (where the bodies could touch), m.
     pub clearance_m: f64,
-    /// A foe that has stood still this long waits (for the ego or for others): not timed, s.
-    pub waiting_after_s: f64,
     /// Foes slower than this are timed as if moving at it (a standing car may start), m/s.
     pub min_foe_speed: f64,
     /// A vehicle is on a path when within this distance of it, m, and heading along it, degrees.
@@ -68,7 +69,7 @@ impl Default for FsmTtcConfig {
         Self {
             cruise_kmh: 40.0,
             creep_kmh: 10.0,
-            creep: true,
+            creep: false,
             accept_gap_s: 1.5,
             abort_gap_s: 0.3,
             go_accel: 2.5,
@@ -80,7 +81,6 @@ impl Default for FsmTtcConfig {
             headway_s: 0.8,
             min_gap_m: 2.0,
             clearance_m: 0.5,
-            waiting_after_s: 3.0,
             min_foe_speed: 1.0,
             match_offset_m: 1.8,
             match_heading_deg: 40.0,
@@ -106,9 +106,6 @@ pub struct FsmTtc {
     state: State,
     /// The ego's arc length along its path at the last step (projections search near it).
     s: Option<f64>,
-    /// Scene time, s, and since when each standing vehicle has stood.
-    now: f64,
-    standing_since: HashMap<String, f64>,
     /// What keeps the ego from going (for traces).
     why: std::cell::RefCell<String>,
 }
@@ -129,8 +126,6 @@ impl FsmTtc {
             map: None,
             state: State::Approach,
             s: None,
-            now: 0.0,
-            standing_since: HashMap::new(),
             why: Default::default(),
         }
     }
@@ -180,11 +175,10 @@ impl FsmTtc {
     /// A foe's timing at conflict `c`; `ego_inside`: the ego has crept past its stop line.
     fn timing(&self, c: &Conflict, v: &VehicleState, ego_inside: bool) -> Option<FoeTiming> {
         let cfg = &self.config;
-        let waiting = self.standing_since.get(&v.id).is_some_and(|t0| self.now - t0 >= cfg.waiting_after_s);
-        if v.speed < STANDING_MPS && (ego_inside || waiting) {
-            // A foe standing still once the ego is in the junction waits for it (SUMO's drivers
-            // do not enter an area the ego occupies), and so does one that has stood for
-            // `waiting_after_s`. One that stands in the ego's way is an obstacle, not a foe.
+        if v.speed < STANDING_MPS && ego_inside {
+            // A foe standing still once the ego is in the junction waits for it: SUMO's drivers
+            // do not enter an area the ego occupies. (One that stands in the ego's way is an
+            // obstacle, not a foe.)
             return None;
         }
         let pr = c.path.locate(v.front, v.yaw(), cfg.match_offset_m, cfg.match_heading_deg.to_radians())?;
@@ -360,17 +354,11 @@ impl Policy for FsmTtc {
         self.map = Some(map.clone());
         self.state = State::Approach;
         self.s = None;
-        self.standing_since.clear();
+
     }
 
     fn act(&mut self, obs: &Observation) -> usize {
         let Some(map) = self.map.clone() else { return self.action_below(0.0) };
-        self.now = obs.scene.time;
-        let now = self.now;
-        self.standing_since.retain(|id, _| obs.scene.others.iter().any(|v| &v.id == id && v.speed < STANDING_MPS));
-        for v in obs.scene.others.iter().filter(|v| v.speed < STANDING_MPS) {
-            self.standing_since.entry(v.id.clone()).or_insert(now);
-        }
         let v = self.decide(&map, obs);
         self.action_below(v)
     }
@@ -379,6 +367,81 @@ impl Policy for FsmTtc {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::obs::{BevConfig, GraphConfig, Observer, Scene};
+    use crate::scenario::Catalog;
+
+    fn catalog() -> Catalog {
+        Catalog::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
+    }
+
+    /// A vehicle standing or driving at arc length `s` of `line`, heading along it.
+    fn on(line: &crate::env::path::Polyline, id: &str, s: f64, speed: f64) -> VehicleState {
+        let (p, q) = (line.point_at(s), line.point_at(s + 0.5));
+        let yaw = (q[1] - p[1]).atan2(q[0] - p[0]);
+        VehicleState {
+            id: id.into(),
+            front: p,
+            angle_deg: 90.0 - yaw.to_degrees(),
+            speed,
+            accel: 0.0,
+            length: 4.6,
+            width: 1.9,
+        }
+    }
+
+    /// The action FSM-TTC takes at the T-junction's stop line (standing) with `others` around.
+    fn decide_at_the_line(others: impl Fn(&ConflictMap) -> Vec<VehicleState>) -> (usize, State) {
+        let cat = catalog();
+        let s = cat.get("t-left").unwrap();
+        let map = ConflictMap::new(s);
+        let ego = on(&map.ego.line, "ego", map.ego.stop_s - 1.0, 0.0);
+        let scene = Scene { time: 10.0, ego, others: others(&map) };
+        let mut observer = Observer::new(s, BevConfig { resolution_m: 1.0, ..BevConfig::default() }, GraphConfig::default());
+        let mut p = FsmTtc::new(FsmTtcConfig::default(), &[0.0, 10.0, 20.0, 30.0, 40.0]);
+        p.reset(s, 1);
+        let action = p.act(&observer.observe(scene));
+        (action, p.state())
+    }
+
+    #[test]
+    fn the_t_junction_has_right_of_way_conflicts_after_the_stop_line() {
+        let cat = catalog();
+        let map = ConflictMap::new(cat.get("t-left").unwrap());
+        assert!(map.ego.stop_s > 50.0 && map.ego.exit_s > map.ego.stop_s, "{:?}", (map.ego.stop_s, map.ego.exit_s));
+        assert!(map.conflicts.len() >= 3, "both major directions and the major road's left turn");
+        for c in &map.conflicts {
+            assert!(c.ego_yields, "the ego on the minor road yields to every foe");
+            assert!(c.ego_in >= map.ego.stop_s - 2.0 && c.ego_in < c.ego_out, "{c:?}");
+            assert!(c.foe_in > c.entry_s - 2.0 && c.foe_in < c.foe_out, "{c:?}");
+        }
+    }
+
+    #[test]
+    fn goes_on_an_empty_road_waits_for_a_near_foe_and_ignores_a_far_one() {
+        let (action, state) = decide_at_the_line(|_| Vec::new());
+        assert_eq!((action, state), (4, State::Go));
+        // A major-road car at 50 km/h, 20 m before the conflict area: wait.
+        let near = |m: &ConflictMap| {
+            let c = m.conflicts.iter().find(|c| !c.merge).unwrap();
+            vec![on(&c.path, "foe", c.foe_in - 20.0, 13.9)]
+        };
+        let (action, state) = decide_at_the_line(near);
+        assert_eq!(action, 0, "{state:?}");
+        assert_ne!(state, State::Go);
+        // The same car 95 m away (7 s): go.
+        let far = |m: &ConflictMap| {
+            let c = m.conflicts.iter().find(|c| !c.merge).unwrap();
+            vec![on(&c.path, "foe", c.foe_in - 95.0, 13.9)]
+        };
+        assert_eq!(decide_at_the_line(far), (4, State::Go));
+    }
+
+    #[test]
+    fn the_shipped_config_file_holds_the_defaults() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/fsm-ttc.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        assert_eq!(toml::from_str::<FsmTtcConfig>(&text).unwrap(), FsmTtcConfig::default());
+    }
 
     #[test]
     fn actions_round_down_to_the_target_speeds() {

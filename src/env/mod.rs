@@ -12,7 +12,7 @@ pub mod policy;
 pub mod seeds;
 
 pub use conflicts::ConflictMap;
-pub use episode::{Env, StepResult};
+pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use pid::{Pid, PidConfig};
 pub use policy::{Constant, Driver, Policy, Random, SumoDriver};

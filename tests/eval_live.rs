@@ -1,0 +1,147 @@
+//! `dqgat eval` on live SUMO: every policy on every scenario, results independent of the number
+//! of workers, jammed timeouts recounted with the trial's next seeds, the files it writes, and
+//! one-line errors for bad arguments.
+
+use dqgat::env::{EnvConfig, FsmTtcConfig};
+use dqgat::eval::{self, EvalPlan, EvalResults, PolicySpec, RECOUNT_STRIDE};
+use dqgat::scenario::{Catalog, Density};
+use std::path::PathBuf;
+use std::process::Command;
+
+fn catalog() -> Catalog {
+    Catalog::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
+}
+
+fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u32, seed_base: u64) -> EvalPlan {
+    let cat = catalog();
+    EvalPlan {
+        policy,
+        scenarios: scenarios.iter().map(|n| cat.get(n).unwrap().clone()).collect(),
+        densities: densities.to_vec(),
+        trials,
+        seed_base,
+        max_recounts: eval::DEFAULT_MAX_RECOUNTS,
+        jobs: 2,
+        env: EnvConfig::default(),
+        progress: false,
+    }
+}
+
+const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way", "roundabout"];
+const OUTCOMES: [&str; 5] = ["success", "collision", "timeout", "error", "unstarted"];
+
+#[test]
+fn every_policy_drives_every_scenario() {
+    let base = dqgat::env::seeds::EVALUATION_BASE;
+    let policies = [
+        PolicySpec::FsmTtc(FsmTtcConfig::default()),
+        PolicySpec::Sumo,
+        PolicySpec::Constant(40.0),
+        PolicySpec::Random,
+    ];
+    let mut collisions = Vec::new();
+    for policy in policies {
+        let r = eval::run(&plan(policy.clone(), &ALL, &Density::ALL, 2, base)).unwrap();
+        assert_eq!(r.records.len(), 24, "{}", r.policy);
+        assert_eq!(r.cells.len(), 12);
+        let cat = catalog();
+        for t in &r.records {
+            assert!(OUTCOMES.contains(&t.outcome.as_str()), "{}: {t:?}", r.policy);
+            let limit = cat.get(&t.scenario).unwrap().time_limit_s;
+            match t.completion_s {
+                Some(ct) => assert!(t.outcome == "success" && ct > 0.0 && ct <= limit, "{t:?}"),
+                None => assert_ne!(t.outcome, "success", "{t:?}"),
+            }
+            assert!(t.steps > 0 && t.seed >= base, "{t:?}");
+        }
+        if matches!(policy, PolicySpec::Constant(_)) {
+            // Always 40 km/h: every success in a scenario takes the same time.
+            for s in ALL {
+                let cts: Vec<f64> = r.records.iter().filter(|t| t.scenario == s).filter_map(|t| t.completion_s).collect();
+                assert!(cts.windows(2).all(|w| (w[0] - w[1]).abs() < 1e-9), "{s}: {cts:?}");
+            }
+        }
+        collisions.push((r.policy.clone(), r.cells.iter().map(|c| c.collisions).sum::<u32>()));
+    }
+    let of = |p: &str| collisions.iter().find(|(n, _)| n == p).unwrap().1;
+    assert!(of("fsm-ttc") < of("constant:40"), "FSM-TTC collides less than driving blind: {collisions:?}");
+}
+
+#[test]
+fn results_do_not_depend_on_the_number_of_jobs() {
+    let mut p = plan(PolicySpec::FsmTtc(FsmTtcConfig::default()), &["t-left", "roundabout"], &[Density::Dense], 4, 1);
+    p.jobs = 1;
+    let one = eval::run(&p).unwrap();
+    p.jobs = 2;
+    let two = eval::run(&p).unwrap();
+    assert_eq!(one.records, two.records);
+    assert_eq!(one.cells, two.cells);
+    assert_eq!((one.timing.jobs, two.timing.jobs), (1, 2));
+}
+
+#[test]
+fn jammed_timeouts_are_recounted_with_the_trials_next_seeds() {
+    // Dense Int-Cross: the ego often queues behind minor-road cars that wait for a gap.
+    let r = eval::run(&plan(PolicySpec::FsmTtc(FsmTtcConfig::default()), &["int-cross"], &[Density::Dense], 20, 1))
+        .unwrap();
+    let recounted: u32 = r.records.iter().map(|t| t.recounted).sum();
+    assert!(recounted > 0, "some jam in 20 dense trials");
+    assert_eq!(r.cells[0].recounted, recounted);
+    for t in &r.records {
+        assert_eq!(t.attempts, 1 + t.recounted + t.not_inserted, "{t:?}");
+        assert_eq!(t.seed, 1 + (t.attempts as u64 - 1) * RECOUNT_STRIDE + t.trial as u64, "{t:?}");
+        if t.outcome == "timeout" && t.detail.starts_with("jammed") {
+            assert_eq!(t.attempts, 1 + eval::DEFAULT_MAX_RECOUNTS, "a jam is final only when the recounts ran out");
+        }
+    }
+}
+
+fn dqgat(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dqgat")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
+}
+
+#[test]
+fn eval_writes_the_table_files_and_plot_and_compares_folders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = |p: &str| tmp.path().join(p).display().to_string();
+    for policy in ["fsm-ttc", "constant:40"] {
+        let (code, stdout, stderr) = dqgat(&[
+            "eval", "--policy", policy, "--scenarios", "t-merge,roundabout", "--traffic", "regular", "--trials", "2",
+            "--jobs", "2", "--quiet", "--out", &dir(policy),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(stdout.contains("| policy | T-Merge S.R. % | C.T. s | Roundabout (unseen) S.R. % | C.T. s |"), "{stdout}");
+        let r = EvalResults::read(&tmp.path().join(policy)).unwrap();
+        assert_eq!((r.policy.as_str(), r.records.len(), r.evaluation_seeds), (policy, 4, true));
+        let png = std::fs::read(tmp.path().join(policy).join("sr_ct.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let svg = std::fs::read_to_string(tmp.path().join(policy).join("sr_ct.svg")).unwrap();
+        assert!(svg.contains("completion time") && svg.contains(policy), "the plot names its axes and the policy");
+        let csv = std::fs::read_to_string(tmp.path().join(policy).join("trials.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 5);
+    }
+    let (code, stdout, stderr) =
+        dqgat(&["eval", "--compare", &dir("fsm-ttc"), &dir("constant:40"), "--out", &dir("both")]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("| fsm-ttc |") && stdout.contains("| constant:40 |"), "{stdout}");
+    assert!(tmp.path().join("both/sr_ct.png").exists() && tmp.path().join("both/results.csv").exists());
+}
+
+#[test]
+fn bad_eval_arguments_are_one_line_and_exit_2() {
+    let cases: [(&[&str], &str); 5] = [
+        (&["eval", "--policy", "fsm"], "unknown policy `fsm`"),
+        (&["eval", "--policy", "sumo", "--scenarios", "t-left,nowhere"], "nowhere"),
+        (&["eval", "--policy", "dqgat", "--model", "/nonexistent/model"], "/nonexistent/model"),
+        (&["eval", "--policy", "sumo", "--seed-base", "5"], "outside the evaluation range"),
+        (&["eval", "--policy", "constant:35"], "constant:35 is not an action"),
+    ];
+    for (args, needle) in cases {
+        let (code, _, stderr) = dqgat(args);
+        assert_eq!(code, 2, "{args:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: one line, got {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+}
