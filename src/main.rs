@@ -69,13 +69,19 @@ enum Command {
     Render {
         #[command(flatten)]
         episode: EpisodeArgs,
-        /// 0.1 s steps to render (fewer if the ego arrives first).
+        /// 0.1 s steps to render (fewer if the episode ends first).
         #[arg(long, default_value_t = 100)]
         steps: usize,
         #[arg(long)]
         out: PathBuf,
         #[arg(long)]
         catalog: Option<PathBuf>,
+        /// Who drives: sumo (default), fsm-ttc, constant:V, random or dqgat.
+        #[arg(long, default_value = "sumo")]
+        policy: String,
+        /// Checkpoint folder for --policy dqgat.
+        #[arg(long)]
+        model: Option<PathBuf>,
     },
     /// Evaluate a policy headless: S.R. and C.T. per scenario and density (the paper's Table I).
     Eval(cli::eval::EvalArgs),
@@ -302,8 +308,8 @@ fn main() {
         .init();
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json } => demo(seed, target_kmh, max_steps, json),
-        Command::Render { episode: EpisodeArgs { scenario, density, seed }, steps, out, catalog } => {
-            cli::render::render(cli::render::RenderArgs { scenario, density, seed, steps, out, catalog })
+        Command::Render { episode: EpisodeArgs { scenario, density, seed }, steps, out, catalog, policy, model } => {
+            cli::render::render(cli::render::RenderArgs { scenario, density, seed, steps, out, catalog, policy, model })
         }
         Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
         Command::Traffic {

@@ -1,13 +1,16 @@
-//! `dqgat render`: run a scenario with SUMO driving the ego and write every step's observation —
-//! the BEV as PNG (road grey, route blue, other vehicles white, the ego red), the vehicle graph as
-//! JSON — and a contact sheet of the run.
+//! `dqgat render`: run one episode with any policy driving the ego (SUMO's own driver by default)
+//! and write every step's observation — the BEV as PNG (road grey, route blue, other vehicles
+//! white, the ego red), the vehicle graph as JSON — a per-step trace (action, speed, reward, and
+//! what the policy says about its choice) and a contact sheet of the run.
 
 use anyhow::{bail, Context, Result};
-use dqgat::obs::{Bev, BevConfig, BevRenderer, GraphConfig, Layer, Observer, Scene};
-use dqgat::scenario::{Density, EpisodeFiles, SumoOptions, TrafficDraw, EGO_ID};
-use dqgat::traci::{vehicle, Client, SumoConfig};
+use dqgat::env::Env;
+use dqgat::eval::PolicySpec;
+use dqgat::obs::{static_map, Bev, BevConfig, BevRenderer, Layer, Observation};
+use dqgat::scenario::Density;
 use image::{imageops, RgbImage};
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 pub struct RenderArgs {
@@ -17,6 +20,8 @@ pub struct RenderArgs {
     pub steps: usize,
     pub out: PathBuf,
     pub catalog: Option<PathBuf>,
+    pub policy: String,
+    pub model: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -36,68 +41,73 @@ pub fn render(a: RenderArgs) -> Result<()> {
     if a.steps == 0 {
         bail!("--steps must be at least 1");
     }
-    let cat = super::scenarios::catalog(a.catalog)?;
+    let cat = super::scenarios::catalog(a.catalog.clone())?;
     let s = cat.get(&a.scenario)?;
+    let spec = PolicySpec::parse(&a.policy, a.model.clone(), dqgat::env::FsmTtcConfig::default())?;
+    let config = spec.env_config()?;
+    let mut policy = spec.build(&config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let mut observer = Observer::new(s, BevConfig::default(), GraphConfig::default());
-    let ego_only =
-        BevRenderer::new(BevConfig { channels: vec![Layer::Ego], ..BevConfig::default() }, observer.bev.map().clone());
-    let horizon_s = s.warmup_s + a.steps as f64 * 0.1 + 10.0;
-    let files = EpisodeFiles::write(s, Some(TrafficDraw { density: a.density, seed: a.seed, horizon_s }))?;
+    let ego_layer = BevConfig { channels: vec![Layer::Ego], ..config.bev.clone() };
+    let ego_only = BevRenderer::new(ego_layer.clone(), static_map(s, &ego_layer));
+    let mut env = Env::new(config);
+    env.set_driver(policy.driver());
     let rt = super::runtime()?;
-    let frames = rt.block_on(async {
-        let mut client = Client::start(&SumoConfig::new(s.sumo_args(&files, a.seed, &SumoOptions::default()))).await?;
-        client.step_to(s.warmup_s).await?;
-        let Some(waited) = s.insert_ego(&mut client, 600).await? else {
-            bail!("SUMO could not insert the ego in {} within 60 s (seed {})", s.name, a.seed);
-        };
-        client.exec(observer.subscription(EGO_ID)).await?;
+    let (frames, trace, outcome) = rt.block_on(async {
+        let mut obs = env.reset(s, Some(a.density), a.seed).await?;
+        policy.reset(s, a.seed);
         let mut frames = Vec::new();
+        let mut trace = String::from("step,time_s,action,target_kmh,speed_kmh,reward,policy\n");
+        let mut outcome = None;
         for step in 0..a.steps {
-            let subs = client.step().await?;
-            let time = s.warmup_s + (waited + step + 1) as f64 * 0.1;
-            let Some(scene) = Scene::from_context(time, EGO_ID, &subs) else { break };
-            let ego = ego_only.render(&scene);
-            let obs = observer.observe(scene);
-            let png = a.out.join(format!("bev_{step:05}.png"));
-            let rgb = colour(&obs.bev, &ego);
-            save_png(&rgb, &png)?;
-            let g = &obs.graph;
-            let names = ["x", "y", "d", "psi", "vx", "vy", "ax", "ay", "w", "l"];
-            let json = GraphFile {
-                time,
-                ids: &g.ids,
-                features: names,
-                raw: &g.raw,
-                normalised: g.normalised(),
-                mask: g.mask(),
-            };
-            super::write_atomically(&a.out.join(format!("graph_{step:05}.json")), &serde_json::to_string(&json)?)?;
-            frames.push(rgb);
-            // The episode would end at the goal (and the static map ends a little after it).
-            let edge = client.exec(vehicle::road_id(EGO_ID)).await?;
-            if s.ego.reached_goal(&edge, client.exec(vehicle::lane_position(EGO_ID)).await?) {
+            frames.push(write_frame(&a.out, step, &obs, &ego_only)?);
+            let action = policy.act(&obs);
+            let r = env.step(action).await?;
+            let target = env.config.actions_kmh[action];
+            let speed = r.observation.scene.ego.speed * 3.6;
+            let note = policy.explain().replace(',', ";");
+            let _ = writeln!(trace, "{step},{:.1},{action},{target},{speed:.2},{:.4},{note}", env.elapsed(), r.reward);
+            obs = r.observation;
+            if let Some(o) = r.outcome {
+                outcome = Some(o);
                 break;
             }
         }
-        client.close().await?;
-        anyhow::Ok(frames)
+        env.close().await?;
+        anyhow::Ok((frames, trace, outcome))
     })?;
-    if frames.is_empty() {
-        bail!("the ego never appeared in {} (seed {}): nothing rendered", s.name, a.seed);
-    }
+    super::write_atomically(&a.out.join("trace.csv"), &trace)?;
     let sheet = a.out.join("contact_sheet.png");
     save_png(&contact_sheet(&frames), &sheet)?;
+    let ended = outcome.map_or("still running at --steps".to_string(), |o| format!("{o:?}"));
     println!(
-        "{} frames of {} ({} traffic, seed {}) in {}; contact sheet {}",
+        "{} frames of {} ({} traffic, seed {}, policy {}) in {}: {ended}; trace.csv, contact sheet {}",
         frames.len(),
         s.display,
         a.density,
         a.seed,
+        policy.name(),
         a.out.display(),
         sheet.display()
     );
     Ok(())
+}
+
+/// The step's BEV as PNG and its graph as JSON; returns the coloured frame.
+fn write_frame(out: &Path, step: usize, obs: &Observation, ego_only: &BevRenderer) -> Result<RgbImage> {
+    let rgb = colour(&obs.bev, &ego_only.render(&obs.scene));
+    save_png(&rgb, &out.join(format!("bev_{step:05}.png")))?;
+    let g = &obs.graph;
+    let names = ["x", "y", "d", "psi", "vx", "vy", "ax", "ay", "w", "l"];
+    let json = GraphFile {
+        time: obs.scene.time,
+        ids: &g.ids,
+        features: names,
+        raw: &g.raw,
+        normalised: g.normalised(),
+        mask: g.mask(),
+    };
+    super::write_atomically(&out.join(format!("graph_{step:05}.json")), &serde_json::to_string(&json)?)?;
+    Ok(rgb)
 }
 
 /// Channels to colours: road grey, route blue (dark blue over markings), vehicles white, the ego

@@ -357,6 +357,15 @@ impl Policy for FsmTtc {
 
     }
 
+    fn explain(&self) -> String {
+        let why = self.reason();
+        if why.is_empty() || self.state == State::Go {
+            format!("{:?}", self.state).to_lowercase()
+        } else {
+            format!("{}: waits for {why}", format!("{:?}", self.state).to_lowercase())
+        }
+    }
+
     fn act(&mut self, obs: &Observation) -> usize {
         let Some(map) = self.map.clone() else { return self.action_below(0.0) };
         let v = self.decide(&map, obs);

@@ -28,6 +28,10 @@ pub trait Policy: Send {
     fn driver(&self) -> Driver {
         Driver::Policy
     }
+    /// A short note on the last choice, for traces (`dqgat render`'s trace.csv).
+    fn explain(&self) -> String {
+        String::new()
+    }
 }
 
 /// SUMO's own careful driver as a reference policy: the env lets SUMO drive the ego with all its
