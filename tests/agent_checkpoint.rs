@@ -1,5 +1,6 @@
-//! Checkpoints: a save/load round trip, weights readable by Python's `safetensors` package, and
-//! clear errors for another architecture or a corrupt file.
+//! Checkpoints: a save/load round trip, a resumed run that continues bit for bit, weights
+//! readable by Python's `safetensors` package, clear errors for another architecture or a corrupt
+//! file; and the policy that drives with a saved network (`QPolicy`).
 
 mod agent_support;
 
@@ -7,7 +8,7 @@ use agent_support::*;
 use dqgat::agent::checkpoint::{self, TrainingCounters};
 use dqgat::agent::d3qn::D3qn;
 use dqgat::agent::nets::{Mode, QNetConfig, Variant};
-use dqgat::agent::replay::{ObservationCodec, PrioritizedReplay, ReplayConfig, Transition};
+use dqgat::agent::replay::{BitplaneCodec, ObservationCodec, PrioritizedReplay, ReplayConfig, Transition};
 use dqgat::agent::AgentError;
 use std::path::{Path, PathBuf};
 use tch::Device;
@@ -18,19 +19,29 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// A learner after a few gradient steps on the chain MDP.
-fn trained(net: &QNetConfig) -> D3qn {
+fn chain_replay() -> PrioritizedReplay<BitplaneCodec> {
     let mut replay = PrioritizedReplay::new(ReplayConfig { capacity: 64, ..Default::default() }, codec()).unwrap();
     let mut r = rng(1);
     for i in 0..64 {
         let (o, n) = (observe(i % STATES, &mut r), observe((i + 1) % STATES, &mut r));
-        replay.push(0, Transition { obs: &o, action: (i % 2) as i64, reward: 0.5, next_obs: &n, done: false }).unwrap();
+        let done = i % 9 == 8;
+        replay.push(0, Transition { obs: &o, action: (i % 2) as i64, reward: 0.5, next_obs: &n, done }).unwrap();
     }
+    replay
+}
+
+/// A learner after a few gradient steps on the chain MDP, and its replay.
+fn trained_with_replay(net: &QNetConfig) -> (D3qn, PrioritizedReplay<BitplaneCodec>) {
+    let mut replay = chain_replay();
     let mut learner = D3qn::new(net, small_learner(), Device::Cpu).unwrap();
     for _ in 0..3 {
         learner.train_step(&mut replay).unwrap();
     }
-    learner
+    (learner, replay)
+}
+
+fn trained(net: &QNetConfig) -> D3qn {
+    trained_with_replay(net).0
 }
 
 fn save(dir: &Path, learner: &D3qn) {
@@ -138,6 +149,176 @@ fn a_corrupt_checkpoint_is_reported_as_corrupt() {
     assert!(err.contains("is corrupt") && err.contains("manifest"), "{err}");
 
     let err = checkpoint::load(&dir.join("missing"), Device::Cpu).err().unwrap().to_string();
-    assert!(err.contains("cannot read checkpoint"), "{err}");
+    assert!(err.contains("no checkpoint at") && err.contains("missing"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every variable of both networks and Adam's state, in name order.
+fn everything(l: &D3qn) -> Vec<(String, tch::Tensor)> {
+    let mut all: Vec<(String, tch::Tensor)> = Vec::new();
+    for (prefix, vs) in [("online", l.online_vars()), ("target", l.target_vars())] {
+        all.extend(vs.variables().into_iter().map(|(k, t)| (format!("{prefix}.{k}"), t)));
+    }
+    all.extend(l.optimizer().state().into_iter().map(|(k, t)| (format!("adam.{k}"), t)));
+    all.sort_by(|a, b| a.0.cmp(&b.0));
+    all
+}
+
+#[test]
+fn a_resumed_run_continues_bit_for_bit() {
+    let dir = scratch("resume");
+    let (mut uninterrupted, mut replay) = trained_with_replay(&small_net());
+    save(&dir, &uninterrupted);
+    replay.save(&dir.join("replay.bin")).unwrap();
+    let (mut resumed, _) = checkpoint::load(&dir, Device::Cpu).unwrap();
+    let mut replay_back = PrioritizedReplay::load(&dir.join("replay.bin"), codec()).unwrap();
+    assert_eq!(resumed.optimizer().steps(), 3);
+    for _ in 0..2 {
+        let a = uninterrupted.train_step(&mut replay).unwrap();
+        let b = resumed.train_step(&mut replay_back).unwrap();
+        assert_eq!(a.loss.to_bits(), b.loss.to_bits(), "same loss");
+    }
+    let (a, b) = (everything(&uninterrupted), everything(&resumed));
+    assert_eq!(a.len(), b.len());
+    assert!(a.iter().any(|(k, _)| k.starts_with("adam.exp_avg_sq.")), "Adam's moments are compared");
+    for ((name, x), (other, y)) in a.iter().zip(&b) {
+        assert_eq!(name, other);
+        assert!(x.equal(y), "{name} differs between the uninterrupted and the resumed run");
+    }
+
+    // Without the optimizer state (a version-1 checkpoint) Adam restarts: the weights differ.
+    let manifest = dir.join(checkpoint::MANIFEST);
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    m.as_object_mut().unwrap().remove("optimizer");
+    m["version"] = 1.into();
+    std::fs::write(&manifest, m.to_string()).unwrap();
+    let (mut fresh_moments, _) = checkpoint::load(&dir, Device::Cpu).unwrap();
+    let (mut reference, mut replay_ref) = trained_with_replay(&small_net());
+    let mut replay_fresh = PrioritizedReplay::load(&dir.join("replay.bin"), codec()).unwrap();
+    fresh_moments.train_step(&mut replay_fresh).unwrap();
+    reference.train_step(&mut replay_ref).unwrap();
+    let moved = |l: &D3qn| l.online_vars().variables()["q.head.value.fc1.weight_mu"].copy();
+    assert!(!moved(&fresh_moments).equal(&moved(&reference)), "the test can tell restarted moments apart");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+mod policy {
+    use super::*;
+    use dqgat::agent::nets::{bev_config_for, graph_config_for, Observation};
+    use dqgat::agent::policy::{model_observation_config, QPolicy};
+    use dqgat::env::Policy;
+    use dqgat::obs::{Bev, GraphBuilder, Scene, VehicleState};
+
+    fn car(id: &str, front: [f64; 2], angle_deg: f64, speed: f64) -> VehicleState {
+        VehicleState { id: id.into(), front, angle_deg, speed, accel: 0.0, length: 4.5, width: 1.8 }
+    }
+
+    /// An environment observation: the ego and two cars (their real vehicle graph) and a BEV of
+    /// `side` × `side` pixels with a road band and a vehicle box.
+    fn env_observation(side: usize, shift: f64) -> dqgat::obs::Observation {
+        let net = small_net();
+        let scene = Scene {
+            time: 3.0,
+            ego: car("ego", [0.0, 2.25], 0.0, 4.0),
+            others: vec![car("a", [2.0 + shift, 12.0], 180.0, 9.0), car("b", [-6.0, 4.0], 90.0, 2.0)],
+        };
+        let graph = GraphBuilder::new(graph_config_for(&net), bev_config_for(&net).unwrap()).build(&scene);
+        let data = (0..3 * side * side)
+            .map(|i| {
+                let (plane, r, c) = (i / (side * side), i / side % side, i % side);
+                (match plane {
+                    0 => c.abs_diff(side / 2) < side / 4,
+                    1 => c.abs_diff(side / 2 + 1) < 2 && r > side / 3,
+                    _ => r.abs_diff(side / 3) < 2 && c.abs_diff(side / 2) < 2,
+                }) as u8
+            })
+            .collect();
+        dqgat::obs::Observation { scene, bev: Bev { channels: 3, height: side, width: side, data }, graph }
+    }
+
+    #[test]
+    fn a_saved_network_drives_greedily_and_deterministically() {
+        let dir = scratch("policy");
+        let learner = trained(&small_net());
+        save(&dir, &learner);
+        let mut policy = QPolicy::load(&dir).unwrap();
+        assert_eq!(policy.name(), "dqgat");
+        assert_eq!(policy.actions(), 5);
+        let (bev, graph) = model_observation_config(&dir).unwrap();
+        assert_eq!((bev.height(), bev.width()), (SIDE, SIDE));
+        policy.check_env(&bev, &graph, 5).unwrap();
+        assert!(policy.check_env(&bev, &graph, 3).unwrap_err().to_string().contains("3 actions"));
+
+        for shift in [0.0, 5.0, -3.0] {
+            let obs = env_observation(SIDE, shift);
+            let action = policy.act(&obs);
+            assert!(action < 5);
+            assert_eq!(policy.act(&obs), action, "deterministic");
+            assert_eq!(QPolicy::load(&dir).unwrap().act(&obs), action, "the same from a fresh load");
+            // The fused inference network gives the learner's own evaluation-mode Q-values.
+            let q = policy.q_values(&obs).unwrap();
+            let input = Observation::from_env(&[&obs], learner.net_config()).unwrap();
+            let want = tch::no_grad(|| learner.online().q_values(&input, Mode::EVAL)).unwrap();
+            let want = Vec::<f32>::try_from(want.squeeze_dim(0)).unwrap();
+            for (a, b) in q.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-4, "Q {q:?} vs the learner's {want:?}");
+            }
+            let greedy = want.iter().enumerate().fold(0, |best, (i, v)| if *v > want[best] { i } else { best });
+            assert_eq!(action, greedy, "argmax of Q");
+        }
+        assert!(policy.take_error().is_none());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_mismatching_bev_is_a_clear_error() {
+        let dir = scratch("policy-bev");
+        save(&dir, &trained(&small_net()));
+        let mut policy = QPolicy::load(&dir).unwrap();
+        let obs = env_observation(2 * SIDE, 0.0);
+        let err = policy.try_act(&obs).unwrap_err().to_string();
+        assert!(err.contains("3×32×32") && err.contains("3×16×16") && err.contains("bev_config_for"), "{err}");
+        assert_eq!(policy.act(&obs), 0, "the trait has no error path: stop");
+        assert_eq!(policy.take_error().unwrap().to_string(), err);
+        let mut env_bev = bev_config_for(&small_net()).unwrap();
+        env_bev.resolution_m *= 2.0;
+        let err = policy.check_env(&env_bev, &policy.graph_config(), 5).unwrap_err().to_string();
+        assert!(err.contains("m/px"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_missing_corrupt_or_foreign_model_is_one_readable_line() {
+        let dir = scratch("policy-errors");
+        let one_line = |e: AgentError| {
+            let text = e.to_string();
+            assert!(!text.contains('\n'), "one line: {text}");
+            text
+        };
+        let err = one_line(QPolicy::load(&dir.join("nowhere")).unwrap_err());
+        assert!(err.contains("no checkpoint at") && err.contains("nowhere"), "{err}");
+
+        save(&dir, &trained(&small_net()));
+        let weights = dir.join(checkpoint::ONLINE);
+        let good = std::fs::read(&weights).unwrap();
+        std::fs::write(&weights, &good[..good.len() / 2]).unwrap();
+        let err = one_line(QPolicy::load(&dir).unwrap_err());
+        assert!(err.contains("is corrupt") && err.contains(checkpoint::ONLINE), "{err}");
+        std::fs::write(&weights, b"garbage").unwrap();
+        let err = one_line(QPolicy::load(&dir).unwrap_err());
+        assert!(err.contains("is corrupt"), "{err}");
+
+        std::fs::write(&weights, &good).unwrap();
+        let manifest = dir.join(checkpoint::MANIFEST);
+        let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+        m["network"]["gat"]["hidden"] = 24.into();
+        std::fs::write(&manifest, m.to_string()).unwrap();
+        let err = one_line(QPolicy::load(&dir).unwrap_err());
+        assert!(err.contains("does not fit this network") && err.contains("gat"), "{err}");
+        m["network"]["variant"] = "transformer".into();
+        std::fs::write(&manifest, m.to_string()).unwrap();
+        let err = one_line(QPolicy::load(&dir).unwrap_err());
+        assert!(err.contains("is corrupt") && err.contains("manifest"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

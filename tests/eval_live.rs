@@ -2,7 +2,7 @@
 //! of workers, jammed timeouts recounted with the trial's next seeds, the files it writes, and
 //! one-line errors for bad arguments.
 
-use dqgat::env::{EnvConfig, FsmTtcConfig};
+use dqgat::env::FsmTtcConfig;
 use dqgat::eval::{self, EvalPlan, EvalResults, PolicySpec, RECOUNT_STRIDE};
 use dqgat::scenario::{Catalog, Density};
 use std::path::PathBuf;
@@ -14,6 +14,7 @@ fn catalog() -> Catalog {
 
 fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u32, seed_base: u64) -> EvalPlan {
     let cat = catalog();
+    let env = policy.env_config().unwrap();
     EvalPlan {
         policy,
         scenarios: scenarios.iter().map(|n| cat.get(n).unwrap().clone()).collect(),
@@ -22,9 +23,18 @@ fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u
         seed_base,
         max_recounts: eval::DEFAULT_MAX_RECOUNTS,
         jobs: 2,
-        env: EnvConfig::default(),
+        env,
         progress: false,
     }
+}
+
+/// A freshly initialised CPU-sized DQ-GAT saved as a checkpoint (untrained: it tests the plumbing).
+fn untrained_model(dir: &std::path::Path) {
+    use dqgat::agent::checkpoint::{save, TrainingCounters};
+    use dqgat::agent::d3qn::{D3qn, D3qnConfig};
+    use dqgat::agent::nets::{QNetConfig, Variant};
+    let learner = D3qn::new(&QNetConfig::cpu(Variant::DqGat), D3qnConfig::default(), tch::Device::Cpu).unwrap();
+    save(dir, &learner, TrainingCounters::default()).unwrap();
 }
 
 const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way", "roundabout"];
@@ -33,11 +43,14 @@ const OUTCOMES: [&str; 5] = ["success", "collision", "timeout", "error", "unstar
 #[test]
 fn every_policy_drives_every_scenario() {
     let base = dqgat::env::seeds::EVALUATION_BASE;
+    let model = tempfile::tempdir().unwrap();
+    untrained_model(model.path());
     let policies = [
         PolicySpec::FsmTtc(FsmTtcConfig::default()),
         PolicySpec::Sumo,
         PolicySpec::Constant(40.0),
         PolicySpec::Random,
+        PolicySpec::Dqgat { model: model.path().to_path_buf() },
     ];
     let mut collisions = Vec::new();
     for policy in policies {
@@ -57,7 +70,8 @@ fn every_policy_drives_every_scenario() {
         if matches!(policy, PolicySpec::Constant(_)) {
             // Always 40 km/h: every success in a scenario takes the same time.
             for s in ALL {
-                let cts: Vec<f64> = r.records.iter().filter(|t| t.scenario == s).filter_map(|t| t.completion_s).collect();
+                let cts: Vec<f64> =
+                    r.records.iter().filter(|t| t.scenario == s).filter_map(|t| t.completion_s).collect();
                 assert!(cts.windows(2).all(|w| (w[0] - w[1]).abs() < 1e-9), "{s}: {cts:?}");
             }
         }
@@ -97,7 +111,8 @@ fn jammed_timeouts_are_recounted_with_the_trials_next_seeds() {
 }
 
 fn dqgat(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_dqgat")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_dqgat")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
     let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
     (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
 }
@@ -108,11 +123,26 @@ fn eval_writes_the_table_files_and_plot_and_compares_folders() {
     let dir = |p: &str| tmp.path().join(p).display().to_string();
     for policy in ["fsm-ttc", "constant:40"] {
         let (code, stdout, stderr) = dqgat(&[
-            "eval", "--policy", policy, "--scenarios", "t-merge,roundabout", "--traffic", "regular", "--trials", "2",
-            "--jobs", "2", "--quiet", "--out", &dir(policy),
+            "eval",
+            "--policy",
+            policy,
+            "--scenarios",
+            "t-merge,roundabout",
+            "--traffic",
+            "regular",
+            "--trials",
+            "2",
+            "--jobs",
+            "2",
+            "--quiet",
+            "--out",
+            &dir(policy),
         ]);
         assert_eq!(code, 0, "{stderr}");
-        assert!(stdout.contains("| policy | T-Merge S.R. % | C.T. s | Roundabout (unseen) S.R. % | C.T. s |"), "{stdout}");
+        assert!(
+            stdout.contains("| policy | T-Merge S.R. % | C.T. s | Roundabout (unseen) S.R. % | C.T. s |"),
+            "{stdout}"
+        );
         let r = EvalResults::read(&tmp.path().join(policy)).unwrap();
         assert_eq!((r.policy.as_str(), r.records.len(), r.evaluation_seeds), (policy, 4, true));
         let png = std::fs::read(tmp.path().join(policy).join("sr_ct.png")).unwrap();
@@ -143,5 +173,20 @@ fn bad_eval_arguments_are_one_line_and_exit_2() {
         assert_eq!(code, 2, "{args:?}: {stderr}");
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: one line, got {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+    // A folder that is not a checkpoint, and one whose weights are corrupt.
+    let empty = tempfile::tempdir().unwrap();
+    let broken = tempfile::tempdir().unwrap();
+    untrained_model(broken.path());
+    for f in std::fs::read_dir(broken.path()).unwrap().flatten() {
+        if f.path().extension().is_some_and(|e| e == "safetensors") {
+            std::fs::write(f.path(), b"not safetensors").unwrap();
+        }
+    }
+    for dir in [empty.path(), broken.path()] {
+        let (code, _, stderr) = dqgat(&["eval", "--policy", "dqgat", "--model", dir.to_str().unwrap()]);
+        assert_eq!(code, 2, "{stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "one line, got {stderr}");
+        assert!(stderr.contains(dir.to_str().unwrap()), "names the folder: {stderr}");
     }
 }

@@ -1,9 +1,11 @@
 //! Checkpoints: a folder with the online and target weights as `safetensors` (readable by
-//! PyTorch's `safetensors` package; names like `q.graph.gat1.proj.weight`) and `checkpoint.json`
-//! beside them: format version, the resolved network and learner configs, the training counters
-//! and every tensor's shape. Each file is written to a temporary name and renamed into place, the
-//! manifest last, so a crash mid-save leaves the previous checkpoint loadable. Adam's moments are
-//! not saved: a resumed run restarts them.
+//! PyTorch's `safetensors` package; names like `q.graph.gat1.proj.weight`), Adam's state
+//! (`optimizer.safetensors`: `exp_avg.<var>`, `exp_avg_sq.<var>`, `step.<var>`) and
+//! `checkpoint.json` beside them: format version, the resolved network and learner configs, the
+//! training counters and every tensor's shape. Each file is written to a temporary name and
+//! renamed into place, the manifest last, so a crash mid-save leaves the previous checkpoint
+//! loadable. Loading restores everything a gradient step depends on, so a resumed run continues
+//! bit for bit (tested). Version-1 checkpoints (no optimizer state) load with fresh moments.
 
 use crate::agent::d3qn::{D3qn, D3qnConfig};
 use crate::agent::nets::{QNet, QNetConfig};
@@ -14,10 +16,11 @@ use std::path::Path;
 use tch::{nn, Device, Tensor};
 
 pub const FORMAT: &str = "dqgat-checkpoint";
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 pub const MANIFEST: &str = "checkpoint.json";
 pub const ONLINE: &str = "online.safetensors";
 pub const TARGET: &str = "target.safetensors";
+pub const OPTIMIZER: &str = "optimizer.safetensors";
 
 /// Progress a resumed run continues from.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -40,6 +43,9 @@ pub struct Manifest {
     /// u128 as decimal strings.
     pub stream_positions: [String; 3],
     pub tensors: BTreeMap<String, Vec<i64>>,
+    /// The optimizer-state file (`optimizer.safetensors`); absent in version 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimizer: Option<String>,
 }
 
 fn shapes(vs: &nn::VarStore) -> BTreeMap<String, Vec<i64>> {
@@ -52,10 +58,13 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
         .map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
     for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
-        let tmp = dir.join(format!("{}.tmp.safetensors", name.trim_end_matches(".safetensors")));
+        let tmp = temporary(dir, name);
         vs.save(&tmp)?;
         rename(&tmp, &dir.join(name))?;
     }
+    let tmp = temporary(dir, OPTIMIZER);
+    Tensor::write_safetensors(&learner.optimizer().state(), &tmp)?;
+    rename(&tmp, &dir.join(OPTIMIZER))?;
     let manifest = Manifest {
         format: FORMAT.into(),
         version: VERSION,
@@ -64,11 +73,16 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
         counters,
         stream_positions: learner.stream_positions().map(|p| p.to_string()),
         tensors: shapes(learner.online_vars()),
+        optimizer: Some(OPTIMIZER.into()),
     };
     let text = serde_json::to_string_pretty(&manifest).expect("the manifest serialises");
     let tmp = dir.join(format!("{MANIFEST}.tmp"));
     std::fs::write(&tmp, text).map_err(|e| AgentError::io(format!("cannot write {}", tmp.display()), e))?;
     rename(&tmp, &dir.join(MANIFEST))
+}
+
+fn temporary(dir: &Path, name: &str) -> std::path::PathBuf {
+    dir.join(format!("{}.tmp.safetensors", name.trim_end_matches(".safetensors")))
 }
 
 fn rename(from: &Path, to: &Path) -> Result<(), AgentError> {
@@ -78,12 +92,15 @@ fn rename(from: &Path, to: &Path) -> Result<(), AgentError> {
 /// Reads and checks `dir/checkpoint.json`.
 pub fn read_manifest(dir: &Path) -> Result<Manifest, AgentError> {
     let path = dir.join(MANIFEST);
+    if !path.is_file() {
+        return Err(AgentError::MissingCheckpoint { path: dir.display().to_string() });
+    }
     let text = std::fs::read_to_string(&path)
         .map_err(|e| AgentError::io(format!("cannot read checkpoint {}", path.display()), e))?;
     let corrupt = |reason: String| AgentError::CorruptCheckpoint { path: path.display().to_string(), reason };
     let m: Manifest = serde_json::from_str(&text).map_err(|e| corrupt(format!("manifest: {e}")))?;
-    if m.format != FORMAT || m.version != VERSION {
-        return Err(corrupt(format!("format {} v{}, this build reads {FORMAT} v{VERSION}", m.format, m.version)));
+    if m.format != FORMAT || !(1..=VERSION).contains(&m.version) {
+        return Err(corrupt(format!("format {} v{}, this build reads {FORMAT} v1–v{VERSION}", m.format, m.version)));
     }
     Ok(m)
 }
@@ -117,6 +134,17 @@ fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCount
     let device = learner.online_vars().device();
     let online = read_weights(&dir.join(ONLINE), learner.online_vars(), device)?;
     let target = read_weights(&dir.join(TARGET), learner.target_vars(), device)?;
+    let optimizer = match &m.optimizer {
+        Some(file) => {
+            let path = dir.join(file);
+            let state = read_tensors(&path, &learner.optimizer().state_shapes())?;
+            Some(state.into_iter().map(|(k, t)| (k, t.to_device(device))).collect::<BTreeMap<_, _>>())
+        }
+        None => {
+            tracing::warn!("checkpoint {} has no optimizer state: Adam restarts its moments", dir.display());
+            None
+        }
+    };
     let mut streams = [0u128; 3];
     for (out, text) in streams.iter_mut().zip(&m.stream_positions) {
         *out = text.parse().map_err(|_| AgentError::CorruptCheckpoint {
@@ -124,13 +152,13 @@ fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCount
             reason: format!("stream position {text:?} is not a number"),
         })?;
     }
-    learner.restore(&online, &target, m.counters.grad_steps, streams)?;
+    learner.restore(&online, &target, optimizer.as_ref(), m.counters.grad_steps, streams)?;
     Ok(m.counters)
 }
 
-/// A var store shaped like `like`, filled from a safetensors file that must hold exactly its
-/// tensors with exactly its shapes (`VarStore::load` alone would broadcast a wrong shape).
-fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::VarStore, AgentError> {
+/// The tensors of a safetensors file, which must hold exactly `want`'s names with exactly its
+/// shapes (`VarStore::load` alone would broadcast a wrong shape).
+fn read_tensors(path: &Path, want: &BTreeMap<String, Vec<i64>>) -> Result<BTreeMap<String, Tensor>, AgentError> {
     let shown = path.display().to_string();
     if !path.exists() {
         return Err(AgentError::io(
@@ -138,15 +166,16 @@ fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::
             std::io::ErrorKind::NotFound.into(),
         ));
     }
-    let tensors = Tensor::read_safetensors(path)
-        .map_err(|e| AgentError::CorruptCheckpoint { path: shown.clone(), reason: e.to_string() })?;
+    let tensors = Tensor::read_safetensors(path).map_err(|e| AgentError::CorruptCheckpoint {
+        path: shown.clone(),
+        reason: crate::agent::first_line(&e.to_string()).to_string(),
+    })?;
     let file: BTreeMap<String, Tensor> = tensors.into_iter().collect();
-    let want = shapes(like);
     let mismatch = |reason: String| AgentError::ArchitectureMismatch { path: shown.clone(), reason };
     if let Some(extra) = file.keys().find(|k| !want.contains_key(*k)) {
         return Err(mismatch(format!("tensor {extra} is not part of this network")));
     }
-    for (name, shape) in &want {
+    for (name, shape) in want {
         match file.get(name) {
             None => return Err(mismatch(format!("tensor {name} is missing"))),
             Some(t) if &t.size() != shape => {
@@ -155,6 +184,12 @@ fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::
             Some(_) => {}
         }
     }
+    Ok(file)
+}
+
+/// A var store shaped like `like`, filled from a safetensors file of exactly its tensors.
+fn read_weights(path: &Path, like: &nn::VarStore, device: Device) -> Result<nn::VarStore, AgentError> {
+    let file = read_tensors(path, &shapes(like))?;
     let out = nn::VarStore::new(device);
     tch::no_grad(|| {
         for (name, t) in &file {

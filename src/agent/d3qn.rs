@@ -1,16 +1,19 @@
 //! The D3QN learner (paper Sec. III): double-DQN targets y = r + γ·Q̂(s′, argmax_a Q(s′, a))·(1 − done)
 //! from the online network Q and a target network Q̂ copied from it every T gradient steps
 //! (`VarStore::copy`), the importance-weighted squared TD loss of Eq. 4 (Huber optional), global
-//! gradient-norm clipping, Adam. A non-finite loss or gradient stops training before the step is
-//! applied, so the weights stay the last good ones.
+//! gradient-norm clipping, Adam ([`crate::agent::adam`], whose moments checkpoints save). A
+//! non-finite loss or gradient stops training before the step is applied, so the weights stay the
+//! last good ones.
 
+use crate::agent::adam::{Adam, AdamConfig};
 use crate::agent::nets::{Mode, Observation, QNet, QNetConfig};
 use crate::agent::replay::{ObservationCodec, PrioritizedReplay, SampledBatch};
 use crate::agent::AgentError;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+use std::collections::BTreeMap;
+use tch::{nn, Device, Kind, Tensor};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -29,6 +32,8 @@ pub struct D3qnConfig {
     pub target_shares_bev_encoder: bool,
     /// Seeds tch's generator (initialisation, noise) and the learner's replay-sampling RNG.
     pub seed: u64,
+    /// Adam's β₁, β₂, ε (PyTorch's defaults).
+    pub adam: AdamConfig,
 }
 
 impl Default for D3qnConfig {
@@ -42,6 +47,7 @@ impl Default for D3qnConfig {
             huber_delta: None,
             target_shares_bev_encoder: true,
             seed: 0,
+            adam: AdamConfig::default(),
         }
     }
 }
@@ -65,7 +71,7 @@ pub struct D3qn {
     online: QNet,
     target_vs: nn::VarStore,
     target: QNet,
-    opt: nn::Optimizer,
+    opt: Adam,
     rng: ChaCha8Rng,
     grad_steps: u64,
 }
@@ -100,7 +106,7 @@ impl D3qn {
         let target = QNet::with_noise_seed(&(target_vs.root() / "q"), net, cfg.seed.wrapping_mul(3).wrapping_add(2))?;
         target_vs.copy(&online_vs)?;
         target_vs.freeze();
-        let opt = nn::Adam::default().build(&online_vs, cfg.learning_rate)?;
+        let opt = Adam::new(&online_vs, cfg.learning_rate, cfg.adam)?;
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         Ok(D3qn { cfg, online_vs, online, target_vs, target, opt, rng, grad_steps: 0 })
     }
@@ -139,16 +145,27 @@ impl D3qn {
         [self.rng.get_word_pos(), self.online.noise().position(), self.target.noise().position()]
     }
 
-    /// Overwrites weights, counters and stream positions from a checkpoint.
+    /// The optimizer (its state goes into checkpoints).
+    pub fn optimizer(&self) -> &Adam {
+        &self.opt
+    }
+
+    /// Overwrites weights, optimizer state (None: fresh moments), counters and stream positions
+    /// from a checkpoint.
     pub(crate) fn restore(
         &mut self,
         online: &nn::VarStore,
         target: &nn::VarStore,
+        optimizer: Option<&BTreeMap<String, Tensor>>,
         grad_steps: u64,
         streams: [u128; 3],
     ) -> Result<(), AgentError> {
         self.online_vs.copy(online)?;
         self.target_vs.copy(target)?;
+        self.opt = Adam::new(&self.online_vs, self.cfg.learning_rate, self.cfg.adam)?;
+        if let Some(state) = optimizer {
+            self.opt.load_state(state).map_err(AgentError::Config)?;
+        }
         self.grad_steps = grad_steps;
         self.rng.set_word_pos(streams[0]);
         self.online.noise().set_position(streams[1]);

@@ -1,11 +1,15 @@
 //! The learning core (paper Sec. III, IV-C/D, Fig. 2): the DQ-GAT Q-network and its baselines
 //! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]) and checkpoints
-//! ([`checkpoint`]). Nothing here needs SUMO: observations arrive as tensors in the observation
-//! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`).
+//! ([`checkpoint`]), its optimizer ([`adam`]) and a policy that drives with a trained network
+//! ([`policy`]). Nothing here needs SUMO: observations arrive as tensors in the observation
+//! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`), converted from the
+//! environment's by [`nets::Observation::from_env`].
 
+pub mod adam;
 pub mod checkpoint;
 pub mod d3qn;
 pub mod nets;
+pub mod policy;
 pub mod replay;
 
 pub use nets::{Mode, Observation};
@@ -24,6 +28,11 @@ pub enum AgentError {
     NonFinite { step: u64, what: &'static str, value: f64 },
     #[error("the replay memory holds {have} transitions, a batch needs at least {need}")]
     NotEnoughSamples { have: usize, need: usize },
+    #[error(
+        "no checkpoint at {path}: expected a folder written by training, holding checkpoint.json, \
+         online.safetensors and target.safetensors"
+    )]
+    MissingCheckpoint { path: String },
     #[error("checkpoint {path} is corrupt: {reason}; retrain or pass a valid file")]
     CorruptCheckpoint { path: String, reason: String },
     #[error("checkpoint {path} does not fit this network: {reason}")]
@@ -32,8 +41,14 @@ pub enum AgentError {
     CorruptReplay { path: String, reason: String },
     #[error("{context}: {source}")]
     Io { context: String, source: std::io::Error },
-    #[error(transparent)]
+    /// Displayed as libtorch's first line only (its messages carry C++ backtraces).
+    #[error("libtorch: {}", first_line(&.0.to_string()))]
     Torch(#[from] tch::TchError),
+}
+
+/// The first line of a (libtorch) message, without the backtrace that follows it.
+pub fn first_line(message: &str) -> &str {
+    message.lines().next().unwrap_or("").trim_end()
 }
 
 /// Keeps freed blocks of up to 32 MiB in glibc's heap instead of returning them to the kernel.

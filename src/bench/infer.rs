@@ -1,13 +1,19 @@
 //! `dqgat bench infer`: forward passes per second of the paper-sized and CPU-sized DQ-GAT in
 //! evaluation mode, at several batch sizes, under the execution options that matter on a CPU:
 //! autograd on or off (`tch::no_grad`), NCHW or channels-last tensors, fp32 or bf16 (oneDNN runs
-//! bf16 convolutions on AMX/AVX-512-BF16 where the CPU has them). Inputs are synthetic scenes.
+//! bf16 convolutions on AMX/AVX-512-BF16 where the CPU has them), and the fused inference copy
+//! (`agent::nets::InferenceNet`: batch norm folded into the convolutions, in NCHW, channels-last
+//! or oneDNN's own blocked layout with prepacked weights; `QPolicy` drives with fp32
+//! channels-last). Inputs are synthetic scenes.
 
 use super::synthetic::{self, Episode};
 use super::BenchError;
 use crate::agent::nets::bev_encoder::{channels_last, convert_to_channels_last};
 use crate::agent::nets::flops::forward_macs;
-use crate::agent::nets::{parameter_count, Mode, Observation, QNet, QNetConfig, Variant};
+use crate::agent::nets::{
+    parameter_count, unpack_bev, InferenceLayout, InferenceNet, InferenceOptions, Mode, Observation, QNet, QNetConfig,
+    Variant,
+};
 use crate::agent::replay::ObservationCodec;
 use serde::Serialize;
 use std::time::Instant;
@@ -24,11 +30,27 @@ pub enum Execution {
     ChannelsLast,
     /// bf16 weights and input, channels-last, `no_grad`.
     Bf16ChannelsLast,
+    /// The fused inference copy (batch norm folded), fp32 NCHW.
+    FusedNchw,
+    /// Fused, fp32 channels-last (`QPolicy`'s default).
+    FusedChannelsLast,
+    /// Fused, fp32, oneDNN blocked tensors with prepacked weights.
+    FusedMkldnn,
+    /// Fused, bf16, oneDNN blocked tensors.
+    Bf16FusedMkldnn,
 }
 
 impl Execution {
-    pub const ALL: [Execution; 4] =
-        [Execution::Autograd, Execution::NoGrad, Execution::ChannelsLast, Execution::Bf16ChannelsLast];
+    pub const ALL: [Execution; 8] = [
+        Execution::Autograd,
+        Execution::NoGrad,
+        Execution::ChannelsLast,
+        Execution::Bf16ChannelsLast,
+        Execution::FusedNchw,
+        Execution::FusedChannelsLast,
+        Execution::FusedMkldnn,
+        Execution::Bf16FusedMkldnn,
+    ];
 
     pub fn label(self) -> &'static str {
         match self {
@@ -36,7 +58,23 @@ impl Execution {
             Execution::NoGrad => "fp32 NCHW, no_grad",
             Execution::ChannelsLast => "fp32 channels-last, no_grad",
             Execution::Bf16ChannelsLast => "bf16 channels-last, no_grad",
+            Execution::FusedNchw => "fused BN, fp32 NCHW",
+            Execution::FusedChannelsLast => "fused BN, fp32 channels-last (QPolicy)",
+            Execution::FusedMkldnn => "fused BN, fp32 oneDNN blocked",
+            Execution::Bf16FusedMkldnn => "fused BN, bf16 oneDNN blocked",
         }
+    }
+
+    /// The inference copy's options, for the fused executions.
+    pub fn fused(self) -> Option<InferenceOptions> {
+        let (layout, kind) = match self {
+            Execution::FusedNchw => (InferenceLayout::Nchw, Kind::Float),
+            Execution::FusedChannelsLast => (InferenceLayout::ChannelsLast, Kind::Float),
+            Execution::FusedMkldnn => (InferenceLayout::Mkldnn, Kind::Float),
+            Execution::Bf16FusedMkldnn => (InferenceLayout::Mkldnn, Kind::BFloat16),
+            _ => return None,
+        };
+        Some(InferenceOptions { layout, kind })
     }
 }
 
@@ -68,8 +106,11 @@ pub struct InferRow {
     pub net: &'static str,
     pub execution: Execution,
     pub batch: i64,
+    /// From the median call time.
     pub calls_per_s: f64,
     pub samples_per_s: f64,
+    /// From the fastest call (what an unloaded machine approaches).
+    pub best_calls_per_s: f64,
     /// Largest |ΔQ| against fp32 NCHW on the same input (precision check for bf16).
     pub max_q_error: f64,
 }
@@ -99,12 +140,18 @@ pub fn synthetic_batch(cfg: &QNetConfig, batch: i64, seed: u64) -> Observation {
     let frame = |i: i64| synthetic::frame_for(cfg, &mut Episode::new(seed + i as u64));
     let stored: Vec<_> = (0..batch).map(|i| codec.encode(&frame(i)).expect("valid")).collect();
     let obs = codec.decode_batch(&stored.iter().collect::<Vec<_>>());
-    Observation { bev: obs.bev.to_kind(Kind::Float), ..obs }
+    let (planes, _) = cfg.input_shapes();
+    let bev = unpack_bev(&obs.bev, [3, planes[1], planes[2]], Kind::Float).expect("the codec packs this shape");
+    Observation { bev, ..obs }
 }
 
 fn prepared(obs: &Observation, execution: Execution) -> Observation {
     match execution {
         Execution::Autograd | Execution::NoGrad => obs.to_device(Device::Cpu),
+        // The inference copy converts and lays out its input itself.
+        Execution::FusedNchw | Execution::FusedChannelsLast | Execution::FusedMkldnn | Execution::Bf16FusedMkldnn => {
+            obs.to_device(Device::Cpu)
+        }
         Execution::ChannelsLast => Observation { bev: channels_last(&obs.bev), ..obs.to_device(Device::Cpu) },
         Execution::Bf16ChannelsLast => Observation {
             bev: channels_last(&obs.bev.to_kind(Kind::BFloat16)),
@@ -115,10 +162,10 @@ fn prepared(obs: &Observation, execution: Execution) -> Observation {
 }
 
 /// Calls per second of `f`: the inverse of the median call time (robust to the other processes
-/// that share this VM's two cores), after two warm-up calls, over about `seconds` and ≥ 5 calls.
-fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
-    f();
-    f();
+/// that share this VM's two cores) and of the fastest call, after five warm-up calls (oneDNN
+/// generates its kernels on the first ones), over about `seconds` and ≥ 5 calls.
+fn rate(seconds: f64, mut f: impl FnMut()) -> (f64, f64) {
+    (0..5).for_each(|_| f());
     let start = Instant::now();
     let mut times = Vec::new();
     while times.len() < 5 || start.elapsed().as_secs_f64() < seconds {
@@ -127,7 +174,7 @@ fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
         times.push(t.elapsed().as_secs_f64());
     }
     times.sort_by(f64::total_cmp);
-    1.0 / times[times.len() / 2]
+    (1.0 / times[times.len() / 2], 1.0 / times[0])
 }
 
 impl InferBench {
@@ -154,30 +201,38 @@ impl InferBench {
         name: &'static str,
         cfg: &QNetConfig,
         base: &nn::VarStore,
-        _net: &QNet,
+        net: &QNet,
         batch: i64,
         rows: &mut Vec<InferRow>,
     ) -> Result<(), BenchError> {
         let obs = synthetic_batch(cfg, batch, 1000);
-        let reference = tch::no_grad(|| _net.q_values(&obs, Mode::EVAL))?;
+        let reference = tch::no_grad(|| net.q_values(&obs, Mode::EVAL))?;
         for &execution in &self.executions {
             let mut vs = nn::VarStore::new(Device::Cpu);
             let net = QNet::new(&vs.root(), cfg)?;
             vs.copy(base).map_err(crate::agent::AgentError::from)?;
-            if execution == Execution::Bf16ChannelsLast {
-                vs.bfloat16();
-            }
-            if matches!(execution, Execution::ChannelsLast | Execution::Bf16ChannelsLast) {
-                convert_to_channels_last(&vs);
-            }
             let input = prepared(&obs, execution);
-            let forward = || net.q_values(&input, Mode::EVAL).map(|q| q.to_kind(Kind::Float));
-            let q = tch::no_grad(forward)?;
-            let max_q_error = (q - &reference).abs().max().double_value(&[]);
-            let calls_per_s = if execution == Execution::Autograd {
-                rate(self.seconds, || drop(forward()))
-            } else {
-                rate(self.seconds, || drop(tch::no_grad(forward)))
+            let (q, (calls_per_s, best_calls_per_s)) = match execution.fused() {
+                Some(options) => {
+                    let fused = InferenceNet::new(vs, net, options)?;
+                    (fused.q_values(&input)?, rate(self.seconds, || drop(fused.q_values(&input))))
+                }
+                None => {
+                    if execution == Execution::Bf16ChannelsLast {
+                        vs.bfloat16();
+                    }
+                    if matches!(execution, Execution::ChannelsLast | Execution::Bf16ChannelsLast) {
+                        convert_to_channels_last(&vs);
+                    }
+                    let forward = || net.q_values(&input, Mode::EVAL).map(|q| q.to_kind(Kind::Float));
+                    let q = tch::no_grad(forward)?;
+                    let rates = if execution == Execution::Autograd {
+                        rate(self.seconds, || drop(forward()))
+                    } else {
+                        rate(self.seconds, || drop(tch::no_grad(forward)))
+                    };
+                    (q, rates)
+                }
             };
             rows.push(InferRow {
                 net: name,
@@ -185,7 +240,8 @@ impl InferBench {
                 batch,
                 calls_per_s,
                 samples_per_s: calls_per_s * batch as f64,
-                max_q_error,
+                best_calls_per_s,
+                max_q_error: (q - &reference).abs().max().double_value(&[]),
             });
         }
         Ok(())
@@ -201,15 +257,17 @@ impl InferReport {
         for n in &self.nets {
             s += &format!("| {} | {} | {:.3} |\n", n.net, n.parameters, n.gflops_per_sample);
         }
-        s += "\n| net | execution | batch | forwards/s | samples/s | max abs ΔQ vs fp32 |\n|---|---|---:|---:|---:|---:|\n";
+        s += "\n| net | execution | batch | forwards/s (median) | samples/s | forwards/s (fastest call) | max abs ΔQ vs fp32 |\n\
+              |---|---|---:|---:|---:|---:|---:|\n";
         for r in &self.rows {
             s += &format!(
-                "| {} | {} | {} | {:.1} | {:.1} | {:.1e} |\n",
+                "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1e} |\n",
                 r.net,
                 r.execution.label(),
                 r.batch,
                 r.calls_per_s,
                 r.samples_per_s,
+                r.best_calls_per_s,
                 r.max_q_error
             );
         }

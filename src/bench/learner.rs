@@ -1,18 +1,20 @@
 //! `dqgat bench learner`: gradient steps per second of the D3QN learner at batch 128 for the
 //! paper-sized and CPU-sized DQ-GAT (prioritized sampling, double-DQN targets, backward pass,
 //! clipping, Adam, priority update: one `train_step`), and the replay memory's figures —
-//! bytes per transition and the time to sample and decode a batch of 128 on one core.
+//! bytes per transition and the time to sample and decode a batch of 128 on one core, with the
+//! BEV handed over bit-packed (the default: the network unpacks it into its float input) and,
+//! for comparison, unpacked to u8 planes; and what the network's side of each costs.
 
 use super::infer::bench_nets;
 use super::synthetic::{self, Episode};
 use super::BenchError;
 use crate::agent::d3qn::{D3qn, D3qnConfig};
-use crate::agent::nets::QNetConfig;
-use crate::agent::replay::{BitplaneCodec, PrioritizedReplay, ReplayConfig, Transition};
+use crate::agent::nets::{unpack_bev, QNetConfig};
+use crate::agent::replay::{BevLayout, BitplaneCodec, PrioritizedReplay, ReplayConfig, Transition};
 use rand::SeedableRng;
 use serde::Serialize;
 use std::time::Instant;
-use tch::Device;
+use tch::{Device, Kind};
 
 #[derive(Debug, Clone)]
 pub struct LearnerBench {
@@ -61,8 +63,15 @@ pub struct ReplayFigures {
     pub rss_bytes_per_transition: f64,
     pub shared_next_fraction: f64,
     pub encode_us_per_transition: f64,
+    /// Sampling with the BEV bit-packed (what the learner gets), one thread.
     pub sample_ms_mean: f64,
     pub sample_ms_p95: f64,
+    /// Sampling with the BEV unpacked to u8 planes, one thread.
+    pub sample_unpacked_ms_mean: f64,
+    /// The network's side, on the learner's threads, per batch (s or s′): bit-packed → float
+    /// planes, and the u8 → float conversion it replaces.
+    pub unpack_to_float_ms: f64,
+    pub u8_to_float_ms: f64,
     /// bytes_per_transition × 500K.
     pub projected_gib_at_500k: f64,
 }
@@ -173,16 +182,24 @@ impl LearnerBench {
         let rss_after = resident_bytes();
         tch::set_num_threads(1);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let mut times: Vec<f64> = (0..50)
-            .map(|_| {
-                let t = Instant::now();
-                let batch = replay.sample(self.batch, &mut rng);
-                let ms = t.elapsed().as_secs_f64() * 1e3;
-                batch.map(|_| ms)
-            })
-            .collect::<Result<_, _>>()?;
+        let mut sample_times = |replay: &mut PrioritizedReplay<BitplaneCodec>| -> Result<Vec<f64>, BenchError> {
+            let mut times: Vec<f64> = (0..50)
+                .map(|_| {
+                    let t = Instant::now();
+                    let batch = replay.sample(self.batch, &mut rng);
+                    let ms = t.elapsed().as_secs_f64() * 1e3;
+                    batch.map(|_| ms)
+                })
+                .collect::<Result<_, _>>()?;
+            times.sort_by(f64::total_cmp);
+            Ok(times)
+        };
+        replay.set_bev_layout(BevLayout::Unpacked);
+        let unpacked = sample_times(&mut replay)?;
+        replay.set_bev_layout(BevLayout::Packed);
+        let times = sample_times(&mut replay)?;
         tch::set_num_threads(self.threads);
-        times.sort_by(f64::total_cmp);
+        let (unpack_to_float_ms, u8_to_float_ms) = self.network_side(net, &mut replay)?;
         let bytes_per_transition = replay.memory_bytes() as f64 / n as f64;
         Ok(ReplayFigures {
             net: name,
@@ -194,8 +211,38 @@ impl LearnerBench {
             encode_us_per_transition,
             sample_ms_mean: times.iter().sum::<f64>() / times.len() as f64,
             sample_ms_p95: times[times.len() * 95 / 100],
+            sample_unpacked_ms_mean: unpacked.iter().sum::<f64>() / unpacked.len() as f64,
+            unpack_to_float_ms,
+            u8_to_float_ms,
             projected_gib_at_500k: bytes_per_transition * 500_000.0 / (1u64 << 30) as f64,
         })
+    }
+}
+
+impl LearnerBench {
+    /// Best-of-20 ms, on the learner's threads, of turning one sampled batch's BEV into the float
+    /// planes the encoder reads: from bit-packed (now) and from u8 planes (before).
+    fn network_side(
+        &self,
+        net: &QNetConfig,
+        replay: &mut PrioritizedReplay<BitplaneCodec>,
+    ) -> Result<(f64, f64), BenchError> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let packed = replay.sample(self.batch, &mut rng)?.obs.bev;
+        let planes = [3, net.bev_spec.height, net.bev_spec.width];
+        let unpacked = unpack_bev(&packed, planes, Kind::Uint8)?;
+        let best = |f: &dyn Fn() -> Result<tch::Tensor, crate::agent::AgentError>| -> Result<f64, BenchError> {
+            let mut best = f64::MAX;
+            for _ in 0..20 {
+                let t = Instant::now();
+                drop(f()?);
+                best = best.min(t.elapsed().as_secs_f64() * 1e3);
+            }
+            Ok(best)
+        };
+        let from_packed = best(&|| unpack_bev(&packed, planes, Kind::Float))?;
+        let from_u8 = best(&|| Ok(unpacked.to_kind(Kind::Float)))?;
+        Ok((from_packed, from_u8))
     }
 }
 
@@ -216,12 +263,14 @@ impl LearnerReport {
                 r.sample_seconds * 1e3
             );
         }
-        s += "\nreplay memory (synthetic episodes, bit-plane + lz4 codec, s′ shared within episodes; sampling on 1 thread):\n\n\
-              | net | BEV | transitions | bytes/transition | RSS growth/transition | s′ shared | encode µs/transition | sample 128 mean ms | p95 ms | projected at 500K |\n\
-              |---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        s += "\nreplay memory (synthetic episodes, bit-plane + lz4 codec, s′ shared within episodes; sampling on 1 thread; \
+              the network's BEV conversion per batch on the learner's threads):\n\n\
+              | net | BEV | transitions | bytes/transition | RSS growth/transition | s′ shared | encode µs/transition | \
+              sample 128 mean ms (packed) | p95 ms | sample 128 mean ms (unpacked u8) | net: packed → float ms | net: u8 → float ms | projected at 500K |\n\
+              |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
         for m in &self.replay {
             s += &format!(
-                "| {} | {} | {} | {:.0} | {:.0} | {:.0} % | {:.0} | {:.2} | {:.2} | {:.2} GiB |\n",
+                "| {} | {} | {} | {:.0} | {:.0} | {:.0} % | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} GiB |\n",
                 m.net,
                 m.bev,
                 m.transitions,
@@ -231,6 +280,9 @@ impl LearnerReport {
                 m.encode_us_per_transition,
                 m.sample_ms_mean,
                 m.sample_ms_p95,
+                m.sample_unpacked_ms_mean,
+                m.unpack_to_float_ms,
+                m.u8_to_float_ms,
                 m.projected_gib_at_500k
             );
         }

@@ -354,7 +354,6 @@ impl Policy for FsmTtc {
         self.map = Some(map.clone());
         self.state = State::Approach;
         self.s = None;
-
     }
 
     fn explain(&self) -> String {
@@ -405,7 +404,8 @@ mod tests {
         let map = ConflictMap::new(s);
         let ego = on(&map.ego.line, "ego", map.ego.stop_s - 1.0, 0.0);
         let scene = Scene { time: 10.0, ego, others: others(&map) };
-        let mut observer = Observer::new(s, BevConfig { resolution_m: 1.0, ..BevConfig::default() }, GraphConfig::default());
+        let mut observer =
+            Observer::new(s, BevConfig { resolution_m: 1.0, ..BevConfig::default() }, GraphConfig::default());
         let mut p = FsmTtc::new(FsmTtcConfig::default(), &[0.0, 10.0, 20.0, 30.0, 40.0]);
         p.reset(s, 1);
         let action = p.act(&observer.observe(scene));

@@ -115,4 +115,7 @@ pub enum EnvError {
     BadAction { action: usize, n: usize },
     #[error("step before reset, or after the episode ended: call reset first")]
     NotRunning,
+    /// The policy could not choose an action (a model that does not fit the observation).
+    #[error("{0}")]
+    Policy(String),
 }

@@ -28,6 +28,11 @@ pub trait Policy: Send {
     fn driver(&self) -> Driver {
         Driver::Policy
     }
+    /// Why the policy could not choose since the last call (it then acted as best it could):
+    /// the evaluator stops on it instead of counting a broken policy's trials.
+    fn failure(&mut self) -> Option<String> {
+        None
+    }
     /// A short note on the last choice, for traces (`dqgat render`'s trace.csv).
     fn explain(&self) -> String {
         String::new()

@@ -39,7 +39,7 @@ pub enum EvalError {
 impl EvalError {
     /// Bad arguments or files given by the user (exit status 2).
     pub fn is_input_error(&self) -> bool {
-        matches!(self, EvalError::Input(_) | EvalError::BadResults { .. })
+        matches!(self, EvalError::Input(_) | EvalError::BadResults { .. } | EvalError::Agent(_))
     }
 }
 
@@ -94,7 +94,7 @@ impl PolicySpec {
             PolicySpec::Sumo => Box::new(SumoDriver),
             PolicySpec::Constant(v) => Box::new(Constant::new(*v, &env.actions_kmh).map_err(EvalError::Input)?),
             PolicySpec::Random => Box::new(Random::new(env.actions_kmh.len())),
-            PolicySpec::Dqgat { model } => dqgat_policy(model)?,
+            PolicySpec::Dqgat { model } => dqgat_policy(model, env)?,
         })
     }
 
@@ -165,10 +165,17 @@ impl EvalPlan {
     }
 }
 
-// Wired to agent::QPolicy in the next commit.
-fn dqgat_env(model: &std::path::Path, _config: EnvConfig) -> Result<EnvConfig, EvalError> {
-    Err(EvalError::Input(format!("--policy dqgat ({}) is not available in this build", model.display())))
+/// The env settings a trained model needs: its BEV and graph (read from the checkpoint's manifest).
+fn dqgat_env(model: &std::path::Path, mut config: EnvConfig) -> Result<EnvConfig, EvalError> {
+    let (bev, graph) = crate::agent::policy::model_observation_config(model)?;
+    config.bev = bev;
+    config.graph = graph;
+    Ok(config)
 }
-fn dqgat_policy(model: &std::path::Path) -> Result<Box<dyn Policy>, EvalError> {
-    Err(EvalError::Input(format!("--policy dqgat ({}) is not available in this build", model.display())))
+
+/// The model's greedy policy, checked against the env it will see.
+fn dqgat_policy(model: &std::path::Path, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
+    let policy = crate::agent::policy::QPolicy::load(model)?;
+    policy.check_env(&env.bev, &env.graph, env.actions_kmh.len())?;
+    Ok(Box::new(policy))
 }

@@ -162,7 +162,11 @@ async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Jo
         policy.reset(s, seed);
         let (mut reward, mut steps) = (0.0, 0u32);
         let outcome = loop {
-            let step = env.step(policy.act(&obs)).await?;
+            let action = policy.act(&obs);
+            if let Some(why) = policy.failure() {
+                return Err(EnvError::Policy(why));
+            }
+            let step = env.step(action).await?;
             reward += step.reward;
             steps += 1;
             obs = step.observation;

@@ -61,8 +61,13 @@ impl BevEncoderConfig {
                 self.widths, self.blocks
             ));
         }
-        if self.in_channels < 1 || self.input_pool < 1 || self.stem_stride < 1 || self.blocks.iter().any(|&b| b < 1) {
-            return Err("bev: in_channels, input_pool, stem_stride and every blocks entry must be ≥ 1".into());
+        let positive = [self.in_channels, self.input_pool, self.stem_channels, self.stem_kernel, self.stem_stride];
+        if positive.iter().chain(&self.blocks).chain(&self.widths).any(|&v| v < 1) {
+            return Err(
+                "bev: in_channels, input_pool, stem_channels, stem_kernel, stem_stride and every widths and blocks \
+                 entry must be ≥ 1"
+                    .into(),
+            );
         }
         Ok(())
     }
@@ -73,9 +78,13 @@ fn conv(p: nn::Path, c_in: i64, c_out: i64, k: i64, stride: i64) -> nn::Conv2D {
     nn::conv2d(p, c_in, c_out, k, cfg)
 }
 
+/// ε of every batch norm here (tch's default, which `nn::batch_norm2d` is built with).
+pub const BN_EPS: f64 = 1e-5;
+
 /// ResNet basic block: two 3×3 convs with batch norm and an identity or 1×1 projection shortcut.
 #[derive(Debug)]
 struct BasicBlock {
+    stride: i64,
     conv1: nn::Conv2D,
     bn1: nn::BatchNorm,
     conv2: nn::Conv2D,
@@ -90,6 +99,7 @@ impl BasicBlock {
             (conv(&d / "0", c_in, c_out, 1, stride), nn::batch_norm2d(&d / "1", c_out, Default::default()))
         });
         BasicBlock {
+            stride,
             conv1: conv(&p / "conv1", c_in, c_out, 3, stride),
             bn1: nn::batch_norm2d(&p / "bn1", c_out, Default::default()),
             conv2: conv(&p / "conv2", c_out, c_out, 3, 1),
@@ -111,6 +121,8 @@ impl BasicBlock {
 #[derive(Debug)]
 pub struct BevEncoder {
     input_pool: i64,
+    stem_stride: i64,
+    stem_padding: i64,
     stem: nn::Conv2D,
     stem_bn: nn::BatchNorm,
     stem_max_pool: bool,
@@ -131,6 +143,8 @@ impl BevEncoder {
         }
         BevEncoder {
             input_pool: cfg.input_pool,
+            stem_stride: cfg.stem_stride,
+            stem_padding: cfg.stem_padding(),
             stem: nn::conv2d(
                 &p / "conv1",
                 cfg.in_channels,
@@ -185,6 +199,73 @@ impl BevEncoder {
         let cols = rows.reshape([b, c, h, w, k]);
         let sums = (1..k).fold(cols.select(4, 0), |acc, i| acc + cols.select(4, i));
         sums.to_kind(Kind::Float) / (k * k) as f64
+    }
+}
+
+/// A convolution with the batch norm after it folded in, for evaluation-mode inference:
+/// W′ = W·γ/√(σ² + ε) per output channel and b′ = β − μ·γ/√(σ² + ε), with the running statistics
+/// (μ, σ²). Computed in f64, stored f32.
+#[derive(Debug)]
+pub struct FoldedConv {
+    pub weight: Tensor,
+    pub bias: Tensor,
+    pub stride: i64,
+    pub padding: i64,
+}
+
+#[derive(Debug)]
+pub struct FoldedBlock {
+    pub conv1: FoldedConv,
+    pub conv2: FoldedConv,
+    pub shortcut: Option<FoldedConv>,
+}
+
+/// The encoder with every batch norm folded into its convolution: equal to
+/// [`BevEncoder::forward`] in evaluation mode up to float rounding.
+#[derive(Debug)]
+pub struct FoldedEncoder {
+    pub input_pool: i64,
+    pub stem: FoldedConv,
+    pub stem_max_pool: bool,
+    pub blocks: Vec<FoldedBlock>,
+}
+
+fn fold(conv: &nn::Conv2D, bn: &nn::BatchNorm, stride: i64, padding: i64) -> FoldedConv {
+    tch::no_grad(|| {
+        let d = |t: &Tensor| t.detach().to_kind(Kind::Double);
+        let out = conv.ws.size()[0];
+        let ones = || Tensor::ones([out], (Kind::Double, conv.ws.device()));
+        let gamma = bn.ws.as_ref().map_or_else(ones, d);
+        let beta = bn.bs.as_ref().map_or_else(|| ones() * 0.0, d);
+        let scale = gamma / (d(&bn.running_var) + BN_EPS).sqrt();
+        let conv_bias = conv.bs.as_ref().map_or_else(|| ones() * 0.0, d);
+        FoldedConv {
+            weight: (d(&conv.ws) * scale.view([out, 1, 1, 1])).to_kind(Kind::Float),
+            bias: ((conv_bias - d(&bn.running_mean)) * &scale + beta).to_kind(Kind::Float),
+            stride,
+            padding,
+        }
+    })
+}
+
+impl BevEncoder {
+    /// A batch-norm-free copy of the current weights and running statistics (see [`FoldedConv`]).
+    pub fn folded(&self) -> FoldedEncoder {
+        let pad = |c: &nn::Conv2D| c.ws.size()[2] / 2;
+        FoldedEncoder {
+            input_pool: self.input_pool,
+            stem: fold(&self.stem, &self.stem_bn, self.stem_stride, self.stem_padding),
+            stem_max_pool: self.stem_max_pool,
+            blocks: self
+                .blocks
+                .iter()
+                .map(|b| FoldedBlock {
+                    conv1: fold(&b.conv1, &b.bn1, b.stride, pad(&b.conv1)),
+                    conv2: fold(&b.conv2, &b.bn2, 1, pad(&b.conv2)),
+                    shortcut: b.shortcut.as_ref().map(|(c, bn)| fold(c, bn, b.stride, 0)),
+                })
+                .collect(),
+        }
     }
 }
 

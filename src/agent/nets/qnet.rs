@@ -126,6 +126,17 @@ impl QNetConfig {
         if self.actions < 2 || self.max_nodes < 1 || self.nodes.features < 1 {
             return fail("actions must be ≥ 2, max_nodes and nodes.features ≥ 1".into());
         }
+        if self.nodes.out < 1 || self.nodes.hidden.iter().any(|&h| h < 1) {
+            return fail("nodes.out and every nodes.hidden entry must be ≥ 1".into());
+        }
+        let spec = &self.bev_spec;
+        if spec.height < 1 || spec.width < 1 || !(spec.metres_per_pixel > 0.0 && spec.metres_per_pixel.is_finite()) {
+            return fail(format!("bev_spec needs height, width ≥ 1 and metres_per_pixel > 0: {spec:?}"));
+        }
+        let [x, y] = self.gcn.position_features;
+        if !(0..self.nodes.features).contains(&x) || !(0..self.nodes.features).contains(&y) {
+            return fail(format!("gcn.position_features {:?} are not node features", self.gcn.position_features));
+        }
         if self.gat.heads < 1 || self.gat.hidden < 1 || self.gcn.hidden < 1 || self.head.hidden < 1 {
             return fail("gat.heads, gat.hidden, gcn.hidden and head.hidden must be ≥ 1".into());
         }
@@ -229,16 +240,32 @@ impl QNet {
         Ok(self.forward(obs, mode)?.q)
     }
 
-    /// z `[B, D]` from the BEV (u8 or float planes).
+    /// z `[B, D]` from the BEV (u8 or float planes, or bit-packed u8).
     pub fn encode_bev(&self, bev: &Tensor, mode: Mode) -> Result<Tensor, AgentError> {
+        Ok(self.bev.forward(&self.float_bev(bev)?, mode))
+    }
+
+    /// The BEV as the float planes the encoder reads: unpacked if bit-packed, converted if u8; a
+    /// float BEV keeps its precision (bf16 inference passes bf16). Checks the channel count.
+    pub fn float_bev(&self, bev: &Tensor) -> Result<Tensor, AgentError> {
         let (want, _) = self.cfg.input_shapes();
         let size = bev.size();
-        if size.len() != 4 || size[1] != want[0] {
-            return Err(AgentError::Shape(format!("BEV is {size:?}, the network takes [B, {}, H, W]", want[0])));
+        if size.len() == 2 {
+            return super::unpack_bev(bev, want, Kind::Float);
         }
-        // Binary planes arrive as u8; a float BEV keeps its precision (bf16 inference passes bf16).
-        let bev = if bev.is_floating_point() { bev.shallow_clone() } else { bev.to_kind(Kind::Float) };
-        Ok(self.bev.forward(&bev, mode))
+        if size.len() != 4 || size[1] != want[0] {
+            return Err(AgentError::Shape(format!(
+                "BEV is {size:?}, the network takes [B, {}, H, W] (or bit-packed [B, {}])",
+                want[0],
+                want.iter().product::<i64>() / 8
+            )));
+        }
+        Ok(if bev.is_floating_point() { bev.shallow_clone() } else { bev.to_kind(Kind::Float) })
+    }
+
+    /// The BEV encoder (for building a fused inference copy).
+    pub fn bev_encoder(&self) -> &BevEncoder {
+        &self.bev
     }
 
     /// The rest of the network given z: lets a target network reuse the online encoder's z

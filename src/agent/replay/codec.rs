@@ -61,9 +61,22 @@ pub struct CompressedObservation {
     nodes: Box<[f32]>,
 }
 
+/// How [`BitplaneCodec::decode_batch`] hands the BEV over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BevLayout {
+    /// Bit-packed `[B, C·H·W/8]` u8, unpacked by the network straight into its float input
+    /// ([`crate::agent::nets::unpack_bev`]). Sampling then only decompresses: 8× fewer bytes
+    /// written per batch than unpacked planes.
+    #[default]
+    Packed,
+    /// `[B, C, H, W]` u8 planes of 0/1.
+    Unpacked,
+}
+
 #[derive(Debug, Clone)]
 pub struct BitplaneCodec {
     shape: ObservationShape,
+    layout: BevLayout,
     /// Byte b → the 8 pixels it packs, as one little-endian word: unpacking is one store per byte.
     unpack: Box<[u64; 256]>,
 }
@@ -79,11 +92,20 @@ impl BitplaneCodec {
         for (byte, word) in unpack.iter_mut().enumerate() {
             *word = (0..8).map(|bit| (((byte >> bit) & 1) as u64) << (8 * bit)).sum();
         }
-        Ok(BitplaneCodec { shape, unpack })
+        Ok(BitplaneCodec { shape, layout: BevLayout::default(), unpack })
+    }
+
+    /// The same codec handing BEVs over in `layout`.
+    pub fn with_layout(self, layout: BevLayout) -> BitplaneCodec {
+        BitplaneCodec { layout, ..self }
     }
 
     pub fn shape(&self) -> ObservationShape {
         self.shape
+    }
+
+    pub fn layout(&self) -> BevLayout {
+        self.layout
     }
 
     fn packed_len(&self) -> usize {
@@ -98,16 +120,33 @@ impl BitplaneCodec {
 
     fn decode_bev(&self, items: &[&CompressedObservation]) -> Tensor {
         let s = self.shape;
-        let dims = [items.len() as i64, s.channels as i64, s.height as i64, s.width as i64];
+        let per_item = match self.layout {
+            BevLayout::Packed => self.packed_len(),
+            BevLayout::Unpacked => s.pixels(),
+        };
+        let dims = match self.layout {
+            BevLayout::Packed => vec![items.len() as i64, self.packed_len() as i64],
+            BevLayout::Unpacked => vec![items.len() as i64, s.channels as i64, s.height as i64, s.width as i64],
+        };
         let bev = Tensor::empty(dims, (Kind::Uint8, Device::Cpu));
+        if items.is_empty() {
+            return bev; // no pointer to take
+        }
         // SAFETY: `bev` is a freshly allocated, contiguous CPU u8 tensor of exactly this many
-        // bytes that nothing else references; writing into it in place saves a 21 MB copy per batch.
-        let out = unsafe { std::slice::from_raw_parts_mut(bev.data_ptr() as *mut u8, items.len() * s.pixels()) };
-        let mut packed = vec![0u8; self.packed_len()];
-        for (item, out) in items.iter().zip(out.chunks_exact_mut(s.pixels())) {
-            let n = lz4_flex::block::decompress_into(&item.bev, &mut packed).expect("replay BEV was written by encode");
-            debug_assert_eq!(n, packed.len());
-            self.unpack_into(&packed, out);
+        // bytes that nothing else references; writing into it in place saves a copy per batch.
+        let out = unsafe { std::slice::from_raw_parts_mut(bev.data_ptr() as *mut u8, items.len() * per_item) };
+        let mut packed = vec![0u8; if self.layout == BevLayout::Unpacked { self.packed_len() } else { 0 }];
+        for (item, out) in items.iter().zip(out.chunks_exact_mut(per_item)) {
+            // Records come from `encode` or from `read`, which checked that they decompress.
+            let target = if self.layout == BevLayout::Packed { &mut *out } else { &mut packed[..] };
+            let n = lz4_flex::block::decompress_into(&item.bev, target).unwrap_or(0);
+            if n != self.packed_len() {
+                // Unreachable for records of this codec; a blank BEV rather than a panic.
+                target.fill(0);
+            }
+            if self.layout == BevLayout::Unpacked {
+                self.unpack_into(&packed, out);
+            }
         }
         bev
     }
@@ -223,8 +262,23 @@ mod tests {
     }
 
     #[test]
-    fn decode_inverts_encode() {
+    fn packed_and_unpacked_batches_hold_the_same_pixels() {
         let codec = BitplaneCodec::new(shape()).unwrap();
+        assert_eq!(codec.layout(), BevLayout::Packed);
+        let stored = [codec.encode(&sample(4)).unwrap(), codec.encode(&sample(5)).unwrap()];
+        let packed = codec.decode_batch(&[&stored[0], &stored[1]]).bev;
+        assert_eq!(packed.size(), [2, (shape().pixels() / 8) as i64]);
+        let unpacked = codec.clone().with_layout(BevLayout::Unpacked).decode_batch(&[&stored[0], &stored[1]]).bev;
+        let s = shape();
+        let planes = [s.channels as i64, s.height as i64, s.width as i64];
+        let from_packed = crate::agent::nets::unpack_bev(&packed, planes, Kind::Float).unwrap();
+        assert!(from_packed.equal(&unpacked.to_kind(Kind::Float)));
+        assert!(crate::agent::nets::pack_bev(&unpacked).unwrap().equal(&packed));
+    }
+
+    #[test]
+    fn decode_inverts_encode() {
+        let codec = BitplaneCodec::new(shape()).unwrap().with_layout(BevLayout::Unpacked);
         let (a, b) = (sample(1), sample(2));
         let stored = [codec.encode(&a).unwrap(), codec.encode(&b).unwrap()];
         let obs = codec.decode_batch(&[&stored[0], &stored[1]]);

@@ -9,7 +9,7 @@ mod persist;
 pub mod sum_tree;
 
 use crate::agent::{AgentError, Observation};
-pub use codec::{BitplaneCodec, CompressedObservation, HostObservation, ObservationCodec, ObservationShape};
+pub use codec::{BevLayout, BitplaneCodec, CompressedObservation, HostObservation, ObservationCodec, ObservationShape};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -251,6 +251,13 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
     /// How many transitions reference the next one's s instead of their own s′.
     pub fn shared_next_count(&self) -> usize {
         self.slots.iter().filter(|s| matches!(s.next, Next::InSlot { .. })).count()
+    }
+}
+
+impl PrioritizedReplay<BitplaneCodec> {
+    /// Hands sampled BEVs over in `layout` from now on (the stored records do not change).
+    pub fn set_bev_layout(&mut self, layout: BevLayout) {
+        self.codec = self.codec.clone().with_layout(layout);
     }
 }
 

@@ -36,8 +36,12 @@ fn push_episode(r: &mut PrioritizedReplay<BitplaneCodec>, stream: u32, from: usi
     }
 }
 
+/// Row `row`'s pixels (the codec hands the BEV over bit-packed).
 fn bev_of(o: &Observation, row: i64) -> Vec<u8> {
-    let t = o.bev.get(row).flatten(0, -1);
+    let s = shape();
+    let planes = [s.channels as i64, s.height as i64, s.width as i64];
+    let bev = crate::agent::nets::unpack_bev(&o.bev, planes, tch::Kind::Uint8).unwrap();
+    let t = bev.get(row).flatten(0, -1);
     let mut v = vec![0u8; t.numel()];
     let len = v.len();
     t.copy_data(&mut v, len);

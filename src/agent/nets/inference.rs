@@ -1,0 +1,267 @@
+//! Fast evaluation-mode forward passes for acting: a frozen copy of a [`QNet`] whose BEV encoder
+//! has every batch norm folded into its convolution ([`BevEncoder::folded`]) and runs in a layout
+//! oneDNN is fast in on a CPU: channels-last (NHWC) tensors by default, or oneDNN's own blocked
+//! tensors (`to_mkldnn`) with the weights reordered once ("prepacked"), so no convolution
+//! reorders its weights or activations per call (the fastest for bf16). Node encoder, graph and head are the network's own, in evaluation mode
+//! (running statistics, noise off). Outputs equal [`QNet::forward`] with [`Mode::EVAL`] up to float
+//! rounding in fp32 (tested); bf16 trades about 1e-2 of |ΔQ| for speed on CPUs with AVX-512-BF16.
+
+use super::bev_encoder::{channels_last, BevEncoder, FoldedConv};
+use super::{Mode, Observation, QNet, QNetConfig, QOutput};
+use crate::agent::AgentError;
+use tch::{nn, Kind, Tensor};
+
+/// How the folded BEV encoder's tensors are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InferenceLayout {
+    /// Plain NCHW tensors.
+    Nchw,
+    /// NHWC strides (oneDNN picks its NHWC kernels).
+    ChannelsLast,
+    /// oneDNN blocked tensors end to end, weights prepacked once.
+    Mkldnn,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InferenceOptions {
+    pub layout: InferenceLayout,
+    /// `Kind::Float` (exact up to rounding) or `Kind::BFloat16` (the whole network in bf16).
+    pub kind: Kind,
+}
+
+impl Default for InferenceOptions {
+    /// fp32 channels-last: as fast as the blocked layout for the paper net at batch 1 and faster
+    /// for the CPU net (docs/BENCHMARKS.md).
+    fn default() -> Self {
+        InferenceOptions { layout: InferenceLayout::ChannelsLast, kind: Kind::Float }
+    }
+}
+
+impl InferenceOptions {
+    /// bf16 in oneDNN's blocked layout: the fastest on CPUs with AVX-512-BF16/AMX (about 3× fp32
+    /// for the paper net at batch 1), at |ΔQ| ≈ 1e-2.
+    pub fn bf16() -> Self {
+        InferenceOptions { layout: InferenceLayout::Mkldnn, kind: Kind::BFloat16 }
+    }
+}
+
+#[derive(Debug)]
+struct Conv {
+    weight: Tensor,
+    bias: Tensor,
+    stride: i64,
+    padding: i64,
+}
+
+impl Conv {
+    fn new(c: FoldedConv, o: InferenceOptions) -> Result<Conv, AgentError> {
+        let (weight, bias) = (c.weight.to_kind(o.kind), c.bias.to_kind(o.kind));
+        let (stride, padding) = ([c.stride, c.stride], [c.padding, c.padding]);
+        let weight = match o.layout {
+            InferenceLayout::Nchw => weight,
+            InferenceLayout::ChannelsLast => channels_last(&weight),
+            InferenceLayout::Mkldnn => weight.f_to_mkldnn(None::<Kind>)?.f_mkldnn_reorder_conv2d_weight(
+                padding,
+                stride,
+                [1, 1],
+                1,
+                None::<&[i64]>,
+            )?,
+        };
+        Ok(Conv { weight, bias, stride: c.stride, padding: c.padding })
+    }
+
+    fn forward(&self, x: &Tensor, layout: InferenceLayout) -> Result<Tensor, AgentError> {
+        let (s, p) = ([self.stride, self.stride], [self.padding, self.padding]);
+        Ok(match layout {
+            InferenceLayout::Mkldnn => x.f_mkldnn_convolution(&self.weight, Some(&self.bias), p, s, [1, 1], 1)?,
+            _ => x.f_conv2d(&self.weight, Some(&self.bias), s, p, [1, 1], 1)?,
+        })
+    }
+}
+
+/// The BEV encoder with batch norms folded, in one layout and dtype; evaluation mode only.
+#[derive(Debug)]
+pub struct FusedBevEncoder {
+    options: InferenceOptions,
+    input_pool: i64,
+    stem: Conv,
+    stem_max_pool: bool,
+    blocks: Vec<(Conv, Conv, Option<Conv>)>,
+}
+
+impl FusedBevEncoder {
+    /// A copy of `encoder`'s current weights and running statistics (later training does not
+    /// reach it).
+    pub fn new(encoder: &BevEncoder, options: InferenceOptions) -> Result<FusedBevEncoder, AgentError> {
+        if !matches!(options.kind, Kind::Float | Kind::BFloat16) {
+            return Err(AgentError::Config(format!("inference runs in Float or BFloat16, not {:?}", options.kind)));
+        }
+        let folded = encoder.folded();
+        let blocks = folded
+            .blocks
+            .into_iter()
+            .map(|b| {
+                let shortcut = b.shortcut.map(|c| Conv::new(c, options)).transpose()?;
+                Ok((Conv::new(b.conv1, options)?, Conv::new(b.conv2, options)?, shortcut))
+            })
+            .collect::<Result<_, AgentError>>()?;
+        Ok(FusedBevEncoder {
+            options,
+            input_pool: folded.input_pool,
+            stem: Conv::new(folded.stem, options)?,
+            stem_max_pool: folded.stem_max_pool,
+            blocks,
+        })
+    }
+
+    /// Float planes `[B, C, H, W]` (any float kind) → z `[B, D]` in the encoder's kind.
+    pub fn forward(&self, bev: &Tensor) -> Result<Tensor, AgentError> {
+        let layout = self.options.layout;
+        let k = self.input_pool;
+        let mut x = bev.f_to_kind(self.options.kind)?;
+        if k > 1 {
+            x = x.f_avg_pool2d([k, k], [k, k], [0, 0], false, true, None)?;
+        }
+        x = match layout {
+            InferenceLayout::Nchw => x.f_contiguous()?,
+            InferenceLayout::ChannelsLast => channels_last(&x),
+            InferenceLayout::Mkldnn => x.f_contiguous()?.f_to_mkldnn(None::<Kind>)?,
+        };
+        let mut x = self.stem.forward(&x, layout)?.f_relu_()?;
+        if self.stem_max_pool {
+            x = x.f_max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)?;
+        }
+        for (conv1, conv2, shortcut) in &self.blocks {
+            let y = conv2.forward(&conv1.forward(&x, layout)?.f_relu_()?, layout)?;
+            let skip = match shortcut {
+                Some(c) => c.forward(&x, layout)?,
+                None => x.shallow_clone(),
+            };
+            x = y.f_add(&skip)?.f_relu_()?;
+        }
+        let pooled = x.f_adaptive_avg_pool2d([1, 1])?;
+        let pooled = if layout == InferenceLayout::Mkldnn { pooled.f_to_dense(None, false)? } else { pooled };
+        Ok(pooled.f_flatten(1, -1)?)
+    }
+}
+
+/// A frozen [`QNet`] for acting: the fused BEV encoder, the network's other blocks in evaluation
+/// mode, everything without autograd.
+#[derive(Debug)]
+pub struct InferenceNet {
+    _vars: nn::VarStore,
+    net: QNet,
+    bev: FusedBevEncoder,
+    options: InferenceOptions,
+}
+
+impl InferenceNet {
+    /// Takes the network and its var store (so the weights stay alive and frozen). With
+    /// `Kind::BFloat16` the var store is converted in place after the encoder is folded in f32.
+    pub fn new(mut vars: nn::VarStore, net: QNet, options: InferenceOptions) -> Result<InferenceNet, AgentError> {
+        let bev = tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), options))?;
+        if options.kind == Kind::BFloat16 {
+            vars.bfloat16();
+        }
+        vars.freeze();
+        Ok(InferenceNet { _vars: vars, net, bev, options })
+    }
+
+    pub fn config(&self) -> &QNetConfig {
+        self.net.config()
+    }
+
+    pub fn options(&self) -> InferenceOptions {
+        self.options
+    }
+
+    /// Q-values (f32) and attention, as [`QNet::forward`] with [`Mode::EVAL`].
+    pub fn forward(&self, obs: &Observation) -> Result<QOutput, AgentError> {
+        tch::no_grad(|| {
+            let z = self.bev.forward(&self.net.float_bev(&obs.bev)?)?;
+            let out = self.net.forward_from_bev_features(&z, obs, Mode::EVAL)?;
+            Ok(QOutput { q: out.q.f_to_kind(Kind::Float)?, attention: out.attention })
+        })
+    }
+
+    pub fn q_values(&self, obs: &Observation) -> Result<Tensor, AgentError> {
+        Ok(self.forward(obs)?.q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::nets::bev_encoder::BevEncoderConfig;
+    use crate::agent::nets::Variant;
+    use tch::Device;
+
+    fn small() -> QNetConfig {
+        let mut cfg = QNetConfig::cpu(Variant::DqGat);
+        cfg.bev_spec.height = 40;
+        cfg.bev_spec.width = 56;
+        cfg.bev = BevEncoderConfig { widths: vec![8, 16], blocks: vec![1, 2], stem_channels: 8, ..cfg.bev };
+        cfg.max_nodes = 6;
+        cfg
+    }
+
+    /// A network whose batch norms hold non-trivial statistics and affine parameters.
+    fn trained_net(cfg: &QNetConfig) -> (nn::VarStore, QNet) {
+        tch::manual_seed(4);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = QNet::new(&vs.root(), cfg).unwrap();
+        tch::no_grad(|| {
+            for (name, mut v) in vs.variables() {
+                if name.contains("bn") || name.contains("downsample.1") {
+                    v.copy_(&(Tensor::rand_like(&v) + 0.5));
+                }
+            }
+            for _ in 0..3 {
+                let obs = cfg.zero_observation(4);
+                let obs = Observation { bev: Tensor::rand_like(&obs.bev).gt(0.6).to_kind(Kind::Uint8), ..obs };
+                let _ = net.forward(&obs, Mode::TRAIN).unwrap();
+            }
+        });
+        (vs, net)
+    }
+
+    #[test]
+    fn the_fused_network_equals_the_unfused_one_in_every_layout() {
+        let cfg = small();
+        let obs = cfg.zero_observation(3);
+        let obs = Observation {
+            bev: Tensor::rand_like(&obs.bev).gt(0.5).to_kind(Kind::Uint8),
+            nodes: Tensor::randn_like(&obs.nodes),
+            mask: obs.mask.ones_like(),
+        };
+        for layout in [InferenceLayout::Nchw, InferenceLayout::ChannelsLast, InferenceLayout::Mkldnn] {
+            let (vs, net) = trained_net(&cfg);
+            let reference = tch::no_grad(|| net.q_values(&obs, Mode::EVAL)).unwrap();
+            let fused = InferenceNet::new(vs, net, InferenceOptions { layout, kind: Kind::Float }).unwrap();
+            let q = fused.q_values(&obs).unwrap();
+            let err = (&q - &reference).abs().max().double_value(&[]);
+            assert!(err < 1e-4, "{layout:?}: |ΔQ| = {err}");
+            assert!(q.abs().max().double_value(&[]) > 1e-3, "non-trivial Q");
+        }
+        let (vs, net) = trained_net(&cfg);
+        let reference = tch::no_grad(|| net.q_values(&obs, Mode::EVAL)).unwrap();
+        let bf16 =
+            InferenceNet::new(vs, net, InferenceOptions { layout: InferenceLayout::Mkldnn, kind: Kind::BFloat16 });
+        let err = (bf16.unwrap().q_values(&obs).unwrap() - reference).abs().max().double_value(&[]);
+        assert!(err < 0.1, "bf16 |ΔQ| = {err}");
+    }
+
+    #[test]
+    fn folding_matches_the_encoder_with_running_statistics() {
+        let cfg = small();
+        let (_vs, net) = trained_net(&cfg);
+        let x = Tensor::rand([2, 3, 40, 56], (Kind::Float, Device::Cpu));
+        let want = tch::no_grad(|| net.bev_encoder().forward(&x, Mode::EVAL));
+        let opts = InferenceOptions { layout: InferenceLayout::Nchw, kind: Kind::Float };
+        let got = tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), opts).unwrap().forward(&x)).unwrap();
+        assert!(got.allclose(&want, 1e-4, 1e-5, false));
+        let train = tch::no_grad(|| net.bev_encoder().forward(&x, Mode::TRAIN));
+        assert!(!got.allclose(&train, 1e-4, 1e-5, false), "the test distinguishes running from batch statistics");
+    }
+}

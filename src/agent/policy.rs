@@ -1,0 +1,130 @@
+//! [`QPolicy`]: drives with a trained network (`dqgat eval --policy dqgat --model DIR`). It loads a
+//! checkpoint folder's online network, acts greedily — argmax_a Q(s, a) in evaluation mode (batch
+//! norm running statistics, noisy layers at their mean weights), without autograd, through the
+//! fused inference copy of the network ([`InferenceNet`]) — and converts each environment
+//! observation with [`Observation::from_env`].
+
+use crate::agent::checkpoint;
+use crate::agent::nets::{
+    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, Observation, QNetConfig,
+};
+use crate::agent::AgentError;
+use crate::obs::{BevConfig, GraphConfig};
+use std::path::{Path, PathBuf};
+use tch::Device;
+
+/// The BEV and graph settings an environment needs for the model in `dir` (reads only its
+/// manifest): what an evaluator configures the env with before loading policies.
+pub fn model_observation_config(dir: &Path) -> Result<(BevConfig, GraphConfig), AgentError> {
+    let manifest = checkpoint::read_manifest(dir)?;
+    Ok((bev_config_for(&manifest.network)?, graph_config_for(&manifest.network)))
+}
+
+/// Greedy actions from a trained Q-network.
+#[derive(Debug)]
+pub struct QPolicy {
+    net: InferenceNet,
+    dir: PathBuf,
+    /// The first observation that could not be turned into an action (see [`QPolicy::take_error`]).
+    error: Option<AgentError>,
+}
+
+impl QPolicy {
+    /// Loads the online network of the checkpoint folder `dir` (fp32, channels-last). A missing
+    /// folder, a corrupt file or weights of another architecture are one-line errors.
+    pub fn load(dir: &Path) -> Result<QPolicy, AgentError> {
+        QPolicy::load_with(dir, InferenceOptions::default())
+    }
+
+    /// [`QPolicy::load`] with another layout or dtype (e.g. [`InferenceOptions::bf16`] on CPUs with
+    /// AVX-512-BF16: about 3× faster, |ΔQ| ≈ 1e-2, which can flip near ties).
+    pub fn load_with(dir: &Path, options: InferenceOptions) -> Result<QPolicy, AgentError> {
+        let (vars, net) = checkpoint::load_network(dir, Device::Cpu)?;
+        let net = InferenceNet::new(vars, net, options)?;
+        Ok(QPolicy { net, dir: dir.to_path_buf(), error: None })
+    }
+
+    pub fn model_dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn config(&self) -> &QNetConfig {
+        self.net.config()
+    }
+
+    /// The number of actions the network chooses from.
+    pub fn actions(&self) -> usize {
+        self.net.config().actions as usize
+    }
+
+    /// The BEV the environment must render for this network.
+    pub fn bev_config(&self) -> Result<BevConfig, AgentError> {
+        bev_config_for(self.net.config())
+    }
+
+    /// The vehicle graph the environment must build for this network.
+    pub fn graph_config(&self) -> GraphConfig {
+        graph_config_for(self.net.config())
+    }
+
+    /// Checks an environment's observation settings and action count against the network.
+    pub fn check_env(&self, bev: &BevConfig, graph: &GraphConfig, actions: usize) -> Result<(), AgentError> {
+        check_env_config(bev, graph, self.net.config())?;
+        if actions != self.actions() {
+            return Err(AgentError::Shape(format!(
+                "the environment has {actions} actions, the network chooses from {}",
+                self.actions()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Q(s, ·) for one environment observation.
+    pub fn q_values(&self, obs: &crate::obs::Observation) -> Result<Vec<f32>, AgentError> {
+        let input = Observation::from_env(&[obs], self.net.config())?;
+        Ok(Vec::<f32>::try_from(self.net.q_values(&input)?.squeeze_dim(0))?)
+    }
+
+    /// argmax_a Q(s, a) (the lowest index among ties), or why the observation does not fit.
+    pub fn try_act(&self, obs: &crate::obs::Observation) -> Result<usize, AgentError> {
+        let q = self.q_values(obs)?;
+        let best = q.iter().enumerate().fold((0, f32::NEG_INFINITY), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+        if !best.1.is_finite() {
+            return Err(AgentError::NonFinite { step: 0, what: "Q-value of the greedy action", value: best.1 as f64 });
+        }
+        Ok(best.0)
+    }
+
+    /// The first error [`crate::env::Policy::act`] met since the last call, if any.
+    pub fn take_error(&mut self) -> Option<AgentError> {
+        self.error.take()
+    }
+}
+
+/// `reset` keeps the trait's default: the policy is deterministic, there is nothing to reseed.
+impl crate::env::Policy for QPolicy {
+    fn name(&self) -> String {
+        "dqgat".into()
+    }
+
+    /// The error [`crate::env::Policy::act`] met since the last call, with the model folder.
+    fn failure(&mut self) -> Option<String> {
+        self.take_error().map(|e| format!("policy dqgat ({}): {e}", self.dir.display()))
+    }
+
+    /// The greedy action. `act` has no error path: an observation that does not fit the network
+    /// (check the env first with [`QPolicy::check_env`]) gives action 0, the lowest target speed,
+    /// logs the error once and keeps it for [`QPolicy::take_error`] / `failure`.
+    fn act(&mut self, observation: &crate::obs::Observation) -> usize {
+        match self.try_act(observation) {
+            Ok(action) => action,
+            Err(e) => {
+                if self.error.is_none() {
+                    tracing::error!("policy dqgat ({}): {e}; acting 0 (stop)", self.dir.display());
+                    self.error = Some(e);
+                }
+                0
+            }
+        }
+    }
+}
