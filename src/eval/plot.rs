@@ -19,9 +19,8 @@ pub struct SetPoint {
 }
 
 fn mean_std(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len().max(1) as f64;
-    let m = xs.iter().sum::<f64>() / n;
-    (m, (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+    let (m, s) = super::results::mean_std(xs);
+    (m.unwrap_or(0.0), s.unwrap_or(0.0))
 }
 
 /// One point per policy with successes in `set`.

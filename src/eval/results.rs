@@ -118,7 +118,8 @@ pub struct EvalResults {
     pub timing: Timing,
 }
 
-fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
+/// Mean and population standard deviation (None for no values).
+pub(crate) fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     if xs.is_empty() {
         return (None, None);
     }
