@@ -5,6 +5,7 @@
 //! [`bench`]).
 
 pub mod agent;
+pub mod atomic;
 pub mod bench;
 pub mod bundled;
 pub mod demo;

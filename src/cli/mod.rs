@@ -13,7 +13,5 @@ pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
 /// Temp file + rename, so a crash never leaves a half-written file.
 pub fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     use anyhow::Context;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
+    dqgat::atomic::write(path, text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }

@@ -194,7 +194,6 @@ impl Env {
         self.times.sumo_s += (t1 - t0).as_secs_f64();
         self.times.steps += 1;
         self.now += 0.1;
-        let outcome = self.outcome(&subs).await?;
         let scene = Scene::from_context(self.now, EGO_ID, &subs);
         let observer = self.scenario.as_ref().and_then(|s| self.observers.get_mut(&s.name));
         let observation = match (scene, observer) {
@@ -204,10 +203,7 @@ impl Env {
             }
             _ => self.last.clone().ok_or(EnvError::NotRunning)?,
         };
-        let outcome = match outcome {
-            Some(Outcome::Timeout { .. }) => Some(Outcome::Timeout { jammed: super::is_queued(&observation.scene) }),
-            other => other,
-        };
+        let outcome = self.outcome(&subs, &observation.scene).await?;
         let r = &self.config.reward;
         let reward = match outcome {
             Some(Outcome::Collision { .. }) => r.collision,
@@ -222,7 +218,8 @@ impl Env {
     }
 
     /// Collision first, then success, then the ego's disappearance, then the time limit.
-    async fn outcome(&mut self, subs: &[SubscriptionResponse]) -> Result<Option<Outcome>, EnvError> {
+    /// `scene` is this step's (for telling a jam from a frozen policy at the time limit).
+    async fn outcome(&mut self, subs: &[SubscriptionResponse], scene: &Scene) -> Result<Option<Outcome>, EnvError> {
         let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
         let ids = |var: u8| -> Vec<String> { sim.and_then(|v| v.get(var)).and_then(Result::ok).unwrap_or_default() };
         if ids(c::VAR_COLLIDING_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
@@ -254,7 +251,7 @@ impl Env {
             return Ok(Some(Outcome::Error { reason: reason.into() }));
         }
         if self.now - self.started >= scenario.time_limit_s - 1e-9 {
-            return Ok(Some(Outcome::Timeout { jammed: false })); // decided from the scene in step
+            return Ok(Some(Outcome::Timeout { jammed: super::is_queued(scene) }));
         }
         Ok(None)
     }

@@ -225,10 +225,7 @@ impl EvalResults {
 }
 
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), EvalError> {
-    let io = |source| EvalError::Io { path: path.to_path_buf(), source };
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    crate::atomic::write(path, text.as_bytes()).map_err(|source| EvalError::Io { path: path.to_path_buf(), source })
 }
 
 /// Every cell of every result set, one row each.

@@ -6,7 +6,6 @@ use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
 use crate::env::{Env, EnvError, Outcome, Policy};
 use crate::scenario::{Density, Scenario};
-use crate::traci::TraciError;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
@@ -38,8 +37,6 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
                 .flat_map(move |&density| (0..plan.trials).map(move |trial| Job { scenario, density, trial }))
         })
         .collect();
-    // Build one policy up front: a missing or broken model fails here, before any SUMO starts.
-    drop(plan.policy.build(&plan.env)?);
     let bar = progress_bar(plan, jobs.len() as u64);
     let started = Instant::now();
     let next = AtomicUsize::new(0);
@@ -111,7 +108,7 @@ fn worker(
             let mut restarts = 0;
             let done = loop {
                 match rt.block_on(trial(plan, &mut env, policy.as_mut(), job)) {
-                    Err(EnvError::Traci(e)) if is_fatal(&e) && restarts < SUMO_RESTARTS => {
+                    Err(EnvError::Traci(e)) if e.is_fatal() && restarts < SUMO_RESTARTS => {
                         tracing::warn!("SUMO failed in {} trial {}: {e}; restarting it", job.scenario.name, job.trial);
                         restarts += 1;
                         env = new_env(plan, policy.as_ref());
@@ -129,10 +126,6 @@ fn worker(
     if let Err(e) = result {
         let _ = tx.send(Err(e));
     }
-}
-
-fn is_fatal(e: &TraciError) -> bool {
-    e.is_fatal()
 }
 
 fn new_env(plan: &EvalPlan, policy: &dyn Policy) -> Env {
