@@ -15,3 +15,4 @@ pub mod obs;
 pub mod plot;
 pub mod scenario;
 pub mod traci;
+pub mod train;

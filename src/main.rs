@@ -85,6 +85,14 @@ enum Command {
     },
     /// Evaluate a policy headless: S.R. and C.T. per scenario and density (the paper's Table I).
     Eval(cli::eval::EvalArgs),
+    /// Train a DQ-GAT agent: parallel actors with their own SUMO, batched inference, a D3QN learner
+    /// with prioritized replay; logs (CSV, TensorBoard), checkpoints, --resume.
+    Train(cli::train::TrainArgs),
+    /// Draw the learning curves of a training run (mean reward and success rate vs env steps) to SVG and PNG.
+    Plot {
+        /// A training output folder (holding scalars.csv).
+        dir: PathBuf,
+    },
     /// Build, check or draw the scenario nets.
     Nets {
         #[command(subcommand)]
@@ -185,6 +193,16 @@ enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_value = "1,8,32")]
         batches: Vec<i64>,
     },
+    /// Env steps/s and gradient steps/s of `dqgat train` with a config, and where the time goes.
+    Train {
+        #[arg(long, default_value = "configs/cpu.toml")]
+        config: PathBuf,
+        /// Seconds per phase (collection only, then end to end).
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+    },
     /// Gradient steps/s of the D3QN learner at batch 128, and the replay memory's bytes/transition and sample time.
     Learner {
         /// Timed gradient steps of the paper-sized net (each takes tens of seconds on 2 cores).
@@ -273,6 +291,20 @@ fn bench_infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>)
     Ok(())
 }
 
+fn bench_train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>) -> Result<()> {
+    if !(seconds > 0.0) {
+        bail!("--seconds must be positive");
+    }
+    let bench = dqgat::bench::train::TrainBench {
+        config: dqgat::train::TrainConfig::load(&config)?,
+        config_name: config.display().to_string(),
+        catalog: cli::scenarios::catalog(catalog)?.dir,
+        seconds,
+    };
+    print!("{}", bench.run()?.markdown());
+    Ok(())
+}
+
 fn bench_learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize, threads: i32) -> Result<()> {
     if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
         bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
@@ -293,6 +325,8 @@ fn exit_code(e: &anyhow::Error) -> i32 {
     let input = e.chain().any(|c| {
         c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::eval::EvalError>().is_some_and(|s| s.is_input_error())
+            || c.downcast_ref::<dqgat::train::TrainError>().is_some_and(|s| s.is_input_error())
+            || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()
     });
     if input {
         2
@@ -325,6 +359,8 @@ fn main() {
             cli::scenarios::traffic(catalog, args)
         }
         Command::Eval(args) => cli::eval::eval(args),
+        Command::Train(args) => cli::train::train(args),
+        Command::Plot { dir } => cli::plot::plot(dir),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)
@@ -341,6 +377,7 @@ fn main() {
         Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
             bench_infer(seconds, threads, nets, batches)
         }
+        Command::Bench { what: BenchCommand::Train { config, seconds, catalog } } => bench_train(config, seconds, catalog),
         Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
             bench_learner(paper_steps, cpu_steps, replay_transitions, threads)
         }

@@ -3,6 +3,7 @@
 pub mod bev;
 pub mod env;
 pub mod traci;
+pub mod train;
 // agent benchmarks (issue 6)
 pub mod infer;
 pub mod learner;

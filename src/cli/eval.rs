@@ -82,7 +82,12 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
             bail!(EvalError::Input(format!("--model {}: no such folder (a dqgat checkpoint folder)", model.display())));
         }
     }
-    let policy = PolicySpec::parse(name, a.model.clone(), fsm)?;
+    // A training run's folder stands for its latest checkpoint.
+    let model = a.model.as_deref().map(|m| match m.join("checkpoint.json").is_file() {
+        true => m.to_path_buf(),
+        false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
+    });
+    let policy = PolicySpec::parse(name, model, fsm)?;
     if let PolicySpec::Dqgat { model } = &policy {
         if !model.is_dir() {
             bail!(EvalError::Input(format!(

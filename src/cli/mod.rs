@@ -1,8 +1,10 @@
 //! Command handlers of the `dqgat` binary, grouped by subject.
 
 pub mod eval;
+pub mod plot;
 pub mod render;
 pub mod scenarios;
+pub mod train;
 
 /// The single-threaded async runtime every SUMO-driving command runs on.
 pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {

@@ -13,7 +13,7 @@ pub trait ObservationCodec: Send + Sync {
     /// What the environment hands to the replay.
     type Input: ?Sized;
     /// The compact stored form. Equality lets the replay share s′ with the next step's s.
-    type Stored: PartialEq + Send + Sync;
+    type Stored: PartialEq + Clone + Send + Sync;
 
     fn encode(&self, obs: &Self::Input) -> Result<Self::Stored, AgentError>;
     /// One batch of observations, in `items` order.

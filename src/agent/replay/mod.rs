@@ -153,10 +153,26 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
     /// Stores a transition from `stream` (one per environment/actor) at the largest priority.
     pub fn push(&mut self, stream: u32, t: Transition<'_, C::Input>) -> Result<(), AgentError> {
         let obs = self.codec.encode(t.obs)?;
-        let next = Next::Own(self.codec.encode(t.next_obs)?);
+        let next = self.codec.encode(t.next_obs)?;
+        self.push_stored(stream, obs, t.action, t.reward, next, t.done);
+        Ok(())
+    }
+
+    /// [`PrioritizedReplay::push`] of observations already encoded with this replay's codec (the
+    /// training actors encode on their own threads, once per step, and share s′ with the next s).
+    pub fn push_stored(
+        &mut self,
+        stream: u32,
+        obs: C::Stored,
+        action: i64,
+        reward: f32,
+        next_obs: C::Stored,
+        done: bool,
+    ) {
+        let next = Next::Own(next_obs);
         let slot = (self.pushes % self.cfg.capacity as u64) as usize;
         self.share_previous_next(stream, slot, &obs);
-        let entry = Slot { obs, next, action: t.action, reward: t.reward, done: t.done, push: self.pushes };
+        let entry = Slot { obs, next, action, reward, done, push: self.pushes };
         if slot == self.slots.len() {
             self.slots.push(entry);
         } else {
@@ -165,7 +181,6 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
         self.tree.set(slot, self.max_priority);
         self.last_of_stream.insert(stream, (slot, self.pushes));
         self.pushes += 1;
-        Ok(())
     }
 
     /// If the stream's previous transition ended in exactly this s, point its s′ here. Safe under

@@ -1,0 +1,120 @@
+//! `dqgat train`: config + flags → a validated [`TrainPlan`] → training with a live progress bar.
+//! Ctrl-C or SIGTERM checkpoints and stops; a second one exits at once.
+
+use anyhow::{Context, Result};
+use dqgat::train::{self, TrainConfig, TrainPlan};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Training config (configs/paper.toml, configs/cpu.toml, configs/smoke.toml).
+    #[arg(long, default_value = "configs/cpu.toml")]
+    pub config: PathBuf,
+    /// Output folder: logs, TensorBoard events, checkpoints (default: runs/<config name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run in this folder (or from this checkpoint); its folder is the output.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Override the config's run.env_steps (stop after this many env steps in total).
+    #[arg(long)]
+    pub env_steps: Option<u64>,
+    /// Override the config's run.wall_s (stop after this many seconds of this run).
+    #[arg(long)]
+    pub wall_s: Option<f64>,
+    /// Override the config's run.actors.
+    #[arg(long)]
+    pub actors: Option<usize>,
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
+    let mut cfg = TrainConfig::load(&a.config)?;
+    if let Some(n) = a.env_steps {
+        cfg.run.env_steps = n;
+    }
+    if let Some(s) = a.wall_s {
+        cfg.run.wall_s = s;
+    }
+    if let Some(n) = a.actors {
+        cfg.run.actors = n;
+    }
+    let out = match (&a.out, &a.resume) {
+        (Some(out), _) => out.clone(),
+        (None, Some(resume)) => run_folder_of(resume),
+        (None, None) => {
+            let stem = a.config.file_stem().map_or("run".into(), |s| s.to_string_lossy().into_owned());
+            PathBuf::from("runs").join(stem)
+        }
+    };
+    let catalog = super::scenarios::catalog(a.catalog.clone())?;
+    let mut plan = TrainPlan::new(cfg, out, a.resume.as_deref(), &catalog.dir)?;
+    plan.progress = !a.quiet;
+    Ok(plan)
+}
+
+/// `--resume` names a run folder or one of its checkpoints (`RUN/checkpoints/step-…`).
+fn run_folder_of(resume: &std::path::Path) -> PathBuf {
+    match resume.parent() {
+        Some(p) if p.file_name().is_some_and(|n| n == train::checkpoint::FOLDER) => {
+            p.parent().map_or_else(|| PathBuf::from("."), |r| r.to_path_buf())
+        }
+        _ => resume.to_path_buf(),
+    }
+}
+
+pub fn train(a: TrainArgs) -> Result<()> {
+    let plan = plan(&a)?;
+    install_signal_handlers(&plan.signal)?;
+    let cfg = &plan.cfg;
+    eprintln!(
+        "dqgat train: {} {} net, {} actors on {} -> {}{}",
+        cfg.network.variant.name(),
+        if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
+        cfg.run.actors,
+        plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        plan.out.display(),
+        plan.resume.as_ref().map_or(String::new(), |r| format!(" (resuming {})", r.display())),
+    );
+    let s = train::train(&plan)?;
+    println!(
+        "stopped ({:?}) at {} env steps, {} gradient steps, {} episodes; this run: {:.0} s, {:.0} env steps/s, {:.2} gradient steps/s",
+        s.stop,
+        s.env_steps,
+        s.grad_steps,
+        s.episodes,
+        s.wall_s,
+        s.env_steps_this_run as f64 / s.wall_s.max(1e-9),
+        s.grad_steps_this_run as f64 / s.wall_s.max(1e-9)
+    );
+    let per: Vec<String> = s.per_scenario.iter().map(|(n, r, k)| format!("{n} {:.0} % of {k}", 100.0 * r)).collect();
+    println!(
+        "last 100 episodes: success {:.1} %, mean reward {:.1}; per scenario: {}",
+        100.0 * s.success_rate100,
+        s.reward_mean100,
+        per.join(", ")
+    );
+    if s.sumo_restarts > 0 {
+        println!("SUMO restarts: {}", s.sumo_restarts);
+    }
+    if let Some(c) = &s.checkpoint {
+        println!("checkpoint: {} (evaluate: dqgat eval --policy dqgat --model {})", c.display(), c.display());
+    }
+    Ok(())
+}
+
+/// First Ctrl-C / SIGTERM: set the flag (the learner checkpoints and stops). Second: exit now.
+fn install_signal_handlers(flag: &Arc<std::sync::atomic::AtomicBool>) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, flag.clone())
+            .context("cannot install a signal handler")?;
+        signal_hook::flag::register(sig, flag.clone()).context("cannot install a signal handler")?;
+    }
+    Ok(())
+}

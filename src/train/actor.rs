@@ -1,0 +1,278 @@
+//! An actor: one thread, one SUMO (one [`Env`] reused across episodes), its own RNG seeded
+//! `base_seed + id`. Each episode picks a training scenario and density; every step asks the
+//! inference service for an action and sends the transition to the learner. A SUMO that dies or
+//! hangs is restarted with backoff; only the broken episode is dropped.
+
+use super::inference::InferenceClient;
+use super::{Shared, ToLearner};
+use crate::agent::nets::QNetConfig;
+use crate::agent::replay::{BitplaneCodec, HostObservation, ObservationCodec};
+use crate::env::{Env, EnvConfig, EnvError, Outcome};
+use crate::scenario::{Density, Scenario};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::Sender;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Consecutive SUMO failures an actor survives before training stops with an error.
+pub const MAX_SUMO_RESTARTS: u32 = 5;
+
+/// Where an actor's random stream stands at the start of its current episode: a resumed actor
+/// replays that episode's draw.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActorState {
+    /// ChaCha8 word position (a u128, as a decimal string).
+    pub rng_position: String,
+    /// Episodes this actor has started (its next traffic seed is `base + id·10⁷ + episode`).
+    pub episode: u64,
+}
+
+impl ActorState {
+    pub fn fresh() -> ActorState {
+        ActorState { rng_position: "0".into(), episode: 0 }
+    }
+}
+
+/// One finished episode, for the log and the rates.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRecord {
+    pub actor: usize,
+    pub scenario: String,
+    pub density: Density,
+    pub seed: u64,
+    /// success, collision, timeout, jam or error.
+    pub outcome: &'static str,
+    pub steps: u32,
+    pub reward: f64,
+    /// Simulated seconds from the ego's appearance.
+    pub time_s: f64,
+}
+
+impl EpisodeRecord {
+    pub fn success(&self) -> bool {
+        self.outcome == "success"
+    }
+}
+
+/// What an actor needs, fixed for the run.
+pub struct ActorPlan {
+    pub id: usize,
+    pub base_seed: u64,
+    pub scenarios: Arc<Vec<Scenario>>,
+    pub densities: Vec<Density>,
+    pub env: EnvConfig,
+    pub net: QNetConfig,
+    pub codec: BitplaneCodec,
+    pub start: ActorState,
+}
+
+/// Times one actor spent, s (for `dqgat bench train`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ActorTimes {
+    pub sumo_s: f64,
+    pub observe_s: f64,
+    pub reset_s: f64,
+    /// Waiting for the inference service.
+    pub infer_s: f64,
+    /// Held back by the update ratio (the learner is behind).
+    pub gate_s: f64,
+    /// Encoding observations for the replay.
+    pub encode_s: f64,
+}
+
+/// Runs until `shared.stop`; returns the actor's times, or why it had to give up.
+pub fn run(plan: ActorPlan, shared: Arc<Shared>, infer: InferenceClient, tx: Sender<ToLearner>) -> ActorTimes {
+    let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            let _ = tx.send(ToLearner::Failed(format!("actor {}: cannot start an async runtime: {e}", plan.id)));
+            return ActorTimes::default();
+        }
+    };
+    let mut actor = Actor::new(plan, shared, infer, tx);
+    let result = rt.block_on(actor.run());
+    if let Err(e) = result {
+        actor.shared.stop.store(true, Ordering::SeqCst);
+        let _ = actor.tx.send(ToLearner::Failed(e));
+    }
+    let mut times = actor.times;
+    if let Some(env) = actor.env.take() {
+        let t = env.times();
+        (times.sumo_s, times.observe_s, times.reset_s) =
+            (times.sumo_s + t.sumo_s, times.observe_s + t.observe_s, times.reset_s + t.reset_s);
+        let _ = rt.block_on(env.close());
+    }
+    times
+}
+
+struct Actor {
+    plan: ActorPlan,
+    shared: Arc<Shared>,
+    infer: InferenceClient,
+    tx: Sender<ToLearner>,
+    rng: ChaCha8Rng,
+    episode: u64,
+    env: Option<Env>,
+    times: ActorTimes,
+}
+
+/// How an episode ended, for the actor's loop.
+enum EpisodeEnd {
+    Finished(EpisodeRecord),
+    /// The ego could not be inserted (its start blocked): take the next episode.
+    Skipped,
+    Stopped,
+}
+
+impl Actor {
+    fn new(plan: ActorPlan, shared: Arc<Shared>, infer: InferenceClient, tx: Sender<ToLearner>) -> Actor {
+        let mut rng = ChaCha8Rng::seed_from_u64(plan.base_seed + plan.id as u64);
+        rng.set_word_pos(plan.start.rng_position.parse().unwrap_or(0));
+        let episode = plan.start.episode;
+        Actor { plan, shared, infer, tx, rng, episode, env: None, times: ActorTimes::default() }
+    }
+
+    async fn run(&mut self) -> Result<(), String> {
+        let mut failures = 0u32;
+        while !self.shared.stop.load(Ordering::Relaxed) {
+            let state = ActorState { rng_position: self.rng.get_word_pos().to_string(), episode: self.episode };
+            self.shared.set_actor_state(self.plan.id, state);
+            let scenario = self.rng.gen_range(0..self.plan.scenarios.len());
+            let density = self.plan.densities[self.rng.gen_range(0..self.plan.densities.len())];
+            let seed = self.plan.base_seed + self.plan.id as u64 * super::config::SEED_STRIDE + self.episode;
+            self.episode += 1;
+            match self.episode_of(scenario, density, seed).await {
+                Ok(EpisodeEnd::Finished(record)) => {
+                    failures = 0;
+                    if self.tx.send(ToLearner::Episode(record)).is_err() {
+                        return Ok(());
+                    }
+                }
+                Ok(EpisodeEnd::Skipped) => {}
+                Ok(EpisodeEnd::Stopped) => return Ok(()),
+                Err(EnvError::Traci(e)) if e.is_fatal() => {
+                    failures += 1;
+                    self.shared.sumo_restarts.fetch_add(1, Ordering::Relaxed);
+                    self.shared.dropped_episodes.fetch_add(1, Ordering::Relaxed);
+                    let name = &self.plan.scenarios[scenario].name;
+                    if failures > MAX_SUMO_RESTARTS {
+                        return Err(format!(
+                            "actor {}: SUMO failed {failures} times in a row, last in {name} seed {seed}: {e}",
+                            self.plan.id
+                        ));
+                    }
+                    tracing::warn!("actor {}: SUMO failed in {name} seed {seed}: {e}; restarting it", self.plan.id);
+                    self.drop_env();
+                    std::thread::sleep(Duration::from_millis(250 << failures.min(4)));
+                }
+                Err(e) => return Err(format!("actor {}: {e}", self.plan.id)),
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends a broken SUMO (the process is killed on drop) and keeps its times.
+    fn drop_env(&mut self) {
+        if let Some(env) = self.env.take() {
+            let t = env.times();
+            self.times.sumo_s += t.sumo_s;
+            self.times.observe_s += t.observe_s;
+            self.times.reset_s += t.reset_s;
+        }
+    }
+
+    fn encode(
+        &mut self,
+        obs: &crate::obs::Observation,
+    ) -> Result<Arc<crate::agent::replay::CompressedObservation>, EnvError> {
+        let t0 = Instant::now();
+        let host = HostObservation::from_env(obs, &self.plan.net).map_err(|e| EnvError::Policy(e.to_string()))?;
+        let stored = self.plan.codec.encode(&host).map_err(|e| EnvError::Policy(e.to_string()))?;
+        self.times.encode_s += t0.elapsed().as_secs_f64();
+        Ok(Arc::new(stored))
+    }
+
+    async fn episode_of(&mut self, scenario: usize, density: Density, seed: u64) -> Result<EpisodeEnd, EnvError> {
+        let scenarios = self.plan.scenarios.clone();
+        let s = &scenarios[scenario];
+        let env = self.env.get_or_insert_with(|| Env::new(self.plan.env.clone()));
+        let first = match env.reset(s, Some(density), seed).await {
+            Err(EnvError::EgoNotInserted { .. }) => return Ok(EpisodeEnd::Skipped),
+            other => other?,
+        };
+        let mut obs = self.encode(&first)?;
+        let (mut reward, mut steps) = (0.0, 0u32);
+        loop {
+            if !self.wait_for_gate() {
+                return Ok(EpisodeEnd::Stopped);
+            }
+            let t0 = Instant::now();
+            let mut action = self.infer.act(obs.clone()).map_err(EnvError::Policy)?;
+            self.times.infer_s += t0.elapsed().as_secs_f64();
+            let epsilon = self.shared.epsilon(self.shared.env_steps.load(Ordering::Relaxed));
+            if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {
+                action = self.rng.gen_range(0..self.plan.env.actions_kmh.len() as i64);
+            }
+            let env = self.env.as_mut().expect("reset above");
+            let step = env.step(action as usize).await?;
+            let next = self.encode(&step.observation)?;
+            reward += step.reward;
+            steps += 1;
+            // Only collisions and arrivals end the MDP; a time limit truncates it (bootstrap).
+            let done = matches!(step.outcome, Some(Outcome::Success) | Some(Outcome::Collision { .. }));
+            let t = ToLearner::Step {
+                actor: self.plan.id as u32,
+                obs,
+                action,
+                reward: step.reward as f32,
+                next: next.clone(),
+                done,
+            };
+            if self.tx.send(t).is_err() {
+                return Ok(EpisodeEnd::Stopped);
+            }
+            self.shared.env_steps.fetch_add(1, Ordering::Relaxed);
+            obs = next;
+            if let Some(outcome) = step.outcome {
+                let env = self.env.as_ref().expect("reset above");
+                let record = EpisodeRecord {
+                    actor: self.plan.id,
+                    scenario: s.name.clone(),
+                    density,
+                    seed,
+                    outcome: outcome_name(&outcome),
+                    steps,
+                    reward,
+                    time_s: env.elapsed(),
+                };
+                return Ok(EpisodeEnd::Finished(record));
+            }
+        }
+    }
+
+    /// Waits while the actors are ahead of the update ratio; false when training stops.
+    fn wait_for_gate(&mut self) -> bool {
+        let t0 = Instant::now();
+        while !self.shared.gate_open() {
+            if self.shared.stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.times.gate_s += t0.elapsed().as_secs_f64();
+        !self.shared.stop.load(Ordering::Relaxed)
+    }
+}
+
+pub fn outcome_name(outcome: &Outcome) -> &'static str {
+    match outcome {
+        Outcome::Success => "success",
+        Outcome::Collision { .. } => "collision",
+        Outcome::Timeout { jammed: false } => "timeout",
+        Outcome::Timeout { jammed: true } => "jam",
+        Outcome::Error { .. } => "error",
+    }
+}

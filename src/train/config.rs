@@ -1,0 +1,308 @@
+//! The training configuration (`configs/{paper,cpu,smoke}.toml`): every section has defaults and
+//! refuses unknown keys, so a typo is an error naming the key instead of a silently ignored line.
+//! [`TrainConfig::load`] parses and validates; the resolved config is written beside the run.
+
+use crate::agent::d3qn::D3qnConfig;
+use crate::agent::nets::{QNetConfig, Variant};
+use crate::agent::replay::ReplayConfig;
+use crate::env::{EnvConfig, RewardConfig};
+use crate::scenario::Density;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Actor a's episode k draws its traffic from seed `base_seed + a·SEED_STRIDE + k`: disjoint per
+/// actor for up to 10 M episodes each, and checked against the evaluation range.
+pub const SEED_STRIDE: u64 = 10_000_000;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub run: RunConfig,
+    pub network: NetworkConfig,
+    pub learner: D3qnConfig,
+    pub replay: ReplayConfig,
+    pub schedule: ScheduleConfig,
+    pub explore: ExploreConfig,
+    pub reward: RewardConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            run: RunConfig::default(),
+            network: NetworkConfig::default(),
+            learner: D3qnConfig::default(),
+            replay: ReplayConfig::default(),
+            schedule: ScheduleConfig::default(),
+            explore: ExploreConfig::default(),
+            reward: RewardConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Experience-collection threads, each with its own SUMO.
+    pub actors: usize,
+    /// Actor a's RNG is seeded with `base_seed + a`; its traffic seeds start at
+    /// `base_seed + a·10⁷` (never in the evaluation range).
+    pub base_seed: u64,
+    /// Stop after this many env steps (0: run until Ctrl-C / SIGTERM).
+    pub env_steps: u64,
+    /// Stop after this much wall time, s (0: no limit).
+    pub wall_s: f64,
+    /// Scenario names; empty = the catalog's training set.
+    pub scenarios: Vec<String>,
+    pub densities: Vec<Density>,
+    /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
+    pub episode_time_limit_s: f64,
+    /// A checkpoint every this many env steps (and at the end, and on Ctrl-C / SIGTERM).
+    pub checkpoint_every: u64,
+    /// Checkpoints kept on disk (the newest ones).
+    pub keep_checkpoints: usize,
+    /// Scalars (loss, rates, speeds) every this many env steps.
+    pub log_every: u64,
+    /// libtorch threads of the learner (0: the number of cores).
+    pub torch_threads: usize,
+    /// libtorch threads of the inference service's forward passes.
+    pub inference_threads: usize,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            actors: 6,
+            base_seed: 1,
+            env_steps: 0,
+            wall_s: 0.0,
+            scenarios: Vec::new(),
+            densities: Density::ALL.to_vec(),
+            episode_time_limit_s: 0.0,
+            checkpoint_every: 50_000,
+            keep_checkpoints: 2,
+            log_every: 2_000,
+            torch_threads: 0,
+            inference_threads: 1,
+        }
+    }
+}
+
+/// Which network to train: a preset size and a variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkConfig {
+    /// `paper` (ResNet-18 on 3×200×280, GAT F = 256) or `cpu` (the CPU-sized net).
+    pub size: NetSize,
+    pub variant: Variant,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NetSize {
+    Paper,
+    Cpu,
+}
+
+impl NetworkConfig {
+    pub fn build(&self) -> QNetConfig {
+        match self.size {
+            NetSize::Paper => QNetConfig::paper(self.variant),
+            NetSize::Cpu => QNetConfig::cpu(self.variant),
+        }
+    }
+}
+
+/// When the learner steps relative to the actors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScheduleConfig {
+    /// `updates` gradient steps per `per_env_steps` env steps (the paper: 300 per 4000).
+    pub updates: u64,
+    pub per_env_steps: u64,
+    /// Transitions in the replay before the first gradient step.
+    pub warmup: usize,
+    /// Actors wait when they run this many env steps ahead of the update ratio, so the ratio
+    /// holds whatever the learner's speed (0: never wait; the learner then falls behind).
+    pub max_lead: u64,
+    /// Fresh weights go to the inference service every this many gradient steps.
+    pub publish_every: u64,
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        ScheduleConfig { updates: 300, per_env_steps: 4000, warmup: 10_000, max_lead: 4000, publish_every: 100 }
+    }
+}
+
+impl ScheduleConfig {
+    /// Gradient steps per env step.
+    pub fn ratio(&self) -> f64 {
+        self.updates as f64 / self.per_env_steps as f64
+    }
+}
+
+/// Exploration besides the noisy layers (off by default, as in the paper).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExploreConfig {
+    /// ε of ε-greedy at the start, decayed linearly to `epsilon_end` over `epsilon_decay` env steps.
+    pub epsilon_start: f64,
+    pub epsilon_end: f64,
+    pub epsilon_decay: u64,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        ExploreConfig { epsilon_start: 0.0, epsilon_end: 0.0, epsilon_decay: 1 }
+    }
+}
+
+impl ExploreConfig {
+    pub fn epsilon(&self, env_steps: u64) -> f64 {
+        let t = (env_steps as f64 / self.epsilon_decay.max(1) as f64).min(1.0);
+        self.epsilon_start + (self.epsilon_end - self.epsilon_start) * t
+    }
+}
+
+/// A configuration that cannot be used, naming the key.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+impl TrainConfig {
+    /// Reads and validates a TOML file; errors name the file and the key.
+    pub fn load(path: &Path) -> Result<TrainConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            ConfigError(format!("cannot read training config {}: {e}; see configs/ for examples", path.display()))
+        })?;
+        TrainConfig::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
+    }
+
+    pub fn parse(text: &str) -> Result<TrainConfig, ConfigError> {
+        let cfg: TrainConfig = toml::from_str(text).map_err(|e| ConfigError(one_line(&e.to_string())))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a training config serialises")
+    }
+
+    /// The network with this config's sizes.
+    pub fn net(&self) -> QNetConfig {
+        self.network.build()
+    }
+
+    /// The environment the network needs: its BEV and graph, this config's reward.
+    pub fn env(&self) -> Result<EnvConfig, ConfigError> {
+        let net = self.net();
+        let bad = |e: crate::agent::AgentError| ConfigError(format!("network: {e}"));
+        Ok(EnvConfig {
+            bev: crate::agent::nets::bev_config_for(&net).map_err(bad)?,
+            graph: crate::agent::nets::graph_config_for(&net),
+            reward: self.reward.clone(),
+            ..EnvConfig::default()
+        })
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let fail = |key: &str, why: &str| Err(ConfigError(format!("key `{key}`: {why}")));
+        let r = &self.run;
+        if r.actors == 0 || r.actors > 64 {
+            return fail("run.actors", "must be 1 to 64");
+        }
+        if let Err(e) = crate::env::seeds::check_training(r.base_seed, r.actors as u64 * SEED_STRIDE) {
+            return Err(ConfigError(format!("key `run.base_seed`: {e}")));
+        }
+        if r.densities.is_empty() {
+            return fail("run.densities", "needs at least one of \"regular\", \"dense\"");
+        }
+        if !(r.episode_time_limit_s >= 0.0) || !(r.wall_s >= 0.0) {
+            return fail("run.episode_time_limit_s / run.wall_s", "must be ≥ 0");
+        }
+        if r.inference_threads == 0 {
+            return fail("run.inference_threads", "must be ≥ 1");
+        }
+        if r.checkpoint_every == 0 || r.log_every == 0 || r.keep_checkpoints == 0 {
+            return fail("run.checkpoint_every / log_every / keep_checkpoints", "must be ≥ 1");
+        }
+        let s = &self.schedule;
+        if s.per_env_steps == 0 || s.publish_every == 0 {
+            return fail("schedule.per_env_steps / publish_every", "must be ≥ 1");
+        }
+        if s.warmup < self.learner.batch_size {
+            return fail("schedule.warmup", "must be at least learner.batch_size");
+        }
+        if s.warmup > self.replay.capacity {
+            return fail("schedule.warmup", "must not exceed replay.capacity");
+        }
+        let e = &self.explore;
+        if !(0.0..=1.0).contains(&e.epsilon_start) || !(0.0..=1.0).contains(&e.epsilon_end) {
+            return fail("explore.epsilon_start / epsilon_end", "must be in [0, 1]");
+        }
+        if !self.net().bev_spec.is_binary() {
+            return fail(
+                "network.variant",
+                "dense-bev trains with a non-binary BEV the bit-plane replay cannot store yet",
+            );
+        }
+        self.net().validate().map_err(|e| ConfigError(format!("network: {e}")))?;
+        Ok(())
+    }
+}
+
+/// toml's messages span several lines (a snippet of the file); keep them on one.
+fn one_line(message: &str) -> String {
+    let parts: Vec<&str> = message.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('|')).collect();
+    parts.join(" ").replace("  ", " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_settings() {
+        let c = TrainConfig::default();
+        assert_eq!(c.run.actors, 6);
+        assert_eq!(c.replay.capacity, 500_000);
+        assert_eq!((c.learner.learning_rate, c.learner.gamma, c.learner.batch_size), (1e-4, 0.99, 128));
+        assert_eq!(c.schedule.ratio(), 300.0 / 4000.0);
+        assert_eq!(c.learner.target_sync_every, 1500);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_config_key_is_an_error_naming_it() {
+        let err = TrainConfig::parse("[run]\nactorz = 3\n").unwrap_err().0;
+        assert!(err.contains("actorz") && !err.contains('\n'), "{err}");
+        let err = TrainConfig::parse("[learner]\nbatch_size = \"big\"\n").unwrap_err().0;
+        assert!(err.contains("batch_size"), "{err}");
+        let err = TrainConfig::parse("[run]\nactors = 0\n").unwrap_err().0;
+        assert!(err.contains("run.actors"), "{err}");
+    }
+
+    #[test]
+    fn training_refuses_evaluation_seeds() {
+        let err = TrainConfig::parse("[run]\nbase_seed = 1000000000\n").unwrap_err().0;
+        assert!(err.contains("run.base_seed") && err.contains("evaluation"), "{err}");
+        // Actor 5's traffic seeds would reach into the evaluation range.
+        let err = TrainConfig::parse("[run]\nbase_seed = 960000000\n").unwrap_err().0;
+        assert!(err.contains("overlap"), "{err}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let mut c = TrainConfig::default();
+        c.network.size = NetSize::Cpu;
+        c.run.scenarios = vec!["int-cross".into()];
+        assert_eq!(TrainConfig::parse(&c.to_toml()).unwrap(), c);
+    }
+}

@@ -1,0 +1,264 @@
+//! `curves.svg` / `curves.png`: a training run's learning curves, as the paper's Fig. 4/5 — (left)
+//! mean episode reward of the last 100 episodes, (right) success rate of the last 100 episodes,
+//! overall in black and one line per scenario, all against env steps. Read from `scalars.csv`, so
+//! it can be drawn at any time during or after a run.
+
+use super::scalars::{read_csv, ScalarRow, CSV_NAME, REWARD_MEAN100, SCENARIO_SUCCESS_PREFIX, SUCCESS_RATE100};
+use crate::plot::{ensure_font, PALETTE};
+use image::ImageEncoder;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+const SIZE: (u32, u32) = (1200, 480);
+
+/// The series of one plot, in (env steps, value) points; success rates in percent.
+#[derive(Debug, Default, PartialEq)]
+struct Curves {
+    reward: Vec<(f64, f64)>,
+    success: Vec<(f64, f64)>,
+    scenarios: BTreeMap<String, Vec<(f64, f64)>>,
+}
+
+/// Appends a point, replacing any at the same step; a step before the last one means the run was resumed from an earlier
+/// checkpoint, so the points the crashed run logged from that step on are dropped (as TensorBoard
+/// purges orphaned data) instead of drawn as a zigzag.
+fn push(series: &mut Vec<(f64, f64)>, x: f64, y: f64) {
+    while series.last().is_some_and(|&(last, _)| last >= x) {
+        series.pop();
+    }
+    series.push((x, y));
+}
+
+impl Curves {
+    fn from_rows(rows: &[ScalarRow]) -> Curves {
+        let mut c = Curves::default();
+        for r in rows {
+            let x = r.env_steps as f64;
+            if r.tag == REWARD_MEAN100 {
+                push(&mut c.reward, x, r.value);
+            } else if r.tag == SUCCESS_RATE100 {
+                push(&mut c.success, x, 100.0 * r.value);
+            } else if let Some(name) = r.tag.strip_prefix(SCENARIO_SUCCESS_PREFIX) {
+                push(c.scenarios.entry(name.to_string()).or_default(), x, 100.0 * r.value);
+            }
+        }
+        c
+    }
+
+    fn max_steps(&self) -> f64 {
+        let all = self.reward.iter().chain(&self.success).chain(self.scenarios.values().flatten());
+        all.map(|p| p.0).fold(1.0, f64::max)
+    }
+}
+
+/// Reads `dir/scalars.csv` and writes `dir/curves.svg` and `dir/curves.png` (each whole or not at
+/// all, so a viewer never sees half a picture); returns their paths.
+pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    if !dir.is_dir() {
+        return Err(format!(
+            "no folder {}: point `dqgat plot` at a training output folder (the one holding scalars.csv)",
+            dir.display()
+        ));
+    }
+    let csv = dir.join(CSV_NAME);
+    if !csv.is_file() {
+        return Err(format!("no {CSV_NAME} in {}: point `dqgat plot` at a training output folder", dir.display()));
+    }
+    let rows = read_csv(&csv)?;
+    if rows.is_empty() {
+        return Err(format!("{} holds no scalars yet: plot again once training has logged some", csv.display()));
+    }
+    let curves = Curves::from_rows(&rows);
+    if curves.reward.is_empty() && curves.success.is_empty() && curves.scenarios.is_empty() {
+        return Err(format!(
+            "{} has no {REWARD_MEAN100} or {SUCCESS_RATE100} rows yet: plot again once the first episodes have ended",
+            csv.display()
+        ));
+    }
+    ensure_font()?;
+    let svg_path = dir.join("curves.svg");
+    let png_path = dir.join("curves.png");
+    let fail = |path: &Path, e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        panels(&root, &curves).map_err(|e| fail(&svg_path, &e))?;
+        root.present().map_err(|e| fail(&svg_path, &e))?;
+    }
+    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        panels(&root, &curves).map_err(|e| fail(&png_path, &e))?;
+        root.present().map_err(|e| fail(&png_path, &e))?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&rgb, SIZE.0, SIZE.1, image::ExtendedColorType::Rgb8)
+        .map_err(|e| fail(&png_path, &e))?;
+
+    for (path, bytes) in [(&svg_path, svg.as_bytes()), (&png_path, png.as_slice())] {
+        crate::atomic::write(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(vec![svg_path, png_path])
+}
+
+/// Env steps as axis labels: 250k, 1.5M.
+fn steps_label(x: &f64) -> String {
+    let trim = |s: String| s.trim_end_matches('0').trim_end_matches('.').to_string();
+    if x.abs() >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", x / 1e6)))
+    } else if x.abs() >= 1e3 {
+        format!("{}k", trim(format!("{:.1}", x / 1e3)))
+    } else {
+        format!("{x:.0}")
+    }
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Curves) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let halves = root.split_evenly((1, 2));
+    let x_max = c.max_steps() * 1.02;
+    reward_panel(&halves[0], c, x_max)?;
+    success_panel(&halves[1], c, x_max)
+}
+
+/// One line, with a marker where it has a single point (a line needs two).
+fn line<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    points: &[(f64, f64)],
+    color: RGBColor,
+    label: Option<&str>,
+) -> DrawResult<DB> {
+    let series = chart.draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?;
+    if let Some(label) = label {
+        series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    if let [p] = points {
+        chart.draw_series(std::iter::once(Circle::new(*p, 3, color.filled())))?;
+    }
+    Ok(())
+}
+
+fn reward_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Curves, x_max: f64) -> DrawResult<DB> {
+    let lo = c.reward.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let hi = c.reward.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if !lo.is_finite() || !hi.is_finite() {
+        (0.0, 1.0)
+    } else if hi - lo < 1e-9 {
+        (lo - 1.0, hi + 1.0)
+    } else {
+        let pad = 0.05 * (hi - lo);
+        (lo - pad, hi + pad)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption("mean episode reward (last 100)", ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("reward")
+        .x_label_formatter(&steps_label)
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    line(&mut chart, &c.reward, BLACK, None)
+}
+
+fn success_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Curves, x_max: f64) -> DrawResult<DB> {
+    let mut chart = ChartBuilder::on(area)
+        .caption("success rate (last 100), %", ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..x_max, 0.0..102.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("success rate (%)")
+        .x_label_formatter(&steps_label)
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (i, (name, points)) in c.scenarios.iter().enumerate() {
+        let (r, g, b) = PALETTE[i % PALETTE.len()];
+        line(&mut chart, points, RGBColor(r, g, b), Some(name))?;
+    }
+    // Drawn last, so the overall line lies on top of the scenarios'.
+    line(&mut chart, &c.success, BLACK, Some("all scenarios"))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::scalars::{scenario_success_tag, ScalarLog, EPISODE_REWARD, TRAIN_LOSS};
+
+    #[test]
+    fn plots_a_synthetic_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        for k in 1..=50u64 {
+            let steps = k * 2_000;
+            let t = k as f64 / 50.0;
+            log.log(steps, EPISODE_REWARD, t).unwrap();
+            log.log(steps, REWARD_MEAN100, -2.0 + 3.0 * t).unwrap();
+            log.log(steps, SUCCESS_RATE100, 0.9 * t).unwrap();
+            log.log(steps, &scenario_success_tag("int-cross"), 0.8 * t).unwrap();
+            log.log(steps, &scenario_success_tag("t-merge"), t).unwrap();
+            log.log(steps, TRAIN_LOSS, 1.0 - t).unwrap();
+        }
+        log.flush().unwrap();
+        let written = plot_dir(dir.path()).unwrap();
+        assert_eq!(written, [dir.path().join("curves.svg"), dir.path().join("curves.png")]);
+        let svg = std::fs::read_to_string(&written[0]).unwrap();
+        for label in ["int-cross", "t-merge", "all scenarios", "mean episode reward (last 100)", "100k"] {
+            assert!(svg.contains(label), "the SVG lacks {label:?}");
+        }
+        let png = image::load_from_memory(&std::fs::read(&written[1]).unwrap()).unwrap();
+        assert_eq!((png.width(), png.height()), SIZE);
+        assert!(!dir.path().join("curves.tmp").exists());
+    }
+
+    #[test]
+    fn errors_name_the_path_and_the_fix() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("nope");
+        assert!(plot_dir(&missing).unwrap_err().starts_with(&format!("no folder {}", missing.display())));
+        assert!(plot_dir(dir.path()).unwrap_err().contains("no scalars.csv in"));
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        log.flush().unwrap();
+        assert!(plot_dir(dir.path()).unwrap_err().contains("holds no scalars yet"));
+        log.log(10, TRAIN_LOSS, 0.5).unwrap();
+        log.flush().unwrap();
+        let err = plot_dir(dir.path()).unwrap_err();
+        assert!(err.contains("no episode/reward_mean100 or episode/success_rate100 rows yet"), "{err}");
+        assert!(!err.contains('\n'));
+    }
+
+    #[test]
+    fn a_resumed_run_replaces_the_orphaned_points() {
+        let row = |env_steps, value| ScalarRow { env_steps, wall_s: 0.0, tag: REWARD_MEAN100.into(), value };
+        let c = Curves::from_rows(&[row(10, 1.0), row(20, 2.0), row(30, 3.0), row(20, 5.0), row(40, 6.0)]);
+        assert_eq!(c.reward, [(10.0, 1.0), (20.0, 5.0), (40.0, 6.0)]);
+        assert_eq!(steps_label(&1_500_000.0), "1.5M");
+        assert_eq!(steps_label(&250_000.0), "250k");
+        assert_eq!(steps_label(&0.0), "0");
+    }
+}

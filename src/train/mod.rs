@@ -1,0 +1,127 @@
+//! Asynchronous parallel training (paper Sec. IV-D, Fig. 3): actors ([`actor`]), each with its own
+//! SUMO, ask one batching [`inference`] service for actions and send transitions to the
+//! [`learner`] thread, which owns the prioritized replay and the D3QN learner, keeps the update
+//! ratio, publishes weights and writes [`checkpoint`]s. Scalars go to CSV and TensorBoard event
+//! files ([`scalars`], [`events`]); [`curves`] draws them. [`run`] wires it together.
+
+pub mod actor;
+pub mod checkpoint;
+pub mod config;
+pub mod curves;
+pub mod events;
+pub mod inference;
+pub mod learner;
+pub mod run;
+pub mod scalars;
+
+pub use config::TrainConfig;
+pub use run::{train, TrainPlan, TrainSummary};
+
+use crate::agent::replay::CompressedObservation;
+use actor::{ActorState, EpisodeRecord};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Why training stopped early. Every message is one line naming the problem and the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+    #[error(transparent)]
+    Agent(#[from] crate::agent::AgentError),
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// An actor gave up (SUMO failing repeatedly) or the inference service failed.
+    #[error("{0}")]
+    Actor(String),
+    #[error("{context}: {source}")]
+    Io { context: String, source: std::io::Error },
+    #[error("cannot resume from {path}: {reason}")]
+    Resume { path: String, reason: String },
+}
+
+impl TrainError {
+    pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
+        TrainError::Io { context: context.into(), source }
+    }
+
+    /// Bad arguments, config or files given by the user (exit status 2).
+    pub fn is_input_error(&self) -> bool {
+        matches!(self, TrainError::Config(_) | TrainError::Resume { .. })
+            || matches!(self, TrainError::Agent(e) if matches!(e,
+                crate::agent::AgentError::MissingCheckpoint { .. }
+                | crate::agent::AgentError::CorruptCheckpoint { .. }
+                | crate::agent::AgentError::ArchitectureMismatch { .. }
+                | crate::agent::AgentError::CorruptReplay { .. }))
+    }
+}
+
+/// What actors send the learner.
+pub enum ToLearner {
+    Step {
+        actor: u32,
+        obs: Arc<CompressedObservation>,
+        action: i64,
+        reward: f32,
+        next: Arc<CompressedObservation>,
+        done: bool,
+    },
+    Episode(EpisodeRecord),
+    /// An actor gave up; training stops with this message.
+    Failed(String),
+}
+
+/// State the threads share: counters, the stop flag, the update-ratio gate, actor states.
+pub struct Shared {
+    pub stop: AtomicBool,
+    /// Env steps taken (transitions sent), this run and the runs it resumes.
+    pub env_steps: AtomicU64,
+    pub grad_steps: AtomicU64,
+    pub sumo_restarts: AtomicU64,
+    pub dropped_episodes: AtomicU64,
+    actor_states: Mutex<Vec<ActorState>>,
+    schedule: config::ScheduleConfig,
+    explore: config::ExploreConfig,
+}
+
+impl Shared {
+    pub fn new(cfg: &TrainConfig, actor_states: Vec<ActorState>, env_steps: u64, grad_steps: u64) -> Shared {
+        Shared {
+            stop: AtomicBool::new(false),
+            env_steps: AtomicU64::new(env_steps),
+            grad_steps: AtomicU64::new(grad_steps),
+            sumo_restarts: AtomicU64::new(0),
+            dropped_episodes: AtomicU64::new(0),
+            actor_states: Mutex::new(actor_states),
+            schedule: cfg.schedule.clone(),
+            explore: cfg.explore.clone(),
+        }
+    }
+
+    /// Whether actors may take another step: they keep at most `max_lead` env steps ahead of
+    /// what the learner's gradient steps allow at the update ratio (warm-up excluded).
+    pub fn gate_open(&self) -> bool {
+        let s = &self.schedule;
+        if s.max_lead == 0 || s.updates == 0 {
+            return true;
+        }
+        let env = self.env_steps.load(Ordering::Relaxed) as f64;
+        let grad = self.grad_steps.load(Ordering::Relaxed) as f64;
+        env < s.warmup as f64 + grad / s.ratio() + s.max_lead as f64
+    }
+
+    pub fn epsilon(&self, env_steps: u64) -> f64 {
+        self.explore.epsilon(env_steps)
+    }
+
+    pub fn set_actor_state(&self, id: usize, state: ActorState) {
+        let mut states = self.actor_states.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(s) = states.get_mut(id) {
+            *s = state;
+        }
+    }
+
+    pub fn actor_states(&self) -> Vec<ActorState> {
+        self.actor_states.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}

@@ -1,0 +1,265 @@
+//! `dqgat train`: a validated [`TrainPlan`] (config, scenarios, output folder, resume point, all
+//! checked before any SUMO or tensor work), then [`train`]: the learner (new or resumed), the
+//! inference service, N actor threads, and the learner loop on the calling thread.
+
+use super::actor::{self, ActorPlan, ActorTimes};
+use super::checkpoint::{self, TrainState};
+use super::inference::{snapshot, InferenceService, InferenceStats};
+use super::learner::{Learner, LearnerTimes, StopReason};
+use super::{Shared, TrainConfig, TrainError};
+use crate::agent::d3qn::D3qn;
+use crate::agent::replay::{BitplaneCodec, ObservationShape, PrioritizedReplay};
+use crate::scenario::{Catalog, Scenario, ScenarioSet};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{mpsc, Arc};
+use std::time::Instant;
+
+pub struct TrainPlan {
+    pub cfg: TrainConfig,
+    pub out: PathBuf,
+    /// The checkpoint folder to continue from.
+    pub resume: Option<PathBuf>,
+    pub scenarios: Vec<Scenario>,
+    /// A live progress bar on stderr.
+    pub progress: bool,
+    /// Set by Ctrl-C / SIGTERM: checkpoint and stop.
+    pub signal: Arc<AtomicBool>,
+    /// Write a checkpoint when training stops (benchmarks do not).
+    pub final_checkpoint: bool,
+}
+
+impl TrainPlan {
+    /// Checks everything a run needs up front: the scenarios exist, the output folder is new (or
+    /// the one being resumed), the resume point is a complete checkpoint of the same network.
+    pub fn new(
+        cfg: TrainConfig,
+        out: PathBuf,
+        resume: Option<&Path>,
+        catalog_dir: &Path,
+    ) -> Result<TrainPlan, TrainError> {
+        cfg.validate()?;
+        let catalog = Catalog::load(catalog_dir)?;
+        let names: Vec<String> = if cfg.run.scenarios.is_empty() {
+            catalog.scenarios.iter().filter(|s| s.set == ScenarioSet::Train).map(|s| s.name.clone()).collect()
+        } else {
+            cfg.run.scenarios.clone()
+        };
+        let mut scenarios = Vec::new();
+        for name in &names {
+            let mut s = catalog.get(name).map_err(|e| config_error(format!("key `run.scenarios`: {e}")))?.clone();
+            if cfg.run.episode_time_limit_s > 0.0 {
+                s.time_limit_s = cfg.run.episode_time_limit_s;
+            }
+            scenarios.push(s);
+        }
+        if scenarios.is_empty() {
+            return Err(config_error("key `run.scenarios`: no scenario to train on".into()));
+        }
+        let resume = match resume {
+            Some(path) => {
+                let dir = checkpoint::resolve(path)?;
+                let state = checkpoint::read_state(&dir)?;
+                let manifest = crate::agent::checkpoint::read_manifest(&dir)?;
+                if manifest.network != cfg.net() {
+                    return Err(TrainError::Resume {
+                        path: dir.display().to_string(),
+                        reason: format!("it trained a {} network of another size or kind than this config's; resume with the config in {}", manifest.network.variant.name(), dir.join(checkpoint::CONFIG).display()),
+                    });
+                }
+                if state.actors.len() != cfg.run.actors {
+                    return Err(config_error(format!(
+                        "key `run.actors`: the checkpoint has {} actors, the config {}",
+                        state.actors.len(),
+                        cfg.run.actors
+                    )));
+                }
+                Some(dir)
+            }
+            None => {
+                if out.join(checkpoint::FOLDER).exists() {
+                    return Err(config_error(format!(
+                        "{} already holds a training run: pass --resume {} to continue it, or another --out",
+                        out.display(),
+                        out.display()
+                    )));
+                }
+                None
+            }
+        };
+        Ok(TrainPlan {
+            cfg,
+            out,
+            resume,
+            scenarios,
+            progress: true,
+            signal: Arc::new(AtomicBool::new(false)),
+            final_checkpoint: true,
+        })
+    }
+}
+
+fn config_error(message: String) -> TrainError {
+    TrainError::Config(super::config::ConfigError(message))
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct TrainSummary {
+    pub stop: StopReason,
+    pub env_steps: u64,
+    pub grad_steps: u64,
+    pub episodes: u64,
+    /// Of this run (not the ones it resumed), s.
+    pub wall_s: f64,
+    pub env_steps_this_run: u64,
+    pub grad_steps_this_run: u64,
+    pub success_rate100: f64,
+    pub reward_mean100: f64,
+    pub per_scenario: Vec<(String, f64, usize)>,
+    pub sumo_restarts: u64,
+    pub checkpoint: Option<PathBuf>,
+    pub actors: Vec<ActorTimes>,
+    pub learner: LearnerTimes,
+    pub inference: InferenceStats,
+}
+
+fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
+    let net = cfg.net();
+    let (planes, [nodes, features]) = net.input_shapes();
+    let shape = ObservationShape {
+        channels: planes[0] as usize,
+        height: planes[1] as usize,
+        width: planes[2] as usize,
+        nodes: nodes as usize,
+        features: features as usize,
+    };
+    Ok(BitplaneCodec::new(shape)?)
+}
+
+/// The learner, the replay and the counters: fresh, or from the resume checkpoint.
+fn start_state(
+    plan: &TrainPlan,
+    codec: &BitplaneCodec,
+) -> Result<(D3qn, PrioritizedReplay<BitplaneCodec>, TrainState), TrainError> {
+    let cfg = &plan.cfg;
+    let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
+    match &plan.resume {
+        None => Ok((d3qn, PrioritizedReplay::new(cfg.replay.clone(), codec.clone())?, TrainState::new(cfg.run.actors))),
+        Some(dir) => {
+            crate::agent::checkpoint::load_into(dir, &mut d3qn)?;
+            let replay = PrioritizedReplay::load(&dir.join(checkpoint::REPLAY), codec.clone())?;
+            let state = checkpoint::read_state(dir)?;
+            Ok((d3qn, replay, state))
+        }
+    }
+}
+
+fn progress_bar(plan: &TrainPlan, position: u64) -> indicatif::ProgressBar {
+    if !plan.progress {
+        return indicatif::ProgressBar::hidden();
+    }
+    let total = plan.cfg.run.env_steps;
+    let bar = if total > 0 { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::no_length() };
+    let template = if total > 0 {
+        "train [{elapsed_precise}] {bar:24} {pos}/{len} env steps {msg}"
+    } else {
+        "train [{elapsed_precise}] {pos} env steps {msg}"
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_position(position);
+    bar
+}
+
+/// Runs training to its stop condition (env steps, wall time, or the signal flag).
+pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
+    let cfg = &plan.cfg;
+    std::fs::create_dir_all(&plan.out)
+        .map_err(|e| TrainError::io(format!("cannot create {}", plan.out.display()), e))?;
+    crate::atomic::write(&plan.out.join(checkpoint::CONFIG), cfg.to_toml().as_bytes())
+        .map_err(|e| TrainError::io(format!("cannot write {}", plan.out.join(checkpoint::CONFIG).display()), e))?;
+    let codec = codec_for(cfg)?;
+    let (d3qn, replay, state) = start_state(plan, &codec)?;
+    let env = cfg.env()?;
+    let run = &cfg.run;
+    let service = InferenceService::start(
+        &cfg.net(),
+        codec.clone(),
+        snapshot(d3qn.online_vars()),
+        cfg.learner.seed ^ 0x5eed,
+        run.actors,
+        run.inference_threads,
+    )?;
+    // After the service set its own: this thread (the learner's) takes `torch_threads`.
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    tch::set_num_threads(if run.torch_threads > 0 { run.torch_threads } else { cores } as i32);
+    let shared = Arc::new(Shared::new(cfg, state.actors.clone(), state.env_steps, state.grad_steps));
+    let (env0, grad0) = (state.env_steps, state.grad_steps);
+    let scenarios = Arc::new(plan.scenarios.clone());
+    let (tx, rx) = mpsc::channel();
+    let started = Instant::now();
+    let mut handles = Vec::new();
+    for id in 0..cfg.run.actors {
+        let actor_plan = ActorPlan {
+            id,
+            base_seed: cfg.run.base_seed,
+            scenarios: scenarios.clone(),
+            densities: cfg.run.densities.clone(),
+            env: env.clone(),
+            net: cfg.net(),
+            codec: codec.clone(),
+            start: state.actors[id].clone(),
+        };
+        let (shared, infer, tx) = (shared.clone(), service.client(), tx.clone());
+        let handle = std::thread::Builder::new()
+            .name(format!("actor-{id}"))
+            .spawn(move || actor::run(actor_plan, shared, infer, tx))
+            .map_err(|e| TrainError::io("cannot start an actor thread", e))?;
+        handles.push(handle);
+    }
+    drop(tx);
+    let bar = progress_bar(plan, state.env_steps);
+    let mut learner = Learner::new(
+        cfg.clone(),
+        &plan.out,
+        d3qn,
+        replay,
+        shared.clone(),
+        service.client(),
+        state,
+        plan.signal.clone(),
+        bar,
+    )?;
+    learner.final_checkpoint = plan.final_checkpoint;
+    let result = learner.run(&rx);
+    shared.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    drop(rx);
+    let actors: Vec<ActorTimes> = handles.into_iter().map(|h| h.join().unwrap_or_default()).collect();
+    let learner_times = learner.times;
+    let (rate, mean) = learner.recent_rates();
+    let per_scenario = learner.per_scenario_rates();
+    let st = learner.state.clone();
+    drop(learner);
+    let inference = service.stop();
+    let stop = result?;
+    let checkpoint = plan.final_checkpoint.then(|| checkpoint::resolve(&plan.out).ok()).flatten();
+    Ok(TrainSummary {
+        stop,
+        env_steps: st.env_steps,
+        grad_steps: st.grad_steps,
+        episodes: st.episodes,
+        wall_s: started.elapsed().as_secs_f64(),
+        env_steps_this_run: st.env_steps - env0,
+        grad_steps_this_run: st.grad_steps - grad0,
+        success_rate100: rate,
+        reward_mean100: mean,
+        per_scenario,
+        sumo_restarts: shared.sumo_restarts.load(std::sync::atomic::Ordering::Relaxed),
+        checkpoint,
+        actors,
+        learner: learner_times,
+        inference,
+    })
+}

@@ -1,0 +1,235 @@
+//! Training scalars, each written twice: to `scalars.csv` (read back by `dqgat plot` and by any
+//! script) and to a TensorBoard event file in the same folder (for `tensorboard --logdir`).
+//!
+//! The CSV is opened for appending, so a resumed run continues its own file. Each row reaches the
+//! file whole (see [`ScalarLog::log`]), so it can be read while training runs.
+//!
+//! Tags, and what the plot reads: rates are fractions in [0, 1] (the plot shows them as percent).
+
+use super::events::EventWriter;
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// The CSV's file name inside a training output folder.
+pub const CSV_NAME: &str = "scalars.csv";
+const HEADER: &str = "env_steps,wall_s,tag,value";
+
+/// Return of one episode, one row per episode.
+pub const EPISODE_REWARD: &str = "episode/reward";
+/// 1 for a reached goal, 0 otherwise, one row per episode.
+pub const EPISODE_SUCCESS: &str = "episode/success";
+/// Mean return of the last 100 episodes (the plot's left panel).
+pub const REWARD_MEAN100: &str = "episode/reward_mean100";
+/// Success fraction of the last 100 episodes, all scenarios (the plot's black line).
+pub const SUCCESS_RATE100: &str = "episode/success_rate100";
+/// Prefix of the per-scenario success fraction of its last 100 episodes: `success_rate100/int-cross`.
+pub const SCENARIO_SUCCESS_PREFIX: &str = "success_rate100/";
+pub const TRAIN_LOSS: &str = "train/loss";
+pub const TRAIN_MEAN_Q: &str = "train/mean_q";
+pub const TRAIN_GRAD_NORM: &str = "train/grad_norm";
+pub const ENV_STEPS_PER_S: &str = "perf/env_steps_per_s";
+pub const GRAD_STEPS_PER_S: &str = "perf/grad_steps_per_s";
+
+/// `success_rate100/<scenario>`.
+pub fn scenario_success_tag(scenario: &str) -> String {
+    format!("{SCENARIO_SUCCESS_PREFIX}{scenario}")
+}
+
+/// One row of `scalars.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarRow {
+    pub env_steps: u64,
+    /// Seconds since the UNIX epoch when the value was logged.
+    pub wall_s: f64,
+    pub tag: String,
+    pub value: f64,
+}
+
+/// Writes scalars to `scalars.csv` and a TensorBoard event file in one folder.
+pub struct ScalarLog {
+    csv: BufWriter<File>,
+    csv_path: PathBuf,
+    events: EventWriter,
+}
+
+impl ScalarLog {
+    /// Opens `dir/scalars.csv` for appending (header only if it is new or empty) and starts a new
+    /// event file in `dir`. A last row cut short by a crash is cut off, so the resumed rows start
+    /// on a line of their own and the file stays readable.
+    pub fn open(dir: &Path) -> io::Result<ScalarLog> {
+        let csv_path = dir.join(CSV_NAME);
+        let named = |e: io::Error| io::Error::new(e.kind(), format!("cannot open {}: {e}", csv_path.display()));
+        let mut file = OpenOptions::new().read(true).append(true).create(true).open(&csv_path).map_err(named)?;
+        let len = file.metadata().map_err(named)?.len();
+        let whole = end_of_last_line(&mut file, len).map_err(named)?;
+        if whole < len {
+            file.set_len(whole).map_err(named)?;
+        }
+        let mut csv = BufWriter::new(file);
+        if whole == 0 {
+            csv.write_all(format!("{HEADER}\n").as_bytes()).map_err(named)?;
+            csv.flush().map_err(named)?;
+        }
+        let events = EventWriter::create(dir)?;
+        Ok(ScalarLog { csv, csv_path, events })
+    }
+
+    /// The CSV being written.
+    pub fn csv_path(&self) -> &Path {
+        &self.csv_path
+    }
+
+    /// The TensorBoard event file being written.
+    pub fn events_path(&self) -> &Path {
+        self.events.path()
+    }
+
+    /// Buffers one value at `env_steps`, stamped with the current time; it reaches the files at
+    /// the next [`ScalarLog::flush`] (or when the buffer fills). Tags with a comma or a line break
+    /// are refused: they would break the CSV.
+    pub fn log(&mut self, env_steps: u64, tag: &str, value: f64) -> io::Result<()> {
+        if tag.is_empty() || tag.contains([',', '\n', '\r']) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("scalar tag {tag:?} is empty or has a comma or line break"),
+            ));
+        }
+        let wall_s =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
+        // Formatted first and written with one write_all, so BufWriter only hands whole rows to the
+        // file and a reader never sees half a row.
+        let row = format!("{env_steps},{wall_s:.3},{tag},{value}\n");
+        self.csv.write_all(row.as_bytes())?;
+        self.events.scalar(tag, env_steps as i64, value as f32, wall_s)
+    }
+
+    /// Hands everything buffered to the OS, so `dqgat plot` and TensorBoard see it while training
+    /// runs.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.csv.flush()?;
+        self.events.flush()
+    }
+}
+
+/// The length of `file` up to and including its last newline (0 if it has none).
+fn end_of_last_line(file: &mut File, len: u64) -> io::Result<u64> {
+    let mut end = len;
+    let mut chunk = [0u8; 4096];
+    while end > 0 {
+        let start = end.saturating_sub(chunk.len() as u64);
+        let buf = &mut chunk[..(end - start) as usize];
+        file.seek(SeekFrom::Start(start))?;
+        file.read_exact(buf)?;
+        if let Some(i) = buf.iter().rposition(|&b| b == b'\n') {
+            return Ok(start + i as u64 + 1);
+        }
+        end = start;
+    }
+    Ok(0)
+}
+
+/// Reads a `scalars.csv`. A last line without a newline is a row cut short by a crash; if it does
+/// not parse it is skipped, any other bad line is an error naming the file and line.
+pub fn read_csv(path: &Path) -> Result<Vec<ScalarRow>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let complete = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut rows = Vec::with_capacity(lines.len().saturating_sub(1));
+    for (i, line) in lines.iter().enumerate() {
+        let at = |what: String| format!("{}:{}: {what}", path.display(), i + 1);
+        if i == 0 {
+            if line.trim_end() != HEADER {
+                return Err(at(format!("expected the header `{HEADER}`, found `{line}`")));
+            }
+            continue;
+        }
+        if line.trim().is_empty() {
+            continue;
+        }
+        match parse_row(line) {
+            Ok(row) => rows.push(row),
+            Err(_) if i + 1 == lines.len() && !complete => {}
+            Err(what) => return Err(at(what)),
+        }
+    }
+    Ok(rows)
+}
+
+fn parse_row(line: &str) -> Result<ScalarRow, String> {
+    let fields: Vec<&str> = line.trim_end_matches('\r').split(',').collect();
+    let [steps, wall, tag, value] = fields[..] else {
+        return Err(format!("expected 4 comma-separated fields (env_steps,wall_s,tag,value), found {}", fields.len()));
+    };
+    let env_steps = steps.parse().map_err(|_| format!("env_steps `{steps}` is not a whole number"))?;
+    let wall_s = wall.parse().map_err(|_| format!("wall_s `{wall}` is not a number"))?;
+    let value = value.parse().map_err(|_| format!("value `{value}` is not a number"))?;
+    if tag.is_empty() {
+        return Err("empty tag".into());
+    }
+    Ok(ScalarRow { env_steps, wall_s, tag: tag.to_string(), value })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_reopen_append_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        log.log(100, REWARD_MEAN100, -1.25).unwrap();
+        log.log(100, &scenario_success_tag("int-cross"), 0.5).unwrap();
+        log.flush().unwrap();
+        // Readable while the log is still open.
+        assert_eq!(read_csv(log.csv_path()).unwrap().len(), 2);
+        drop(log);
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        log.log(200, TRAIN_LOSS, 0.125).unwrap();
+        log.flush().unwrap();
+        let text = std::fs::read_to_string(dir.path().join(CSV_NAME)).unwrap();
+        assert_eq!(text.matches(HEADER).count(), 1, "{text}");
+        let rows = read_csv(&dir.path().join(CSV_NAME)).unwrap();
+        let got: Vec<(u64, &str, f64)> = rows.iter().map(|r| (r.env_steps, r.tag.as_str(), r.value)).collect();
+        assert_eq!(
+            got,
+            [(100, REWARD_MEAN100, -1.25), (100, "success_rate100/int-cross", 0.5), (200, TRAIN_LOSS, 0.125)]
+        );
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
+        assert!(rows.iter().all(|r| (now - r.wall_s).abs() < 60.0));
+        let events = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e.as_ref().is_ok_and(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents.")));
+        assert_eq!(events.count(), 2, "one event file per open");
+    }
+
+    #[test]
+    fn torn_last_row_is_skipped_on_read_and_cut_on_reopen() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(CSV_NAME);
+        std::fs::write(&path, format!("{HEADER}\n5,1.000,a,1\n6,1.0")).unwrap();
+        assert_eq!(read_csv(&path).unwrap().len(), 1);
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        log.log(7, "b", 2.0).unwrap();
+        log.flush().unwrap();
+        let tags: Vec<String> = read_csv(&path).unwrap().into_iter().map(|r| r.tag).collect();
+        assert_eq!(tags, ["a", "b"]);
+        // A header cut short is cut away too, and written anew.
+        std::fs::write(&path, "env_st").unwrap();
+        drop(ScalarLog::open(dir.path()).unwrap());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{HEADER}\n"));
+    }
+
+    #[test]
+    fn bad_lines_name_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(CSV_NAME);
+        std::fs::write(&path, format!("{HEADER}\n5,1.000,a,1\nx,1.0,b,2\n")).unwrap();
+        let err = read_csv(&path).unwrap_err();
+        assert!(err.starts_with(&format!("{}:3: env_steps `x`", path.display())), "{err}");
+        std::fs::write(&path, "steps,value\n").unwrap();
+        assert!(read_csv(&path).unwrap_err().contains(":1: expected the header"));
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        assert!(log.log(1, "a,b", 1.0).is_err());
+    }
+}
