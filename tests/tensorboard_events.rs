@@ -71,11 +71,18 @@ fn tensorboard_reads_what_scalar_log_wrote() {
         }
     }
     drop(log);
-    // A resumed run: a second event file in the same folder, read after the first.
+    // A resumed run: a second event file in the same folder, read after the first. It resumes
+    // from a checkpoint at step 30,007, so what the first run logged from there on is replaced.
     let mut log = ScalarLog::open(dir.path()).expect("reopen");
+    let resume = 30_007;
+    log.resumed_at(resume).expect("session start");
+    for points in want.values_mut() {
+        points.retain(|&(step, _)| step < resume as i64);
+    }
+    log.log(resume, TRAIN_LOSS, 7.0).expect("log");
     log.log(1 << 40, TRAIN_LOSS, 42.0).expect("log");
     log.flush().expect("flush");
-    want.get_mut(TRAIN_LOSS).expect("loss").push((1 << 40, 42.0));
+    want.get_mut(TRAIN_LOSS).expect("loss").extend([(resume as i64, 7.0), (1 << 40, 42.0)]);
 
     let (version, got) = tensorboard_read(dir.path());
     assert_eq!(version, 2.0);

@@ -202,16 +202,10 @@ fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     let (learner, counters) = dqgat::agent::checkpoint::load(&dir, tch::Device::Cpu).unwrap();
     assert_eq!((counters.env_steps, learner.grad_steps()), (state.env_steps, state.grad_steps));
-    let codec = dqgat::agent::replay::BitplaneCodec::new(dqgat::agent::replay::ObservationShape {
-        channels: 3,
-        height: 100,
-        width: 140,
-        nodes: 32,
-        features: 10,
-    })
-    .unwrap();
+    let shape = dqgat::agent::replay::ObservationShape::of_net(learner.net_config());
+    let codec = dqgat::agent::replay::BitplaneCodec::new(shape).unwrap();
     let replay = dqgat::agent::replay::PrioritizedReplay::load(&dir.join("replay.bin"), codec).unwrap();
-    assert!(replay.len() > 0);
+    assert!(!replay.is_empty());
     // And the run resumes from there.
     let o = run(dqgat()
         .args(["train", "--quiet", "--env-steps"])
@@ -226,7 +220,8 @@ fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
 #[test]
 fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
     let tmp = tempfile::tempdir().unwrap();
-    let cases: [(&[(&str, &str, &str)], &str); 4] = [
+    type Edits<'a> = &'a [(&'a str, &'a str, &'a str)];
+    let cases: [(Edits, &str); 4] = [
         (&[("run", "actorz", "2")], "actorz"),
         (&[("learner", "batch_size", "\"big\"")], "batch_size"),
         (&[("run", "base_seed", "1000000000")], "run.base_seed"),

@@ -14,7 +14,7 @@ use std::path::Path;
 /// actor for up to 10 M episodes each, and checked against the evaluation range.
 pub const SEED_STRIDE: u64 = 10_000_000;
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
     pub run: RunConfig,
@@ -24,20 +24,6 @@ pub struct TrainConfig {
     pub schedule: ScheduleConfig,
     pub explore: ExploreConfig,
     pub reward: RewardConfig,
-}
-
-impl Default for TrainConfig {
-    fn default() -> Self {
-        TrainConfig {
-            run: RunConfig::default(),
-            network: NetworkConfig::default(),
-            learner: D3qnConfig::default(),
-            replay: ReplayConfig::default(),
-            schedule: ScheduleConfig::default(),
-            explore: ExploreConfig::default(),
-            reward: RewardConfig::default(),
-        }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,7 +210,8 @@ impl TrainConfig {
         if r.densities.is_empty() {
             return fail("run.densities", "needs at least one of \"regular\", \"dense\"");
         }
-        if !(r.episode_time_limit_s >= 0.0) || !(r.wall_s >= 0.0) {
+        // Written to also refuse NaN.
+        if !(r.episode_time_limit_s >= 0.0 && r.wall_s >= 0.0) {
             return fail("run.episode_time_limit_s / run.wall_s", "must be ≥ 0");
         }
         if r.inference_threads == 0 {

@@ -3,7 +3,9 @@
 //! hand, each inside TensorFlow's TFRecord framing.
 //!
 //! ```text
-//! Event   { double wall_time = 1; int64 step = 2; oneof { string file_version = 3; Summary summary = 5; } }
+//! Event   { double wall_time = 1; int64 step = 2;
+//!           oneof { string file_version = 3; Summary summary = 5; SessionLog session_log = 7; } }
+//! SessionLog { SessionStatus status = 1; }   (START = 1)
 //! Summary { repeated Value value = 1; }
 //! Value   { string tag = 1; float simple_value = 2; }
 //! record  = u64 LE length, u32 LE masked CRC32C(length bytes), data, u32 LE masked CRC32C(data)
@@ -40,7 +42,13 @@ fn put_bytes(out: &mut Vec<u8>, field: u64, bytes: &[u8]) {
 /// What an event carries besides its time and step.
 enum Payload<'a> {
     FileVersion(&'a str),
-    Scalar { tag: &'a str, value: f32 },
+    Scalar {
+        tag: &'a str,
+        value: f32,
+    },
+    /// A (re)started session: TensorBoard drops the points at or after its step that earlier
+    /// files hold (what a crashed run logged after its last checkpoint).
+    SessionStart,
 }
 
 /// One `Event` message. A zero step is left out, as proto3 leaves out default values.
@@ -63,6 +71,12 @@ fn encode_event(wall_time: f64, step: i64, payload: Payload) -> Vec<u8> {
             let mut summary = Vec::with_capacity(v.len() + 2);
             put_bytes(&mut summary, 1, &v);
             put_bytes(&mut out, 5, &summary);
+        }
+        Payload::SessionStart => {
+            let mut log = Vec::with_capacity(2);
+            put_key(&mut log, 1, VARINT);
+            put_varint(&mut log, 1);
+            put_bytes(&mut out, 7, &log);
         }
     }
     out
@@ -135,6 +149,12 @@ impl EventWriter {
     /// Buffers one scalar; it reaches the file at the next [`EventWriter::flush`].
     pub fn scalar(&mut self, tag: &str, step: i64, value: f32, wall_time: f64) -> io::Result<()> {
         self.write_event(&encode_event(wall_time, step, Payload::Scalar { tag, value }))
+    }
+
+    /// Marks a resumed run starting at `step`: TensorBoard then shows what this file logs from
+    /// `step` on instead of what earlier files logged there.
+    pub fn session_start(&mut self, step: i64, wall_time: f64) -> io::Result<()> {
+        self.write_event(&encode_event(wall_time, step, Payload::SessionStart))
     }
 
     /// Hands everything buffered to the OS, so TensorBoard sees it while training runs.

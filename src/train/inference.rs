@@ -247,15 +247,7 @@ mod tests {
     }
 
     fn codec(cfg: &QNetConfig) -> BitplaneCodec {
-        let (p, [n, f]) = cfg.input_shapes();
-        let shape = ObservationShape {
-            channels: p[0] as usize,
-            height: p[1] as usize,
-            width: p[2] as usize,
-            nodes: n as usize,
-            features: f as usize,
-        };
-        BitplaneCodec::new(shape).unwrap()
+        BitplaneCodec::new(ObservationShape::of_net(cfg)).unwrap()
     }
 
     fn random_obs(codec: &BitplaneCodec, rng: &mut impl Rng) -> CompressedObservation {

@@ -97,8 +97,11 @@ impl Learner {
         signal: Arc<AtomicBool>,
         progress: indicatif::ProgressBar,
     ) -> Result<Learner, TrainError> {
-        let log = ScalarLog::open(out)
+        let mut log = ScalarLog::open(out)
             .map_err(|e| TrainError::io(format!("cannot open the logs in {}", out.display()), e))?;
+        if state.env_steps > 0 {
+            log.resumed_at(state.env_steps).map_err(|e| TrainError::io("cannot write the event file", e))?;
+        }
         let path = out.join("episodes.csv");
         let fresh = !path.exists();
         let file = std::fs::OpenOptions::new()

@@ -125,16 +125,7 @@ pub struct TrainSummary {
 }
 
 fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
-    let net = cfg.net();
-    let (planes, [nodes, features]) = net.input_shapes();
-    let shape = ObservationShape {
-        channels: planes[0] as usize,
-        height: planes[1] as usize,
-        width: planes[2] as usize,
-        nodes: nodes as usize,
-        features: features as usize,
-    };
-    Ok(BitplaneCodec::new(shape)?)
+    Ok(BitplaneCodec::new(ObservationShape::of_net(&cfg.net()))?)
 }
 
 /// The learner, the replay and the counters: fresh, or from the resume checkpoint.

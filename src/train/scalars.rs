@@ -104,6 +104,14 @@ impl ScalarLog {
         self.events.scalar(tag, env_steps as i64, value as f32, wall_s)
     }
 
+    /// Marks the start of a resumed run at `env_steps` in the event file (see
+    /// [`EventWriter::session_start`]); the CSV's reader (`dqgat plot`) does the same by itself.
+    pub fn resumed_at(&mut self, env_steps: u64) -> io::Result<()> {
+        let wall_s =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
+        self.events.session_start(env_steps as i64, wall_s)
+    }
+
     /// Hands everything buffered to the OS, so `dqgat plot` and TensorBoard see it while training
     /// runs.
     pub fn flush(&mut self) -> io::Result<()> {

@@ -47,6 +47,18 @@ pub struct ObservationShape {
 }
 
 impl ObservationShape {
+    /// The input shape of a network: its BEV planes and node slots.
+    pub fn of_net(cfg: &crate::agent::nets::QNetConfig) -> ObservationShape {
+        let (planes, [nodes, features]) = cfg.input_shapes();
+        ObservationShape {
+            channels: planes[0] as usize,
+            height: planes[1] as usize,
+            width: planes[2] as usize,
+            nodes: nodes as usize,
+            features: features as usize,
+        }
+    }
+
     pub fn pixels(&self) -> usize {
         self.channels * self.height * self.width
     }
