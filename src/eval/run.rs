@@ -28,6 +28,11 @@ struct Done {
 
 pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     plan.validate()?;
+    // Each worker runs its own network next to its own SUMO: one libtorch (OpenMP) thread each,
+    // or their thread teams wait on cores the SUMOs hold (2× slower with 2 jobs on 2 cores,
+    // docs/BENCHMARKS.md). Always one, whatever --jobs, so a network's Q-values (and so its
+    // actions, near ties included) do not depend on the number of workers.
+    tch::set_num_threads(1);
     let jobs: Vec<Job> = plan
         .scenarios
         .iter()
