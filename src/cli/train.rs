@@ -102,6 +102,13 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if s.sumo_restarts > 0 {
         println!("SUMO restarts: {}", s.sumo_restarts);
     }
+    match train::curves::plot_dir(&plan.out) {
+        Ok(paths) => println!(
+            "learning curves: {}",
+            paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        ),
+        Err(e) => eprintln!("warning: no learning curves: {e}"),
+    }
     if let Some(c) = &s.checkpoint {
         println!("checkpoint: {} (evaluate: dqgat eval --policy dqgat --model {})", c.display(), c.display());
     }
