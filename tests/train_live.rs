@@ -240,3 +240,24 @@ fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("configs/no-such.toml"));
 }
+
+#[test]
+fn sigterm_checkpoints_and_stops_cleanly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = config_with(tmp.path(), &[("run", "env_steps", "100000")]);
+    let out = tmp.path().join("run");
+    let child = spawn_train(&config, &out);
+    let pid = child.id();
+    wait_for("the first episodes", Duration::from_secs(90), || {
+        out.join("episodes.csv").metadata().is_ok_and(|m| m.len() > 100)
+    });
+    let sumos = sumo_children(pid);
+    assert_eq!(sumos.len(), 2);
+    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("stopped (Signal)"), "{}", text(&o));
+    let state = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
+    assert!(state.env_steps > 0 && state.env_steps < 100_000 && state.episodes > 0, "{state:?}");
+    assert!(sumos.iter().all(|&p| !alive(p)), "SUMO closed with the trainer");
+}
