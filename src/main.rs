@@ -377,7 +377,9 @@ fn main() {
         Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
             bench_infer(seconds, threads, nets, batches)
         }
-        Command::Bench { what: BenchCommand::Train { config, seconds, catalog } } => bench_train(config, seconds, catalog),
+        Command::Bench { what: BenchCommand::Train { config, seconds, catalog } } => {
+            bench_train(config, seconds, catalog)
+        }
         Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
             bench_learner(paper_steps, cpu_steps, replay_transitions, threads)
         }
