@@ -83,6 +83,15 @@ pub struct ActorTimes {
     pub encode_s: f64,
 }
 
+impl ActorTimes {
+    /// Adds the SUMO, observation and reset times of an env this actor is done with.
+    fn add_env(&mut self, t: crate::env::EnvTimes) {
+        self.sumo_s += t.sumo_s;
+        self.observe_s += t.observe_s;
+        self.reset_s += t.reset_s;
+    }
+}
+
 /// Runs until `shared.stop`; returns the actor's times, or why it had to give up.
 pub fn run(plan: ActorPlan, shared: Arc<Shared>, infer: InferenceClient, tx: Sender<ToLearner>) -> ActorTimes {
     let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
@@ -100,9 +109,7 @@ pub fn run(plan: ActorPlan, shared: Arc<Shared>, infer: InferenceClient, tx: Sen
     }
     let mut times = actor.times;
     if let Some(env) = actor.env.take() {
-        let t = env.times();
-        (times.sumo_s, times.observe_s, times.reset_s) =
-            (times.sumo_s + t.sumo_s, times.observe_s + t.observe_s, times.reset_s + t.reset_s);
+        times.add_env(env.times());
         let _ = rt.block_on(env.close());
     }
     times
@@ -177,10 +184,7 @@ impl Actor {
     /// Ends a broken SUMO (the process is killed on drop) and keeps its times.
     fn drop_env(&mut self) {
         if let Some(env) = self.env.take() {
-            let t = env.times();
-            self.times.sumo_s += t.sumo_s;
-            self.times.observe_s += t.observe_s;
-            self.times.reset_s += t.reset_s;
+            self.times.add_env(env.times());
         }
     }
 

@@ -70,21 +70,10 @@ pub fn snapshot(vs: &nn::VarStore) -> Weights {
 
 impl InferenceService {
     /// Starts the service thread with `weights` in a network of `cfg` whose noise draws from
-    /// `noise_seed`. `max_batch`: at most this many requests per forward (the actor count);
-    /// `threads`: libtorch threads of the service's forward passes.
+    /// `noise_seed`, acting in `mode` (training: [`Mode::EXPLORE`]; [`Mode::EVAL`] is
+    /// deterministic, for tests). `max_batch`: at most this many requests per forward (the actor
+    /// count); `threads`: libtorch threads of the service's forward passes.
     pub fn start(
-        cfg: &QNetConfig,
-        codec: BitplaneCodec,
-        weights: Weights,
-        noise_seed: u64,
-        max_batch: usize,
-        threads: usize,
-    ) -> Result<InferenceService, AgentError> {
-        InferenceService::start_in_mode(cfg, codec, weights, noise_seed, max_batch, threads, Mode::EXPLORE)
-    }
-
-    /// [`InferenceService::start`] acting in `mode` ([`Mode::EVAL`]: deterministic, for tests).
-    pub fn start_in_mode(
         cfg: &QNetConfig,
         codec: BitplaneCodec,
         weights: Weights,
@@ -267,7 +256,7 @@ mod tests {
         tch::manual_seed(11);
         let vs = nn::VarStore::new(Device::Cpu);
         let net = QNet::new(&(vs.root() / "q"), &cfg).unwrap();
-        let service = InferenceService::start_in_mode(&cfg, codec.clone(), snapshot(&vs), 1, 6, 1, Mode::EVAL).unwrap();
+        let service = InferenceService::start(&cfg, codec.clone(), snapshot(&vs), 1, 6, 1, Mode::EVAL).unwrap();
         // Each actor's observations and their Q-values, computed one at a time up front.
         let work: Vec<Vec<(CompressedObservation, Vec<f32>)>> = (0..6u64)
             .map(|actor| {
@@ -306,7 +295,7 @@ mod tests {
         let codec = codec(&cfg);
         let vs = nn::VarStore::new(Device::Cpu);
         let _net = QNet::new(&(vs.root() / "q"), &cfg).unwrap();
-        let service = InferenceService::start_in_mode(&cfg, codec.clone(), snapshot(&vs), 1, 1, 1, Mode::EVAL).unwrap();
+        let service = InferenceService::start(&cfg, codec.clone(), snapshot(&vs), 1, 1, 1, Mode::EVAL).unwrap();
         // Weights whose advantage stream's output bias favours action 3 overwhelmingly.
         let mut weights = snapshot(&vs);
         for (name, t) in weights.iter_mut() {

@@ -324,7 +324,6 @@ impl Learner {
         let (rate, _) = rates(&self.recent.all);
         let per: Vec<String> =
             self.recent.by_scenario.iter().map(|(name, w)| format!("{} {:.0}%", name, 100.0 * rates(w).0)).collect();
-        let dt = self.started.elapsed().as_secs_f64().max(1e-9);
         self.progress.set_message(format!(
             "ep {} | SR100 {:.0}% ({}) | grad {} | loss {:.3} | {:.0} env/s",
             self.state.episodes,
@@ -332,7 +331,8 @@ impl Learner {
             per.join(", "),
             self.state.grad_steps,
             if self.losses.3 > 0 { self.losses.0 / self.losses.3 as f64 } else { f64::NAN },
-            (self.state.env_steps - self.last_log.1) as f64 / self.last_log.0.elapsed().as_secs_f64().max(dt.min(1.0)),
+            // Since the last logged scalars: the current rate, not the whole run's.
+            (self.state.env_steps - self.last_log.1) as f64 / self.last_log.0.elapsed().as_secs_f64().max(1e-3),
         ));
     }
 

@@ -182,6 +182,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         cfg.learner.seed ^ 0x5eed,
         run.actors,
         run.inference_threads,
+        crate::agent::nets::Mode::EXPLORE,
     )?;
     // After the service set its own: this thread (the learner's) takes `torch_threads`.
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
