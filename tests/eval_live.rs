@@ -2,6 +2,7 @@
 //! of workers, jammed timeouts recounted with the trial's next seeds, the files it writes, and
 //! one-line errors for bad arguments.
 
+use dqgat::agent::policy::Precision;
 use dqgat::env::FsmTtcConfig;
 use dqgat::eval::{self, EvalPlan, EvalResults, PolicySpec, RECOUNT_STRIDE};
 use dqgat::scenario::{Catalog, Density};
@@ -41,6 +42,20 @@ const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way"
 const OUTCOMES: [&str; 5] = ["success", "collision", "timeout", "error", "unstarted"];
 
 #[test]
+fn a_bf16_model_drives_and_its_results_say_so() {
+    let model = tempfile::tempdir().unwrap();
+    untrained_model(model.path());
+    let spec = PolicySpec::parse("dqgat", Some(model.path().to_path_buf()), FsmTtcConfig::default()).unwrap();
+    let spec = spec.with_precision(Precision::Bf16).unwrap();
+    let r = eval::run(&plan(spec, &["int-cross"], &[Density::Regular], 2, dqgat::env::seeds::EVALUATION_BASE)).unwrap();
+    assert_eq!(r.records.len(), 2);
+    assert!(r.records.iter().all(|t| t.outcome != "error" && t.steps > 0), "{:?}", r.records);
+    assert_eq!(r.policy_config["precision"], "bf16");
+    let not_a_network = PolicySpec::Sumo.with_precision(Precision::Bf16).unwrap_err();
+    assert!(not_a_network.to_string().contains("--precision is only for --policy dqgat"), "{not_a_network}");
+}
+
+#[test]
 fn every_policy_drives_every_scenario() {
     let base = dqgat::env::seeds::EVALUATION_BASE;
     let model = tempfile::tempdir().unwrap();
@@ -50,7 +65,7 @@ fn every_policy_drives_every_scenario() {
         PolicySpec::Sumo,
         PolicySpec::Constant(40.0),
         PolicySpec::Random,
-        PolicySpec::Dqgat { model: model.path().to_path_buf() },
+        PolicySpec::Dqgat { model: model.path().to_path_buf(), precision: Precision::Fp32 },
     ];
     let mut collisions = Vec::new();
     for policy in policies {

@@ -6,18 +6,44 @@
 
 use crate::agent::checkpoint;
 use crate::agent::nets::{
-    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, Observation, QNetConfig,
+    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, Observation, QNet, QNetConfig,
 };
 use crate::agent::AgentError;
 use crate::obs::{BevConfig, GraphConfig};
 use std::path::{Path, PathBuf};
-use tch::Device;
+use tch::{nn, Device};
 
 /// The BEV and graph settings an environment needs for the model in `dir` (reads only its
 /// manifest): what an evaluator configures the env with before loading policies.
 pub fn model_observation_config(dir: &Path) -> Result<(BevConfig, GraphConfig), AgentError> {
     let manifest = checkpoint::read_manifest(dir)?;
     Ok((bev_config_for(&manifest.network)?, graph_config_for(&manifest.network)))
+}
+
+/// The arithmetic a [`QPolicy`] acts in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Exact (the network as trained, up to float rounding).
+    #[default]
+    Fp32,
+    /// bf16 in oneDNN's blocked layout: 3–4× faster for the paper-sized net on CPUs with
+    /// AVX-512-BF16 or AMX (slower elsewhere), |ΔQ| ≈ 1e-2, which can flip near ties.
+    Bf16,
+}
+
+impl Precision {
+    /// Whether this CPU runs bf16 convolutions natively (AVX-512-BF16; AMX implies it).
+    pub fn bf16_is_native() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx512bf16")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
 }
 
 /// Greedy actions from a trained Q-network.
@@ -30,16 +56,36 @@ pub struct QPolicy {
 }
 
 impl QPolicy {
-    /// Loads the online network of the checkpoint folder `dir` (fp32, channels-last). A missing
-    /// folder, a corrupt file or weights of another architecture are one-line errors.
+    /// Loads the online network of the checkpoint folder `dir`, in the fastest fp32 execution at
+    /// batch 1 ([`InferenceOptions::fp32_for`]). A missing folder, a corrupt file or weights of
+    /// another architecture are one-line errors.
     pub fn load(dir: &Path) -> Result<QPolicy, AgentError> {
-        QPolicy::load_with(dir, InferenceOptions::default())
+        let (vars, net) = checkpoint::load_network(dir, Device::Cpu)?;
+        let options = InferenceOptions::fp32_for(net.config(), 1);
+        QPolicy::from_network(dir, vars, net, options)
+    }
+
+    /// [`QPolicy::load`] in `precision`.
+    pub fn load_in(dir: &Path, precision: Precision) -> Result<QPolicy, AgentError> {
+        match precision {
+            Precision::Fp32 => QPolicy::load(dir),
+            Precision::Bf16 => QPolicy::load_with(dir, InferenceOptions::bf16()),
+        }
     }
 
     /// [`QPolicy::load`] with another layout or dtype (e.g. [`InferenceOptions::bf16`] on CPUs with
     /// AVX-512-BF16: about 3× faster, |ΔQ| ≈ 1e-2, which can flip near ties).
     pub fn load_with(dir: &Path, options: InferenceOptions) -> Result<QPolicy, AgentError> {
         let (vars, net) = checkpoint::load_network(dir, Device::Cpu)?;
+        QPolicy::from_network(dir, vars, net, options)
+    }
+
+    fn from_network(
+        dir: &Path,
+        vars: nn::VarStore,
+        net: QNet,
+        options: InferenceOptions,
+    ) -> Result<QPolicy, AgentError> {
         let net = InferenceNet::new(vars, net, options)?;
         Ok(QPolicy { net, dir: dir.to_path_buf(), error: None })
     }

@@ -10,6 +10,7 @@ use super::synthetic::{self, Episode};
 use super::BenchError;
 use crate::agent::nets::bev_encoder::{channels_last, convert_to_channels_last};
 use crate::agent::nets::flops::forward_macs;
+use crate::agent::nets::inference::FusedBevEncoder;
 use crate::agent::nets::{
     parameter_count, unpack_bev, InferenceLayout, InferenceNet, InferenceOptions, Mode, Observation, QNet, QNetConfig,
     Variant,
@@ -32,16 +33,20 @@ pub enum Execution {
     Bf16ChannelsLast,
     /// The fused inference copy (batch norm folded), fp32 NCHW.
     FusedNchw,
-    /// Fused, fp32 channels-last (`QPolicy`'s default).
+    /// Fused, fp32 channels-last (oneDNN reorders the weights per call).
     FusedChannelsLast,
     /// Fused, fp32, oneDNN blocked tensors with prepacked weights.
     FusedMkldnn,
     /// Fused, bf16, oneDNN blocked tensors.
     Bf16FusedMkldnn,
+    /// Fused, fp32, channels-last with prepacked weights and fused post-ops (`QPolicy`'s default).
+    FusedOneDnn,
+    /// The same in bf16.
+    Bf16FusedOneDnn,
 }
 
 impl Execution {
-    pub const ALL: [Execution; 8] = [
+    pub const ALL: [Execution; 10] = [
         Execution::Autograd,
         Execution::NoGrad,
         Execution::ChannelsLast,
@@ -50,6 +55,8 @@ impl Execution {
         Execution::FusedChannelsLast,
         Execution::FusedMkldnn,
         Execution::Bf16FusedMkldnn,
+        Execution::FusedOneDnn,
+        Execution::Bf16FusedOneDnn,
     ];
 
     pub fn label(self) -> &'static str {
@@ -59,9 +66,11 @@ impl Execution {
             Execution::ChannelsLast => "fp32 channels-last, no_grad",
             Execution::Bf16ChannelsLast => "bf16 channels-last, no_grad",
             Execution::FusedNchw => "fused BN, fp32 NCHW",
-            Execution::FusedChannelsLast => "fused BN, fp32 channels-last (QPolicy)",
+            Execution::FusedChannelsLast => "fused BN, fp32 channels-last",
             Execution::FusedMkldnn => "fused BN, fp32 oneDNN blocked",
             Execution::Bf16FusedMkldnn => "fused BN, bf16 oneDNN blocked",
+            Execution::FusedOneDnn => "fused BN + post-ops, fp32 prepacked channels-last (QPolicy)",
+            Execution::Bf16FusedOneDnn => "fused BN + post-ops, bf16 prepacked channels-last",
         }
     }
 
@@ -72,6 +81,8 @@ impl Execution {
             Execution::FusedChannelsLast => (InferenceLayout::ChannelsLast, Kind::Float),
             Execution::FusedMkldnn => (InferenceLayout::Mkldnn, Kind::Float),
             Execution::Bf16FusedMkldnn => (InferenceLayout::Mkldnn, Kind::BFloat16),
+            Execution::FusedOneDnn => (InferenceLayout::Fused, Kind::Float),
+            Execution::Bf16FusedOneDnn => (InferenceLayout::Fused, Kind::BFloat16),
             _ => return None,
         };
         Some(InferenceOptions { layout, kind })
@@ -122,11 +133,21 @@ pub struct NetSummary {
     pub gflops_per_sample: f64,
 }
 
+/// The paper net's BEV encoder alone (a bare ResNet-18 on 3 × 200 × 280, batch 1), to compare
+/// with other runtimes' ResNet-18 (benches/ort_resnet18.py runs ONNX Runtime's).
+#[derive(Debug, Clone, Serialize)]
+pub struct EncoderRow {
+    pub execution: Execution,
+    pub calls_per_s: f64,
+    pub best_calls_per_s: f64,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct InferReport {
     pub threads: i32,
     pub nets: Vec<NetSummary>,
     pub rows: Vec<InferRow>,
+    pub encoder_rows: Vec<EncoderRow>,
 }
 
 /// The two sizes every agent benchmark measures.
@@ -149,9 +170,12 @@ fn prepared(obs: &Observation, execution: Execution) -> Observation {
     match execution {
         Execution::Autograd | Execution::NoGrad => obs.to_device(Device::Cpu),
         // The inference copy converts and lays out its input itself.
-        Execution::FusedNchw | Execution::FusedChannelsLast | Execution::FusedMkldnn | Execution::Bf16FusedMkldnn => {
-            obs.to_device(Device::Cpu)
-        }
+        Execution::FusedNchw
+        | Execution::FusedChannelsLast
+        | Execution::FusedMkldnn
+        | Execution::Bf16FusedMkldnn
+        | Execution::FusedOneDnn
+        | Execution::Bf16FusedOneDnn => obs.to_device(Device::Cpu),
         Execution::ChannelsLast => Observation { bev: channels_last(&obs.bev), ..obs.to_device(Device::Cpu) },
         Execution::Bf16ChannelsLast => Observation {
             bev: channels_last(&obs.bev.to_kind(Kind::BFloat16)),
@@ -181,7 +205,8 @@ impl InferBench {
     pub fn run(&self) -> Result<InferReport, BenchError> {
         crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
-        let mut report = InferReport { threads: self.threads, nets: Vec::new(), rows: Vec::new() };
+        let mut report =
+            InferReport { threads: self.threads, nets: Vec::new(), rows: Vec::new(), encoder_rows: Vec::new() };
         for (name, cfg) in bench_nets().into_iter().filter(|(n, _)| self.nets.iter().any(|m| m == n)) {
             tch::manual_seed(0);
             let vs = nn::VarStore::new(Device::Cpu);
@@ -191,8 +216,24 @@ impl InferBench {
             for &batch in &self.batches {
                 self.measure(name, &cfg, &vs, &net, batch, &mut report.rows)?;
             }
+            if name == "paper" && self.batches.contains(&1) {
+                report.encoder_rows = self.encoder_alone(&cfg, &net)?;
+            }
         }
         Ok(report)
+    }
+
+    /// The fused executions of the paper net's BEV encoder alone at batch 1.
+    fn encoder_alone(&self, cfg: &QNetConfig, net: &QNet) -> Result<Vec<EncoderRow>, BenchError> {
+        let bev = synthetic_batch(cfg, 1, 1000).bev;
+        let mut rows = Vec::new();
+        for execution in self.executions.iter().copied() {
+            let Some(options) = execution.fused() else { continue };
+            let encoder = tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), options))?;
+            let (calls_per_s, best_calls_per_s) = rate(self.seconds, || drop(tch::no_grad(|| encoder.forward(&bev))));
+            rows.push(EncoderRow { execution, calls_per_s, best_calls_per_s });
+        }
+        Ok(rows)
     }
 
     /// Every execution at one batch size; each gets a fresh copy of the weights in its layout.
@@ -270,6 +311,13 @@ impl InferReport {
                 r.best_calls_per_s,
                 r.max_q_error
             );
+        }
+        if !self.encoder_rows.is_empty() {
+            s += "\nthe paper net's BEV encoder alone (ResNet-18, 3×200×280, batch 1):\n\n\
+                  | execution | forwards/s (median) | forwards/s (fastest call) |\n|---|---:|---:|\n";
+            for r in &self.encoder_rows {
+                s += &format!("| {} | {:.1} | {:.1} |\n", r.execution.label(), r.calls_per_s, r.best_calls_per_s);
+            }
         }
         s
     }

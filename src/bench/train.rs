@@ -66,7 +66,9 @@ impl TrainBench {
         let cfg = self.config.net();
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let net = QNet::new(&(vs.root() / "q"), &cfg)?;
-        let fused = tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), InferenceOptions::default()))?;
+        let fused = tch::no_grad(|| {
+            FusedBevEncoder::new(net.bev_encoder(), InferenceOptions::fp32_for(&cfg, self.config.run.actors as i64))
+        })?;
         let time = |batch: i64| -> Result<f64, train::TrainError> {
             let obs = cfg.zero_observation(batch);
             let mut times = Vec::new();

@@ -1,6 +1,7 @@
 //! `dqgat eval`: arguments → a validated [`EvalPlan`] → trials → result files and the table.
 
 use anyhow::{bail, Context, Result};
+use dqgat::agent::policy::Precision;
 use dqgat::env::FsmTtcConfig;
 use dqgat::eval::{self, EvalError, EvalPlan, EvalResults, PolicySpec};
 use dqgat::scenario::Density;
@@ -14,6 +15,10 @@ pub struct EvalArgs {
     /// Checkpoint folder for --policy dqgat (default: the model shipped in models/).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Arithmetic of --policy dqgat's network: fp32 (exact) or bf16 (3–4× faster for the paper-sized
+    /// net on CPUs with AVX-512-BF16/AMX, |ΔQ| ≈ 1e-2).
+    #[arg(long, value_enum, default_value = "fp32")]
+    pub precision: Precision,
     /// TOML file with the policy's settings (FSM-TTC thresholds; see configs/fsm-ttc.toml).
     #[arg(long)]
     pub policy_config: Option<PathBuf>,
@@ -87,8 +92,11 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         true => m.to_path_buf(),
         false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
     });
-    let policy = PolicySpec::parse(name, model, fsm)?;
-    if let PolicySpec::Dqgat { model } = &policy {
+    let policy = PolicySpec::parse(name, model, fsm)?.with_precision(a.precision)?;
+    if a.precision == Precision::Bf16 && !Precision::bf16_is_native() {
+        tracing::warn!("--precision bf16: this CPU has no AVX-512-BF16/AMX, so bf16 runs slower than fp32 here");
+    }
+    if let PolicySpec::Dqgat { model, .. } = &policy {
         if !model.is_dir() {
             bail!(EvalError::Input(format!(
                 "no model at {}: train one with `dqgat train` or pass --model DIR",

@@ -9,6 +9,7 @@ pub mod run;
 pub use results::{CellSummary, EvalResults, TrialRecord};
 pub use run::run;
 
+use crate::agent::policy::Precision;
 use crate::env::{Constant, EnvConfig, FsmTtc, FsmTtcConfig, Policy, Random, SumoDriver};
 use crate::scenario::{Density, Scenario};
 use std::path::PathBuf;
@@ -53,6 +54,7 @@ pub enum PolicySpec {
     /// A trained network from a checkpoint directory.
     Dqgat {
         model: PathBuf,
+        precision: Precision,
     },
 }
 
@@ -66,7 +68,9 @@ impl PolicySpec {
             "fsm-ttc" => PolicySpec::FsmTtc(fsm),
             "sumo" => PolicySpec::Sumo,
             "random" => PolicySpec::Random,
-            "dqgat" => PolicySpec::Dqgat { model: model.clone().unwrap_or_else(default_model) },
+            "dqgat" => {
+                PolicySpec::Dqgat { model: model.clone().unwrap_or_else(default_model), precision: Precision::Fp32 }
+            }
             other => match other.strip_prefix("constant:").map(str::parse::<f64>) {
                 Some(Ok(v)) => PolicySpec::Constant(v),
                 _ => return Err(EvalError::Input(format!("unknown policy `{other}`: choose from {POLICY_NAMES}"))),
@@ -78,11 +82,20 @@ impl PolicySpec {
         Ok(spec)
     }
 
+    /// The network's arithmetic (`--precision`); only a dqgat policy has one.
+    pub fn with_precision(self, precision: Precision) -> Result<PolicySpec, EvalError> {
+        match self {
+            PolicySpec::Dqgat { model, .. } => Ok(PolicySpec::Dqgat { model, precision }),
+            other if precision == Precision::Fp32 => Ok(other),
+            other => Err(EvalError::Input(format!("--precision is only for --policy dqgat, not `{}`", other.name()))),
+        }
+    }
+
     /// The env settings the policy needs (a network fixes the BEV's resolution).
     pub fn env_config(&self) -> Result<EnvConfig, EvalError> {
         let config = EnvConfig::default();
         match self {
-            PolicySpec::Dqgat { model } => dqgat_env(model, config),
+            PolicySpec::Dqgat { model, .. } => dqgat_env(model, config),
             _ => Ok(config),
         }
     }
@@ -94,7 +107,7 @@ impl PolicySpec {
             PolicySpec::Sumo => Box::new(SumoDriver),
             PolicySpec::Constant(v) => Box::new(Constant::new(*v, &env.actions_kmh).map_err(EvalError::Input)?),
             PolicySpec::Random => Box::new(Random::new(env.actions_kmh.len())),
-            PolicySpec::Dqgat { model } => dqgat_policy(model, env)?,
+            PolicySpec::Dqgat { model, precision } => dqgat_policy(model, *precision, env)?,
         })
     }
 
@@ -174,8 +187,8 @@ fn dqgat_env(model: &std::path::Path, mut config: EnvConfig) -> Result<EnvConfig
 }
 
 /// The model's greedy policy, checked against the env it will see.
-fn dqgat_policy(model: &std::path::Path, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
-    let policy = crate::agent::policy::QPolicy::load(model)?;
+fn dqgat_policy(model: &std::path::Path, precision: Precision, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
+    let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
     policy.check_env(&env.bev, &env.graph, env.actions_kmh.len())?;
     Ok(Box::new(policy))
 }

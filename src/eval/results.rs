@@ -162,7 +162,9 @@ impl EvalResults {
         }
         let policy_config = match &plan.policy {
             super::PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
-            super::PolicySpec::Dqgat { model } => serde_json::json!({ "model": model.display().to_string() }),
+            super::PolicySpec::Dqgat { model, precision } => {
+                serde_json::json!({ "model": model.display().to_string(), "precision": precision })
+            }
             _ => serde_json::Value::Null,
         };
         EvalResults {

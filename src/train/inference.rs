@@ -130,11 +130,12 @@ fn apply(vs: &mut nn::VarStore, weights: &Weights) -> Result<(), AgentError> {
 /// lock-step, so a short wait turns six forward passes into one.
 const GATHER: Duration = Duration::from_micros(1500);
 
-/// The BEV encoder with batch norm folded into the convolutions, channels-last (exact: acting
-/// uses the running statistics); rebuilt after every publish. The rest of the network runs as
-/// trained, noisy layers drawing fresh noise per batch.
-fn fuse(net: &QNet) -> Option<FusedBevEncoder> {
-    match tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), InferenceOptions::default())) {
+/// The BEV encoder with batch norm folded into the convolutions, in the fastest fp32 execution for
+/// a full batch (exact: acting uses the running statistics); rebuilt after every publish. The rest
+/// of the network runs as trained, noisy layers drawing fresh noise per batch.
+fn fuse(net: &QNet, max_batch: usize) -> Option<FusedBevEncoder> {
+    let options = InferenceOptions::fp32_for(net.config(), max_batch as i64);
+    match tch::no_grad(|| FusedBevEncoder::new(net.bev_encoder(), options)) {
         Ok(f) => Some(f),
         Err(e) => {
             tracing::warn!("inference: cannot fuse the BEV encoder ({e}); acting with the unfused network");
@@ -152,7 +153,7 @@ fn serve(
     mode: Mode,
 ) -> InferenceStats {
     let mut stats = InferenceStats::default();
-    let mut fused = fuse(&net);
+    let mut fused = fuse(&net, max_batch);
     let mut batch: Vec<Request> = Vec::with_capacity(max_batch);
     loop {
         let first = match rx.recv() {
@@ -166,7 +167,7 @@ fn serve(
                 Message::Publish(w) => match apply(&mut vs, &w) {
                     Ok(()) => {
                         stats.publishes += 1;
-                        fused = fuse(&net);
+                        fused = fuse(&net, max_batch);
                     }
                     Err(e) => tracing::error!("inference: {e}"),
                 },

@@ -1,14 +1,19 @@
 //! Fast evaluation-mode forward passes for acting: a frozen copy of a [`QNet`] whose BEV encoder
 //! has every batch norm folded into its convolution ([`BevEncoder::folded`]) and runs in a layout
-//! oneDNN is fast in on a CPU: channels-last (NHWC) tensors by default, or oneDNN's own blocked
-//! tensors (`to_mkldnn`) with the weights reordered once ("prepacked"), so no convolution
-//! reorders its weights or activations per call (the fastest for bf16). Node encoder, graph and head are the network's own, in evaluation mode
-//! (running statistics, noise off). Outputs equal [`QNet::forward`] with [`Mode::EVAL`] up to float
-//! rounding in fp32 (tested); bf16 trades about 1e-2 of |ΔQ| for speed on CPUs with AVX-512-BF16.
+//! oneDNN is fast in on a CPU. The default, [`InferenceLayout::Fused`], keeps activations
+//! channels-last, prepacks each convolution's weights once and fuses bias, ReLU and the residual
+//! add into the convolution ([`onednn`]); the others (NCHW, channels-last, oneDNN's blocked
+//! tensors) remain for comparison and for libtorch builds without oneDNN. Node encoder, graph and
+//! head are the network's own, in evaluation mode (running statistics, noise off). Outputs equal
+//! [`QNet::forward`] with [`Mode::EVAL`] up to float rounding in fp32 (tested); bf16 trades about
+//! 1e-2 of |ΔQ| for speed on CPUs with AVX-512-BF16/AMX.
 
 use super::bev_encoder::{channels_last, BevEncoder, FoldedConv};
+use super::flops::bev_encoder_macs;
+use super::onednn::{self, PostOp};
 use super::{Mode, Observation, QNet, QNetConfig, QOutput};
 use crate::agent::AgentError;
+use std::cell::OnceCell;
 use tch::{nn, Kind, Tensor};
 
 /// How the folded BEV encoder's tensors are laid out.
@@ -16,10 +21,13 @@ use tch::{nn, Kind, Tensor};
 pub enum InferenceLayout {
     /// Plain NCHW tensors.
     Nchw,
-    /// NHWC strides (oneDNN picks its NHWC kernels).
+    /// NHWC strides (oneDNN picks its NHWC kernels, reordering the weights on every call).
     ChannelsLast,
     /// oneDNN blocked tensors end to end, weights prepacked once.
     Mkldnn,
+    /// NHWC activations, weights prepacked once for the input size, and bias, ReLU and the
+    /// residual add fused into each convolution ([`onednn`]): the fastest in fp32.
+    Fused,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,14 +38,29 @@ pub struct InferenceOptions {
 }
 
 impl Default for InferenceOptions {
-    /// fp32 channels-last: as fast as the blocked layout for the paper net at batch 1 and faster
-    /// for the CPU net (docs/BENCHMARKS.md).
+    /// fp32 with the fused oneDNN convolutions where libtorch has them (every x86 build),
+    /// channels-last otherwise (docs/BENCHMARKS.md).
     fn default() -> Self {
-        InferenceOptions { layout: InferenceLayout::ChannelsLast, kind: Kind::Float }
+        let layout = if onednn::available() { InferenceLayout::Fused } else { InferenceLayout::ChannelsLast };
+        InferenceOptions { layout, kind: Kind::Float }
     }
 }
 
 impl InferenceOptions {
+    /// The fastest exact (fp32) execution for `batch` samples of `cfg`: the fused oneDNN
+    /// convolutions once a call's BEV encoder work reaches [`FUSED_MIN_MACS`], channels-last below
+    /// it, where the fused operators' fixed cost per call outweighs what they save (the CPU-sized
+    /// net at batch 1 is ~15 % faster channels-last, the paper net ~20 % faster fused; the CPU net
+    /// at batch 6 ~12 % faster fused; docs/BENCHMARKS.md).
+    pub fn fp32_for(cfg: &QNetConfig, batch: i64) -> Self {
+        let macs = bev_encoder_macs(&cfg.bev, cfg.bev_spec.height, cfg.bev_spec.width) * batch as f64;
+        if macs >= FUSED_MIN_MACS && onednn::available() {
+            InferenceOptions { layout: InferenceLayout::Fused, kind: Kind::Float }
+        } else {
+            InferenceOptions { layout: InferenceLayout::ChannelsLast, kind: Kind::Float }
+        }
+    }
+
     /// bf16 in oneDNN's blocked layout: the fastest on CPUs with AVX-512-BF16/AMX (about 3× fp32
     /// for the paper net at batch 1), at |ΔQ| ≈ 1e-2.
     pub fn bf16() -> Self {
@@ -45,12 +68,18 @@ impl InferenceOptions {
     }
 }
 
+/// BEV encoder multiply-adds per call from which [`InferenceLayout::Fused`] is the faster fp32
+/// execution (between the CPU net at batch 1, 0.016 G, and at batch 6, 0.1 G).
+pub const FUSED_MIN_MACS: f64 = 0.05e9;
+
 #[derive(Debug)]
 struct Conv {
     weight: Tensor,
     bias: Tensor,
     stride: i64,
     padding: i64,
+    /// [`InferenceLayout::Fused`]: `weight` prepacked for the first input's size.
+    packed: OnceCell<Tensor>,
 }
 
 impl Conv {
@@ -58,7 +87,7 @@ impl Conv {
         let (weight, bias) = (c.weight.to_kind(o.kind), c.bias.to_kind(o.kind));
         let (stride, padding) = ([c.stride, c.stride], [c.padding, c.padding]);
         let weight = match o.layout {
-            InferenceLayout::Nchw => weight,
+            InferenceLayout::Nchw | InferenceLayout::Fused => weight,
             InferenceLayout::ChannelsLast => channels_last(&weight),
             InferenceLayout::Mkldnn => weight.f_to_mkldnn(None::<Kind>)?.f_mkldnn_reorder_conv2d_weight(
                 padding,
@@ -68,15 +97,35 @@ impl Conv {
                 None::<&[i64]>,
             )?,
         };
-        Ok(Conv { weight, bias, stride: c.stride, padding: c.padding })
+        Ok(Conv { weight, bias, stride: c.stride, padding: c.padding, packed: OnceCell::new() })
     }
 
-    fn forward(&self, x: &Tensor, layout: InferenceLayout) -> Result<Tensor, AgentError> {
+    /// post(conv(x) + b).
+    fn forward(&self, x: &Tensor, layout: InferenceLayout, post: PostOp) -> Result<Tensor, AgentError> {
         let (s, p) = ([self.stride, self.stride], [self.padding, self.padding]);
-        Ok(match layout {
+        let mut y = match layout {
+            InferenceLayout::Fused => return self.forward_fused(x, post),
             InferenceLayout::Mkldnn => x.f_mkldnn_convolution(&self.weight, Some(&self.bias), p, s, [1, 1], 1)?,
             _ => x.f_conv2d(&self.weight, Some(&self.bias), s, p, [1, 1], 1)?,
+        };
+        Ok(match post {
+            PostOp::None => y,
+            PostOp::Relu => y.f_relu_()?,
+            PostOp::AddRelu(other) => y.f_add(other)?.f_relu_()?,
         })
+    }
+
+    fn forward_fused(&self, x: &Tensor, post: PostOp) -> Result<Tensor, AgentError> {
+        let packed = match self.packed.get() {
+            Some(w) => w,
+            None => {
+                let size = x.size();
+                let input = [1, size[1], size[2], size[3]];
+                let w = onednn::prepack(&self.weight, self.stride, self.padding, input)?;
+                self.packed.get_or_init(|| w)
+            }
+        };
+        onednn::conv(x, packed, &self.bias, self.stride, self.padding, post)
     }
 }
 
@@ -125,20 +174,20 @@ impl FusedBevEncoder {
         }
         x = match layout {
             InferenceLayout::Nchw => x.f_contiguous()?,
-            InferenceLayout::ChannelsLast => channels_last(&x),
+            InferenceLayout::ChannelsLast | InferenceLayout::Fused => channels_last(&x),
             InferenceLayout::Mkldnn => x.f_contiguous()?.f_to_mkldnn(None::<Kind>)?,
         };
-        let mut x = self.stem.forward(&x, layout)?.f_relu_()?;
+        let mut x = self.stem.forward(&x, layout, PostOp::Relu)?;
         if self.stem_max_pool {
             x = x.f_max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)?;
         }
         for (conv1, conv2, shortcut) in &self.blocks {
-            let y = conv2.forward(&conv1.forward(&x, layout)?.f_relu_()?, layout)?;
             let skip = match shortcut {
-                Some(c) => c.forward(&x, layout)?,
+                Some(c) => c.forward(&x, layout, PostOp::None)?,
                 None => x.shallow_clone(),
             };
-            x = y.f_add(&skip)?.f_relu_()?;
+            let y = conv1.forward(&x, layout, PostOp::Relu)?;
+            x = conv2.forward(&y, layout, PostOp::AddRelu(&skip))?;
         }
         let pooled = x.f_adaptive_avg_pool2d([1, 1])?;
         let pooled = if layout == InferenceLayout::Mkldnn { pooled.f_to_dense(None, false)? } else { pooled };
@@ -235,7 +284,9 @@ mod tests {
             nodes: Tensor::randn_like(&obs.nodes),
             mask: obs.mask.ones_like(),
         };
-        for layout in [InferenceLayout::Nchw, InferenceLayout::ChannelsLast, InferenceLayout::Mkldnn] {
+        for layout in
+            [InferenceLayout::Nchw, InferenceLayout::ChannelsLast, InferenceLayout::Mkldnn, InferenceLayout::Fused]
+        {
             let (vs, net) = trained_net(&cfg);
             let reference = tch::no_grad(|| net.q_values(&obs, Mode::EVAL)).unwrap();
             let fused = InferenceNet::new(vs, net, InferenceOptions { layout, kind: Kind::Float }).unwrap();

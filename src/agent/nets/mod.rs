@@ -13,6 +13,7 @@ pub mod gcn;
 pub mod inference;
 pub mod node_encoder;
 pub mod noisy_linear;
+pub mod onednn;
 pub mod qnet;
 
 pub use env_input::{bev_config_for, check_env_config, graph_config_for};
