@@ -59,7 +59,12 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
     for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
         let tmp = temporary(dir, name);
-        vs.save(&tmp)?;
+        // Contiguous copies: the learner keeps convolution kernels channels-last, and safetensors
+        // holds plain row-major data.
+        let mut tensors: Vec<(String, Tensor)> =
+            vs.variables().into_iter().map(|(name, t)| (name, t.contiguous())).collect();
+        tensors.sort_by(|a, b| a.0.cmp(&b.0));
+        Tensor::write_safetensors(&tensors, &tmp)?;
         rename(&tmp, &dir.join(name))?;
     }
     let tmp = temporary(dir, OPTIMIZER);

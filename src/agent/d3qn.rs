@@ -6,6 +6,7 @@
 //! last good ones.
 
 use crate::agent::adam::{Adam, AdamConfig};
+use crate::agent::nets::bev_encoder::convert_to_channels_last;
 use crate::agent::nets::{Mode, Observation, QNet, QNetConfig};
 use crate::agent::replay::{ObservationCodec, PrioritizedReplay, SampledBatch};
 use crate::agent::AgentError;
@@ -104,6 +105,12 @@ impl D3qn {
         let online = QNet::with_noise_seed(&(online_vs.root() / "q"), net, cfg.seed.wrapping_mul(3).wrapping_add(1))?;
         let mut target_vs = nn::VarStore::new(device);
         let target = QNet::with_noise_seed(&(target_vs.root() / "q"), net, cfg.seed.wrapping_mul(3).wrapping_add(2))?;
+        // Channels-last convolution kernels make libtorch run every convolution channels-last
+        // (oneDNN's faster CPU kernels), forward and backward, with NCHW inputs: the CPU-sized
+        // encoder's forward + backward at batch 128 took 86 instead of 107 ms. Copies between the
+        // stores and checkpoint files keep each side's layout (safetensors get contiguous data).
+        convert_to_channels_last(&online_vs);
+        convert_to_channels_last(&target_vs);
         target_vs.copy(&online_vs)?;
         target_vs.freeze();
         let opt = Adam::new(&online_vs, cfg.learning_rate, cfg.adam)?;
