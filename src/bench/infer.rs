@@ -2,9 +2,11 @@
 //! evaluation mode, at several batch sizes, under the execution options that matter on a CPU:
 //! autograd on or off (`tch::no_grad`), NCHW or channels-last tensors, fp32 or bf16 (oneDNN runs
 //! bf16 convolutions on AMX/AVX-512-BF16 where the CPU has them), and the fused inference copy
-//! (`agent::nets::InferenceNet`: batch norm folded into the convolutions, in NCHW, channels-last
-//! or oneDNN's own blocked layout with prepacked weights; `QPolicy` drives with fp32
-//! channels-last). Inputs are synthetic scenes.
+//! (`agent::nets::InferenceNet`: batch norm folded into the convolutions, in NCHW, channels-last,
+//! oneDNN's own blocked layout with prepacked weights, or channels-last with prepacked weights and
+//! bias/ReLU/add fused into the convolutions; `InferenceOptions::fp32_for` picks what `QPolicy`
+//! drives with). Then the paper net's BEV encoder alone, to compare with other runtimes'
+//! ResNet-18 (benches/ort_resnet18.py). Inputs are synthetic scenes.
 
 use super::synthetic::{self, Episode};
 use super::BenchError;
@@ -39,7 +41,8 @@ pub enum Execution {
     FusedMkldnn,
     /// Fused, bf16, oneDNN blocked tensors.
     Bf16FusedMkldnn,
-    /// Fused, fp32, channels-last with prepacked weights and fused post-ops (`QPolicy`'s default).
+    /// Fused, fp32, channels-last with prepacked weights and fused post-ops (what
+    /// `InferenceOptions::fp32_for` picks for the paper net at batch 1).
     FusedOneDnn,
     /// The same in bf16.
     Bf16FusedOneDnn,
@@ -69,7 +72,7 @@ impl Execution {
             Execution::FusedChannelsLast => "fused BN, fp32 channels-last",
             Execution::FusedMkldnn => "fused BN, fp32 oneDNN blocked",
             Execution::Bf16FusedMkldnn => "fused BN, bf16 oneDNN blocked",
-            Execution::FusedOneDnn => "fused BN + post-ops, fp32 prepacked channels-last (QPolicy)",
+            Execution::FusedOneDnn => "fused BN + post-ops, fp32 prepacked channels-last",
             Execution::Bf16FusedOneDnn => "fused BN + post-ops, bf16 prepacked channels-last",
         }
     }

@@ -47,14 +47,15 @@ impl Default for InferenceOptions {
 }
 
 impl InferenceOptions {
-    /// The fastest exact (fp32) execution for `batch` samples of `cfg`: the fused oneDNN
-    /// convolutions once a call's BEV encoder work reaches [`FUSED_MIN_MACS`], channels-last below
-    /// it, where the fused operators' fixed cost per call outweighs what they save (the CPU-sized
-    /// net at batch 1 is ~15 % faster channels-last, the paper net ~20 % faster fused; the CPU net
-    /// at batch 6 ~12 % faster fused; docs/BENCHMARKS.md).
+    /// The fastest exact (fp32) execution for `batch` samples of `cfg` (measured, docs/BENCHMARKS.md):
+    /// the fused oneDNN convolutions for small batches whose BEV encoder work reaches
+    /// [`FUSED_MIN_MACS`] — the paper net at batch 1 (+20 %) and the CPU net at the training
+    /// service's batch of 6 (+5–12 %); channels-last otherwise — below it (the CPU net at batch 1,
+    /// ~5–15 % faster channels-last) the fused operators' fixed cost per call outweighs what they
+    /// save, and from batch ≈ 32 the paper net's convolutions run faster without them.
     pub fn fp32_for(cfg: &QNetConfig, batch: i64) -> Self {
         let macs = bev_encoder_macs(&cfg.bev, cfg.bev_spec.height, cfg.bev_spec.width) * batch as f64;
-        if macs >= FUSED_MIN_MACS && onednn::available() {
+        if macs >= FUSED_MIN_MACS && batch <= FUSED_MAX_BATCH && onednn::available() {
             InferenceOptions { layout: InferenceLayout::Fused, kind: Kind::Float }
         } else {
             InferenceOptions { layout: InferenceLayout::ChannelsLast, kind: Kind::Float }
@@ -71,6 +72,9 @@ impl InferenceOptions {
 /// BEV encoder multiply-adds per call from which [`InferenceLayout::Fused`] is the faster fp32
 /// execution (between the CPU net at batch 1, 0.016 G, and at batch 6, 0.1 G).
 pub const FUSED_MIN_MACS: f64 = 0.05e9;
+
+/// The largest batch [`InferenceOptions::fp32_for`] runs fused (measured at 1, 6, 8 and 32).
+pub const FUSED_MAX_BATCH: i64 = 8;
 
 #[derive(Debug)]
 struct Conv {
