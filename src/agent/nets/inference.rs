@@ -1,9 +1,10 @@
 //! Fast evaluation-mode forward passes for acting: a frozen copy of a [`QNet`] whose BEV encoder
 //! has every batch norm folded into its convolution ([`BevEncoder::folded`]) and runs in a layout
-//! oneDNN is fast in on a CPU. The default, [`InferenceLayout::Fused`], keeps activations
-//! channels-last, prepacks each convolution's weights once and fuses bias, ReLU and the residual
-//! add into the convolution ([`onednn`]); the others (NCHW, channels-last, oneDNN's blocked
-//! tensors) remain for comparison and for libtorch builds without oneDNN. Node encoder, graph and
+//! oneDNN is fast in on a CPU. [`InferenceLayout::Fused`] keeps activations channels-last,
+//! prepacks each convolution's weights once and fuses bias, ReLU and the residual add into the
+//! convolution ([`onednn`]); channels-last is faster for tiny encoders and large batches, and
+//! [`InferenceOptions::fp32_for`] picks between the two. NCHW and oneDNN's blocked tensors remain
+//! for comparison (blocked is the fastest for bf16). Node encoder, graph and
 //! head are the network's own, in evaluation mode (running statistics, noise off). Outputs equal
 //! [`QNet::forward`] with [`Mode::EVAL`] up to float rounding in fp32 (tested); bf16 trades about
 //! 1e-2 of |ΔQ| for speed on CPUs with AVX-512-BF16/AMX.
@@ -47,12 +48,12 @@ impl Default for InferenceOptions {
 }
 
 impl InferenceOptions {
-    /// The fastest exact (fp32) execution for `batch` samples of `cfg` (measured, docs/BENCHMARKS.md):
-    /// the fused oneDNN convolutions for small batches whose BEV encoder work reaches
-    /// [`FUSED_MIN_MACS`] — the paper net at batch 1 (+20 %) and the CPU net at the training
-    /// service's batch of 6 (+5–12 %); channels-last otherwise — below it (the CPU net at batch 1,
-    /// ~5–15 % faster channels-last) the fused operators' fixed cost per call outweighs what they
-    /// save, and from batch ≈ 32 the paper net's convolutions run faster without them.
+    /// The fastest exact (fp32) execution for `batch` samples of `cfg`, as measured on the
+    /// developer VM (docs/BENCHMARKS.md): fused when a call's encoder work reaches
+    /// [`FUSED_MIN_MACS`] and the batch is at most [`FUSED_MAX_BATCH`] (the paper net at batch 1:
+    /// +20 %; the CPU net at the trainer's batch of 6: +5–12 %), channels-last otherwise (the CPU
+    /// net at batch 1, where the fused operators' fixed cost per call dominates, and the paper net
+    /// at batch 32).
     pub fn fp32_for(cfg: &QNetConfig, batch: i64) -> Self {
         let macs = bev_encoder_macs(&cfg.bev, cfg.bev_spec.height, cfg.bev_spec.width) * batch as f64;
         if macs >= FUSED_MIN_MACS && batch <= FUSED_MAX_BATCH && onednn::available() {
