@@ -106,14 +106,12 @@ impl Adam {
         })
     }
 
-    /// The state as named tensors (contiguous copies, as safetensors needs), for a checkpoint.
+    /// The state as named tensors (copies, with their parameter's strides), for a checkpoint.
     pub fn state(&self) -> Vec<(String, Tensor)> {
-        // The moments have their parameter's strides (channels-last kernels in the learner).
-        let plain = |t: &Tensor| if t.is_contiguous() { t.copy() } else { t.contiguous() };
         let mut out = Vec::with_capacity(3 * self.params.len());
         for p in &self.params {
-            out.push((format!("exp_avg.{}", p.name), plain(&p.exp_avg)));
-            out.push((format!("exp_avg_sq.{}", p.name), plain(&p.exp_avg_sq)));
+            out.push((format!("exp_avg.{}", p.name), p.exp_avg.copy()));
+            out.push((format!("exp_avg_sq.{}", p.name), p.exp_avg_sq.copy()));
             out.push((format!("step.{}", p.name), Tensor::from_slice(&[p.step as i64])));
         }
         out

@@ -52,6 +52,14 @@ fn shapes(vs: &nn::VarStore) -> BTreeMap<String, Vec<i64>> {
     vs.variables().into_iter().map(|(k, v)| (k, v.size())).collect()
 }
 
+/// Writes `tensors` as safetensors, which hold plain row-major data: the learner keeps its
+/// convolution kernels (and with them Adam's moments) channels-last, so each is made contiguous
+/// (a no-op for the others).
+fn write_row_major(tensors: &[(String, Tensor)], path: &Path) -> Result<(), AgentError> {
+    let plain: Vec<(&str, Tensor)> = tensors.iter().map(|(n, t)| (n.as_str(), t.contiguous())).collect();
+    Ok(Tensor::write_safetensors(&plain, path)?)
+}
+
 /// Saves `learner` into folder `dir` (created if missing). `counters.grad_steps` is the learner's.
 pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<(), AgentError> {
     std::fs::create_dir_all(dir)
@@ -59,16 +67,13 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
     for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
         let tmp = temporary(dir, name);
-        // Contiguous copies: the learner keeps convolution kernels channels-last, and safetensors
-        // holds plain row-major data.
-        let mut tensors: Vec<(String, Tensor)> =
-            vs.variables().into_iter().map(|(name, t)| (name, t.contiguous())).collect();
+        let mut tensors = vs.variables().into_iter().collect::<Vec<_>>();
         tensors.sort_by(|a, b| a.0.cmp(&b.0));
-        Tensor::write_safetensors(&tensors, &tmp)?;
+        write_row_major(&tensors, &tmp)?;
         rename(&tmp, &dir.join(name))?;
     }
     let tmp = temporary(dir, OPTIMIZER);
-    Tensor::write_safetensors(&learner.optimizer().state(), &tmp)?;
+    write_row_major(&learner.optimizer().state(), &tmp)?;
     rename(&tmp, &dir.join(OPTIMIZER))?;
     let manifest = Manifest {
         format: FORMAT.into(),

@@ -42,8 +42,7 @@ impl Default for InferenceOptions {
     /// fp32 with the fused oneDNN convolutions where libtorch has them (every x86 build),
     /// channels-last otherwise (docs/BENCHMARKS.md).
     fn default() -> Self {
-        let layout = if onednn::available() { InferenceLayout::Fused } else { InferenceLayout::ChannelsLast };
-        InferenceOptions { layout, kind: Kind::Float }
+        InferenceOptions::fp32(true)
     }
 }
 
@@ -56,11 +55,14 @@ impl InferenceOptions {
     /// at batch 32).
     pub fn fp32_for(cfg: &QNetConfig, batch: i64) -> Self {
         let macs = bev_encoder_macs(&cfg.bev, cfg.bev_spec.height, cfg.bev_spec.width) * batch as f64;
-        if macs >= FUSED_MIN_MACS && batch <= FUSED_MAX_BATCH && onednn::available() {
-            InferenceOptions { layout: InferenceLayout::Fused, kind: Kind::Float }
-        } else {
-            InferenceOptions { layout: InferenceLayout::ChannelsLast, kind: Kind::Float }
-        }
+        InferenceOptions::fp32(macs >= FUSED_MIN_MACS && batch <= FUSED_MAX_BATCH)
+    }
+
+    /// fp32, fused where asked for and libtorch has the fused operators, channels-last otherwise.
+    fn fp32(fused: bool) -> Self {
+        let fused = fused && onednn::available();
+        let layout = if fused { InferenceLayout::Fused } else { InferenceLayout::ChannelsLast };
+        InferenceOptions { layout, kind: Kind::Float }
     }
 
     /// bf16 in oneDNN's blocked layout: the fastest on CPUs with AVX-512-BF16/AMX (about 3× fp32
