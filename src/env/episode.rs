@@ -204,11 +204,7 @@ impl Env {
             _ => self.last.clone().ok_or(EnvError::NotRunning)?,
         };
         let outcome = self.outcome(&subs, &observation.scene).await?;
-        let r = &self.config.reward;
-        let reward = match outcome {
-            Some(Outcome::Collision { .. }) => r.collision,
-            _ => r.per_kmh * self.speed * 3.6,
-        };
+        let reward = self.config.reward.step(self.speed, outcome.as_ref());
         if outcome.is_some() {
             self.running = false;
         }

@@ -6,6 +6,7 @@
 pub mod conflicts;
 pub mod episode;
 pub mod fsm_ttc;
+pub mod objective;
 pub mod path;
 pub mod pid;
 pub mod policy;
@@ -14,6 +15,7 @@ pub mod seeds;
 pub use conflicts::ConflictMap;
 pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
+pub use objective::Objective;
 pub use pid::{Pid, PidConfig};
 pub use policy::{Constant, Driver, Policy, Random, SumoDriver};
 
@@ -41,16 +43,37 @@ pub enum Outcome {
 pub struct RewardConfig {
     /// Reward of the step with a collision (the episode ends).
     pub collision: f64,
-    /// Reward per km/h of ego speed on every other step.
+    /// Reward per km/h of ego speed on every other 0.1 s step.
     pub per_kmh: f64,
+    /// Added on the step that reaches the goal (0 in the paper).
+    pub success: f64,
+    /// Subtracted per simulated second on every step but a collision's (0 in the paper): a price on
+    /// time that, unlike the speed term, also charges standing still.
+    pub per_second: f64,
 }
 
 impl Default for RewardConfig {
     /// The paper: −50 on a collision, `v/40` (km/h) otherwise.
     fn default() -> Self {
-        Self { collision: -50.0, per_kmh: 1.0 / 40.0 }
+        Self { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 }
     }
 }
+
+impl RewardConfig {
+    /// The reward of one 0.1 s step that ends with the ego at `speed_mps` and, on the episode's
+    /// last step, `outcome`.
+    pub fn step(&self, speed_mps: f64, outcome: Option<&Outcome>) -> f64 {
+        let running = self.per_kmh * speed_mps * 3.6 - self.per_second * STEP_S;
+        match outcome {
+            Some(Outcome::Collision { .. }) => self.collision,
+            Some(Outcome::Success) => running + self.success,
+            _ => running,
+        }
+    }
+}
+
+/// SUMO's step, s: the env always simulates at 0.1 s (a decision interval repeats steps).
+pub const STEP_S: f64 = 0.1;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

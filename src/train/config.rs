@@ -24,6 +24,56 @@ pub struct TrainConfig {
     pub schedule: ScheduleConfig,
     pub explore: ExploreConfig,
     pub reward: RewardConfig,
+    pub mdp: MdpConfig,
+    pub demos: DemoConfig,
+}
+
+/// The decision process the agent learns, beyond the reward: how often it decides and how far
+/// its targets look ahead.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MdpConfig {
+    /// The agent picks a target speed every this many 0.1 s SUMO steps (the paper: 1); the
+    /// interval's rewards are summed into one transition and `learner.gamma` is per decision.
+    pub decision_steps: u32,
+    /// n of n-step returns: a transition's target sums n decisions' rewards, discounted, then
+    /// bootstraps with γⁿ (cut at a terminal, bootstrapped early at a time limit; the paper: 1).
+    pub n_step: u32,
+}
+
+impl Default for MdpConfig {
+    fn default() -> Self {
+        MdpConfig { decision_steps: 1, n_step: 1 }
+    }
+}
+
+/// Demonstrations (DQfD, Hester et al. 2018): each actor first drives `episodes_per_actor`
+/// episodes with FSM-TTC; their transitions go to a protected replay that is never overwritten,
+/// the learner pre-trains on them alone for `pretrain_steps`, then every batch takes
+/// `batch_fraction` of its samples from them, with the large-margin loss
+/// λ·(max_a [Q(s, a) + m·1(a ≠ a_E)] − Q(s, a_E)) added on those. Off by default (the paper has none).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemoConfig {
+    pub episodes_per_actor: u64,
+    pub pretrain_steps: u64,
+    pub batch_fraction: f64,
+    /// m, the margin of the expert's action.
+    pub margin: f64,
+    /// λ, the margin loss's weight.
+    pub weight: f64,
+}
+
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig { episodes_per_actor: 0, pretrain_steps: 0, batch_fraction: 0.25, margin: 0.8, weight: 1.0 }
+    }
+}
+
+impl DemoConfig {
+    pub fn enabled(&self) -> bool {
+        self.episodes_per_actor > 0
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -179,6 +229,15 @@ impl TrainConfig {
 
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a training config serialises")
+    }
+
+    /// The objective this config trains for (its reward, γ per decision, the decision interval).
+    pub fn objective(&self) -> crate::env::Objective {
+        crate::env::Objective {
+            reward: self.reward.clone(),
+            gamma: self.learner.gamma,
+            decision_steps: self.mdp.decision_steps,
+        }
     }
 
     /// The network with this config's sizes.
