@@ -118,3 +118,26 @@ fn a_non_finite_loss_stops_training_and_leaves_the_weights_untouched() {
         assert!(a.equal(&b), "{name} changed");
     }
 }
+
+/// bf16 autocast changes a gradient step only by bf16 rounding: from the same weights and batch,
+/// the loss and the updated weights stay close to the fp32 step's.
+#[test]
+fn a_bf16_step_stays_close_to_the_fp32_step() {
+    tch::set_num_threads(1);
+    let learner = |bf16| D3qn::new(&small_net(), D3qnConfig { bf16, ..small_learner() }, Device::Cpu).unwrap();
+    let (mut fp32, mut bf16) = (learner(false), learner(true));
+    let mut replay = chain_replay(64, 5);
+    let batch = replay.sample(32, &mut rng(1)).unwrap();
+    let before = snapshot(&fp32);
+    let (a, b) = (fp32.learn(&batch).unwrap(), bf16.learn(&batch).unwrap());
+    let rel = (a.loss - b.loss).abs() / a.loss.abs().max(1e-6);
+    assert!(rel < 0.05, "loss fp32 {} vs bf16 {} ({rel:.3})", a.loss, b.loss);
+    assert!((a.mean_q - b.mean_q).abs() < 0.02 * a.mean_q.abs().max(1.0), "{} vs {}", a.mean_q, b.mean_q);
+    for (((name, w0), (_, w1)), (_, w2)) in before.iter().zip(snapshot(&fp32)).zip(snapshot(&bf16)) {
+        let step = (&w1 - w0).abs().max().double_value(&[]);
+        let diff = (&w1 - &w2).abs().max().double_value(&[]);
+        // Adam's first step moves each weight by about lr; the two steps agree far better than that.
+        assert!(diff <= step.max(1e-7) * 2.0 + 1e-6, "{name}: step {step:e}, fp32 vs bf16 {diff:e}");
+        assert_eq!(w2.kind(), Kind::Float, "{name}: master weights stay fp32");
+    }
+}

@@ -174,3 +174,43 @@ async fn same_seed_same_episode() {
     assert_eq!(a, b);
     env.close().await.unwrap();
 }
+
+/// A decision holds its action for k steps and returns their summed reward: the same seed stepped
+/// one step at a time gives the same rewards, and the reward terms (success bonus, price per
+/// second) land on the right steps.
+#[tokio::test(flavor = "current_thread")]
+async fn a_decision_interval_sums_its_steps_rewards() {
+    let cat = catalog();
+    let s = cat.get("int-cross").unwrap();
+    let reward = dqgat::env::RewardConfig { collision: -10.0, per_kmh: 0.01, success: 2.0, per_second: 0.5 };
+    let config = EnvConfig { reward: reward.clone(), ..EnvConfig::default() };
+    let mut single = Env::new(config.clone());
+    let (outcome, rewards, speeds) = run(&mut single, s, None, 1, 4).await;
+    assert_eq!(outcome, Outcome::Success);
+    let expected: Vec<f64> = speeds.iter().map(|v| 0.01 * v - 0.05).collect();
+    for (i, (r, e)) in rewards.iter().zip(&expected).enumerate() {
+        let bonus = if i + 1 == rewards.len() { 2.0 } else { 0.0 };
+        assert!((r - e - bonus).abs() < 1e-9, "step {i}: {r} vs {e} + {bonus}");
+    }
+    let mut decisions = Env::new(config);
+    decisions.reset(s, None, 1).await.unwrap();
+    let mut sums = Vec::new();
+    loop {
+        let (step, taken) = decisions.step_decision(4, 5).await.unwrap();
+        sums.push((step.reward, taken));
+        if step.outcome.is_some() {
+            assert_eq!(step.outcome, Some(Outcome::Success));
+            break;
+        }
+        assert_eq!(taken, 5, "only the last decision may be short");
+    }
+    let mut k = 0;
+    for (i, (sum, taken)) in sums.iter().enumerate() {
+        let want: f64 = rewards[k..k + *taken as usize].iter().sum();
+        assert!((sum - want).abs() < 1e-9, "decision {i}: {sum} vs {want}");
+        k += *taken as usize;
+    }
+    assert_eq!(k, rewards.len(), "the decisions cover the episode's steps");
+    single.close().await.unwrap();
+    decisions.close().await.unwrap();
+}

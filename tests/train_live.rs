@@ -100,6 +100,39 @@ fn smoke_run_trains_checkpoints_resumes_and_evaluates() {
     assert_eq!(r.records.len(), 2);
 }
 
+/// The issue-14 options together: decisions every 5 steps, 3-step returns, soft targets, bf16
+/// forward passes, per-actor noise, a 100 m graph and FSM-TTC demonstrations with pre-training.
+#[test]
+fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = config_with(tmp.path(), &[("learner", "target_tau", "0.01"), ("learner", "bf16", "true")]);
+    let extra = "\n[mdp]\ndecision_steps = 5\nn_step = 3\n\n[explore]\nnoise_per_actor = true\n\n\
+                 [demos]\nepisodes_per_actor = 2\npretrain_steps = 40\n";
+    let mut text = std::fs::read_to_string(&base).unwrap() + extra;
+    text = text.replace("variant = \"dq-gat\"\n", "variant = \"dq-gat\"\ngraph_radius_m = 100.0\nmax_nodes = 48\n");
+    std::fs::write(&base, text).unwrap();
+    let out = tmp.path().join("run");
+    let o =
+        run(dqgat().args(["train", "--quiet", "--env-steps", "2500", "--config"]).arg(&base).arg("--out").arg(&out));
+    assert!(o.status.success(), "{}", text(&o));
+    let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
+    let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
+    assert!(state.pretrained && state.grad_steps > 40, "pre-trained, then learned: {state:?}");
+    // One transition per decision of 5 steps (the demonstrations' steps count as env steps only).
+    assert!(state.transitions > 0 && state.transitions * 5 <= state.env_steps + 5, "{state:?}");
+    assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are checkpointed");
+    let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
+    for tag in ["demos/success", "train/margin_loss", "perf/rss_mb"] {
+        assert!(rows.iter().any(|r| r.tag == tag && r.value.is_finite()), "{tag} logged");
+    }
+    // Resuming keeps the demonstrations and does not pre-train again.
+    let o =
+        run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--config"]).arg(&base).arg("--resume").arg(&out));
+    assert!(o.status.success(), "{}", text(&o));
+    let resumed = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
+    assert!(resumed.pretrained && resumed.transitions > state.transitions, "{resumed:?}");
+}
+
 /// The `sumo` processes whose parent is `pid`.
 fn sumo_children(pid: u32) -> Vec<u32> {
     let mut found = Vec::new();

@@ -24,6 +24,9 @@ pub struct D3qnConfig {
     pub batch_size: usize,
     /// T: gradient steps between target syncs (1500 in the paper).
     pub target_sync_every: u64,
+    /// Soft target updates instead: Q̂ ← τ·Q + (1 − τ)·Q̂ after every gradient step (None: the
+    /// paper's hard copy every T steps).
+    pub target_tau: Option<f64>,
     /// Global L2 norm the gradient is clipped to; None = no clipping.
     pub max_grad_norm: Option<f64>,
     /// Huber loss with this δ instead of the paper's squared TD error.
@@ -31,6 +34,9 @@ pub struct D3qnConfig {
     /// Q̂ reuses the online network's BEV features z(s′) (the paper: "Q and Q̂ share the same CNN
     /// encoder"); saves one ResNet pass per step. False = a fully separate target network.
     pub target_shares_bev_encoder: bool,
+    /// Forward passes in bf16 under CPU autocast ([`crate::agent::autocast`]): fp32 weights,
+    /// gradients, Adam state and loss; faster on CPUs with AVX-512-BF16 / AMX.
+    pub bf16: bool,
     /// Seeds tch's generator (initialisation, noise) and the learner's replay-sampling RNG.
     pub seed: u64,
     /// Adam's β₁, β₂, ε (PyTorch's defaults).
@@ -44,13 +50,27 @@ impl Default for D3qnConfig {
             learning_rate: 1e-4,
             batch_size: 128,
             target_sync_every: 1500,
+            target_tau: None,
             max_grad_norm: Some(10.0),
             huber_delta: None,
             target_shares_bev_encoder: true,
+            bf16: false,
             seed: 0,
             adam: AdamConfig::default(),
         }
     }
+}
+
+/// DQfD's large-margin loss (Hester et al. 2018) on a batch's demonstration rows: λ·(max_a [Q(s, a)
+/// + m·1(a ≠ a_E)] − Q(s, a_E)), which pushes the expert's action above every other by m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarginLoss {
+    /// The batch's first `rows` samples are demonstrations (a_E = their action).
+    pub rows: i64,
+    /// m.
+    pub margin: f64,
+    /// λ.
+    pub weight: f64,
 }
 
 /// What one gradient step measured.
@@ -64,6 +84,8 @@ pub struct StepStats {
     pub td_errors: Vec<f32>,
     /// True when this step synced the target network.
     pub synced_target: bool,
+    /// The margin loss (0 without demonstrations in the batch).
+    pub margin_loss: f64,
 }
 
 pub struct D3qn {
@@ -77,17 +99,28 @@ pub struct D3qn {
     grad_steps: u64,
 }
 
-/// Double-DQN targets: a* = argmax_a Q(s′, a) from the online network, evaluated by Q̂.
+/// Double-DQN targets: a* = argmax_a Q(s′, a) from the online network, evaluated by Q̂, discounted
+/// by γ^steps (`steps` per sample: the decisions an n-step transition spans; 1 in the paper).
 pub fn double_dqn_targets(
     rewards: &Tensor,
     dones: &Tensor,
+    steps: &Tensor,
     next_online_q: &Tensor,
     next_target_q: &Tensor,
     gamma: f64,
 ) -> Tensor {
     let best = next_online_q.argmax(-1, true);
     let bootstrap = next_target_q.gather(-1, &best, false).squeeze_dim(-1);
-    rewards + bootstrap * (1.0 - dones) * gamma
+    let discount = (steps * gamma.max(f64::MIN_POSITIVE).ln()).exp();
+    rewards + bootstrap * (1.0 - dones) * discount
+}
+
+/// λ·mean over the first `rows` samples of max_a [Q(s, a) + m·1(a ≠ a_E)] − Q(s, a_E).
+pub fn margin_loss(q: &Tensor, actions: &Tensor, m: &MarginLoss) -> Tensor {
+    let (q, a) = (q.narrow(0, 0, m.rows), actions.narrow(0, 0, m.rows).unsqueeze(1));
+    let margins = q.ones_like().g_mul_scalar(m.margin).scatter_value(1, &a, 0.0);
+    let expert = q.gather(1, &a, false).squeeze_dim(1);
+    ((&q + margins).amax(&[1i64][..], false) - expert).mean(Kind::Float) * m.weight
 }
 
 impl D3qn {
@@ -196,22 +229,39 @@ impl D3qn {
             } else {
                 self.target.q_values(&b.next_obs, Mode::TRAIN)?
             };
-            Ok(double_dqn_targets(&b.rewards, &b.dones, &online_q, &target_q, self.cfg.gamma))
+            Ok(double_dqn_targets(&b.rewards, &b.dones, &b.steps, &online_q, &target_q, self.cfg.gamma))
         })
     }
 
     /// One gradient step on a sampled batch.
     pub fn learn(&mut self, b: &SampledBatch) -> Result<StepStats, AgentError> {
+        self.learn_with(b, None)
+    }
+
+    /// One gradient step, with the margin loss on the batch's leading demonstration rows.
+    pub fn learn_with(&mut self, b: &SampledBatch, demos: Option<MarginLoss>) -> Result<StepStats, AgentError> {
         self.guard_finite_batch(b)?;
-        let y = self.targets(b)?;
-        let q = self.online.q_values(&b.obs, Mode::TRAIN)?;
+        let (y, q) = if self.cfg.bf16 {
+            crate::agent::autocast::cpu_bf16(|| {
+                Ok::<_, AgentError>((self.targets(b)?, self.online.q_values(&b.obs, Mode::TRAIN)?))
+            })??
+        } else {
+            (self.targets(b)?, self.online.q_values(&b.obs, Mode::TRAIN)?)
+        };
+        let (y, q) = (y.to_kind(Kind::Float), q.to_kind(Kind::Float));
         let q_taken = q.gather(1, &b.actions.unsqueeze(1), false).squeeze_dim(1);
         let td = &y - &q_taken;
         let per_sample = match self.cfg.huber_delta {
             None => td.square(),
             Some(delta) => q_taken.huber_loss(&y, tch::Reduction::None, delta),
         };
-        let loss = (&b.weights * per_sample).mean(Kind::Float);
+        let mut loss = (&b.weights * per_sample).mean(Kind::Float);
+        let mut margin_value = 0.0;
+        if let Some(m) = demos.filter(|m| m.rows > 0 && m.weight > 0.0) {
+            let margin = margin_loss(&q, &b.actions, &m);
+            margin_value = margin.double_value(&[]);
+            loss = loss + margin;
+        }
         let loss_value = loss.double_value(&[]);
         self.guard_finite("loss", loss_value)?;
         self.opt.zero_grad();
@@ -219,7 +269,13 @@ impl D3qn {
         let grad_norm = self.clip_gradients()?;
         self.opt.step();
         self.grad_steps += 1;
-        let synced_target = self.grad_steps % self.cfg.target_sync_every == 0;
+        let synced_target = match self.cfg.target_tau {
+            Some(tau) => {
+                self.soft_update(tau);
+                false
+            }
+            None => self.grad_steps % self.cfg.target_sync_every == 0,
+        };
         if synced_target {
             self.target_vs.copy(&self.online_vs)?;
         }
@@ -229,7 +285,25 @@ impl D3qn {
             mean_q: q_taken.mean(Kind::Float).double_value(&[]),
             td_errors: Vec::<f32>::try_from(td.detach())?,
             synced_target,
+            margin_loss: margin_value,
         })
+    }
+
+    /// Q̂ ← τ·Q + (1 − τ)·Q̂ for every variable (batch-norm running statistics included).
+    fn soft_update(&mut self, tau: f64) {
+        let online = self.online_vs.variables();
+        tch::no_grad(|| {
+            for (name, mut t) in self.target_vs.variables() {
+                if let Some(o) = online.get(&name) {
+                    if t.is_floating_point() {
+                        let _ = t.g_mul_scalar_(1.0 - tau);
+                        let _ = t.g_add_(&(o * tau));
+                    } else {
+                        t.copy_(o);
+                    }
+                }
+            }
+        });
     }
 
     /// Samples from `replay` with the learner's RNG, learns, and updates the priorities.
@@ -298,8 +372,25 @@ mod tests {
         // The online net picks a* = 2, 0, 1; the target net's values at those actions: 4, (done), −2.
         let online = Tensor::from_slice(&[0.1f32, 0.2, 0.9, 5.0, 1.0, 1.0, 0.0, 3.0, 2.0]).view([3, 3]);
         let target = Tensor::from_slice(&[9.0f32, 9.0, 4.0, 7.0, 7.0, 7.0, 8.0, -2.0, 8.0]).view([3, 3]);
-        let y = double_dqn_targets(&rewards, &dones, &online, &target, 0.5);
+        let steps = Tensor::from_slice(&[1.0f32, 1.0, 1.0]);
+        let y = double_dqn_targets(&rewards, &dones, &steps, &online, &target, 0.5);
         let expected = Tensor::from_slice(&[1.0f32 + 0.5 * 4.0, 0.5, -1.0 + 0.5 * -2.0]);
         assert!(y.allclose(&expected, 1e-6, 1e-6, false), "{y}");
+        // An n-step transition bootstraps with γ^steps: 3 decisions → 0.125.
+        let steps = Tensor::from_slice(&[3.0f32, 2.0, 2.0]);
+        let y = double_dqn_targets(&rewards, &dones, &steps, &online, &target, 0.5);
+        let expected = Tensor::from_slice(&[1.0f32 + 0.125 * 4.0, 0.5, -1.0 + 0.25 * -2.0]);
+        assert!(y.allclose(&expected, 1e-6, 1e-6, false), "{y}");
+    }
+
+    #[test]
+    fn margin_loss_on_a_hand_computed_batch() {
+        // Row 0: expert a=1 (Q 2), best other 3 → max(3+0.5, 2) − 2 = 1.5. Row 1: expert a=0 (Q 5),
+        // others 1, 4.7 → max(5, 5.2) − 5 = 0.2. Row 2 is not a demonstration.
+        let q = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 5.0, 1.0, 4.7, 9.0, 0.0, 0.0]).view([3, 3]);
+        let actions = Tensor::from_slice(&[1i64, 0, 2]);
+        let m = MarginLoss { rows: 2, margin: 0.5, weight: 2.0 };
+        let loss = margin_loss(&q, &actions, &m).double_value(&[]);
+        assert!((loss - 2.0 * (1.5 + 0.2) / 2.0).abs() < 1e-5, "{loss}");
     }
 }

@@ -6,6 +6,7 @@
 //! environment's by [`nets::Observation::from_env`].
 
 pub mod adam;
+pub mod autocast;
 pub mod checkpoint;
 pub mod d3qn;
 pub mod nets;

@@ -46,6 +46,8 @@ impl Default for LearnerBench {
 pub struct LearnerRow {
     pub net: &'static str,
     pub target_shares_bev_encoder: bool,
+    /// Forward passes under CPU autocast to bf16.
+    pub bf16: bool,
     pub steps: usize,
     /// Median over the timed steps.
     pub seconds_per_step: f64,
@@ -131,8 +133,8 @@ impl LearnerBench {
                 continue; // e.g. --paper-steps 0 skips the paper-sized net
             }
             let mut memory = filled_replay(&net, 4 * self.batch, 32, 4 * self.batch)?;
-            for shares in [true, false] {
-                rows.push(self.measure(name, &net, shares, steps, &mut memory)?);
+            for (shares, bf16) in [(true, false), (true, true), (false, false)] {
+                rows.push(self.measure(name, &net, shares, bf16, steps, &mut memory)?);
             }
         }
         Ok(LearnerReport { threads: self.threads, batch: self.batch, rows, replay })
@@ -143,10 +145,12 @@ impl LearnerBench {
         name: &'static str,
         net: &QNetConfig,
         shares: bool,
+        bf16: bool,
         steps: usize,
         replay: &mut PrioritizedReplay<BitplaneCodec>,
     ) -> Result<LearnerRow, BenchError> {
-        let cfg = D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, ..D3qnConfig::default() };
+        let cfg =
+            D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, bf16, ..D3qnConfig::default() };
         let mut learner = D3qn::new(net, cfg, Device::Cpu)?;
         // Warm-up: the first steps pay for oneDNN kernel generation and for growing the heap; in
         // the first learner of a process the CPU-sized net's steps stay several times slower for
@@ -169,7 +173,7 @@ impl LearnerBench {
             drop(replay.sample(self.batch, &mut rng)?);
         }
         let sample_seconds = start.elapsed().as_secs_f64() / 5.0;
-        Ok(LearnerRow { net: name, target_shares_bev_encoder: shares, steps, seconds_per_step, sample_seconds })
+        Ok(LearnerRow { net: name, target_shares_bev_encoder: shares, bf16, steps, seconds_per_step, sample_seconds })
     }
 
     /// Fills a replay with consecutive synthetic steps and times batch sampling on one thread.
@@ -249,14 +253,15 @@ impl LearnerBench {
 impl LearnerReport {
     pub fn markdown(&self) -> String {
         let mut s = format!(
-            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---:|---:|---:|---:|\n",
+            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | forward | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---|---:|---:|---:|---:|\n",
             self.threads, self.batch
         );
         for r in &self.rows {
             s += &format!(
-                "| {} | {} | {} | {:.3} | {:.2} | {:.1} |\n",
+                "| {} | {} | {} | {} | {:.3} | {:.2} | {:.1} |\n",
                 r.net,
                 if r.target_shares_bev_encoder { "yes (paper)" } else { "no" },
+                if r.bf16 { "bf16 autocast" } else { "fp32" },
                 r.steps,
                 r.seconds_per_step,
                 1.0 / r.seconds_per_step,

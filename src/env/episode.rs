@@ -155,7 +155,8 @@ impl Env {
                 client.exec(vehicle::set_max_speed(EGO_ID, top)).await?;
             }
         }
-        let radius = crate::obs::context_radius(&self.config.bev).max(self.config.sensing_radius_m);
+        let graph_radius = self.config.graph.radius_m.unwrap_or(0.0);
+        let radius = crate::obs::context_radius(&self.config.bev).max(self.config.sensing_radius_m).max(graph_radius);
         client
             .exec(vehicle::subscribe_context(EGO_ID, c::CMD_GET_VEHICLE_VARIABLE, radius, &crate::obs::CONTEXT_VARS))
             .await?;
@@ -211,6 +212,22 @@ impl Env {
         self.last = Some(observation.clone());
         self.times.observe_s += t1.elapsed().as_secs_f64();
         Ok(StepResult { observation, reward, outcome })
+    }
+
+    /// Holds `action` for one decision of up to `steps` SUMO steps (fewer if the episode ends):
+    /// the last step's observation and outcome with the decision's summed reward, and the steps
+    /// taken.
+    pub async fn step_decision(&mut self, action: usize, steps: u32) -> Result<(StepResult, u32), EnvError> {
+        let mut reward = 0.0;
+        let mut taken = 0;
+        loop {
+            let step = self.step(action).await?;
+            reward += step.reward;
+            taken += 1;
+            if step.outcome.is_some() || taken >= steps.max(1) {
+                return Ok((StepResult { reward, ..step }, taken));
+            }
+        }
     }
 
     /// Collision first, then success, then the ego's disappearance, then the time limit.

@@ -17,7 +17,7 @@ pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use objective::Objective;
 pub use pid::{Pid, PidConfig};
-pub use policy::{Constant, Driver, Policy, Random, SumoDriver};
+pub use policy::{Constant, Driver, Hold, Policy, Random, SumoDriver};
 
 use crate::obs::{BevConfig, GraphConfig};
 use serde::{Deserialize, Serialize};

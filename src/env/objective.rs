@@ -40,11 +40,7 @@ impl Objective {
     /// the ego's speed at the end of step i, `outcome` how the last step ended.
     pub fn step_rewards(&self, speeds_mps: &[f64], outcome: &Outcome) -> Vec<f64> {
         let last = speeds_mps.len().saturating_sub(1);
-        speeds_mps
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| self.reward.step(v, (i == last).then_some(outcome)))
-            .collect()
+        speeds_mps.iter().enumerate().map(|(i, &v)| self.reward.step(v, (i == last).then_some(outcome))).collect()
     }
 
     /// The discounted return of an episode from its speeds and outcome.

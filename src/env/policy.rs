@@ -39,6 +39,53 @@ pub trait Policy: Send {
     }
 }
 
+/// A policy that decides every `steps` env steps and repeats its choice in between: how a network
+/// trained with a decision interval (`mdp.decision_steps`) drives.
+pub struct Hold {
+    inner: Box<dyn Policy>,
+    steps: u32,
+    left: u32,
+    action: usize,
+}
+
+impl Hold {
+    pub fn new(inner: Box<dyn Policy>, steps: u32) -> Hold {
+        Hold { inner, steps: steps.max(1), left: 0, action: 0 }
+    }
+}
+
+impl Policy for Hold {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn reset(&mut self, scenario: &Scenario, seed: u64) {
+        self.left = 0;
+        self.inner.reset(scenario, seed);
+    }
+
+    fn act(&mut self, observation: &Observation) -> usize {
+        if self.left == 0 {
+            self.action = self.inner.act(observation);
+            self.left = self.steps;
+        }
+        self.left -= 1;
+        self.action
+    }
+
+    fn driver(&self) -> Driver {
+        self.inner.driver()
+    }
+
+    fn failure(&mut self) -> Option<String> {
+        self.inner.failure()
+    }
+
+    fn explain(&self) -> String {
+        self.inner.explain()
+    }
+}
+
 /// SUMO's own careful driver as a reference policy: the env lets SUMO drive the ego with all its
 /// checks (right of way, safe speed) and the same top speed as the largest action.
 #[derive(Debug, Clone, Default)]

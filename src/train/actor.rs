@@ -49,6 +49,8 @@ pub struct EpisodeRecord {
     pub reward: f64,
     /// Simulated seconds from the ego's appearance.
     pub time_s: f64,
+    /// FSM-TTC drove (a demonstration).
+    pub demo: bool,
 }
 
 impl EpisodeRecord {
@@ -67,6 +69,12 @@ pub struct ActorPlan {
     pub net: QNetConfig,
     pub codec: BitplaneCodec,
     pub start: ActorState,
+    pub mdp: super::config::MdpConfig,
+    /// γ per decision (for the n-step sums).
+    pub gamma: f64,
+    /// Demonstrations: FSM-TTC drives this actor's first `demo_episodes` episodes.
+    pub demo_episodes: u64,
+    pub demo_policy: crate::env::FsmTtcConfig,
 }
 
 /// Times one actor spent, s (for `dqgat bench train`).
@@ -124,6 +132,10 @@ struct Actor {
     episode: u64,
     env: Option<Env>,
     times: ActorTimes,
+    /// SUMO steps the last decision took.
+    decision_len: u32,
+    /// This actor counted itself in `demo_actors_done`.
+    demos_reported: bool,
 }
 
 /// How an episode ended, for the actor's loop.
@@ -139,7 +151,18 @@ impl Actor {
         let mut rng = ChaCha8Rng::seed_from_u64(plan.base_seed + plan.id as u64);
         rng.set_word_pos(plan.start.rng_position.parse().unwrap_or(0));
         let episode = plan.start.episode;
-        Actor { plan, shared, infer, tx, rng, episode, env: None, times: ActorTimes::default() }
+        Actor {
+            plan,
+            shared,
+            infer,
+            tx,
+            rng,
+            episode,
+            env: None,
+            times: ActorTimes::default(),
+            decision_len: 0,
+            demos_reported: false,
+        }
     }
 
     async fn run(&mut self) -> Result<(), String> {
@@ -202,45 +225,62 @@ impl Actor {
     async fn episode_of(&mut self, scenario: usize, density: Density, seed: u64) -> Result<EpisodeEnd, EnvError> {
         let scenarios = self.plan.scenarios.clone();
         let s = &scenarios[scenario];
+        // The episode number was advanced for this one already.
+        let demo = self.episode <= self.plan.demo_episodes;
+        if !demo && !self.wait_for_pretraining() {
+            return Ok(EpisodeEnd::Stopped);
+        }
+        let mut expert = demo.then(|| {
+            let mut p = crate::env::FsmTtc::new(self.plan.demo_policy.clone(), &self.plan.env.actions_kmh);
+            crate::env::Policy::reset(&mut p, s, seed);
+            p
+        });
         let env = self.env.get_or_insert_with(|| Env::new(self.plan.env.clone()));
-        let first = match env.reset(s, Some(density), seed).await {
+        let mut raw = match env.reset(s, Some(density), seed).await {
             Err(EnvError::EgoNotInserted { .. }) => return Ok(EpisodeEnd::Skipped),
             other => other?,
         };
-        let mut obs = self.encode(&first)?;
-        let (mut reward, mut steps) = (0.0, 0u32);
+        let mut obs = self.encode(&raw)?;
+        let mut nstep = super::nstep::NStep::new(self.plan.mdp.n_step, self.plan.gamma);
+        let (mut total, mut steps, mut unsent) = (0.0, 0u32, 0u32);
         loop {
-            if !self.wait_for_gate() {
+            if !demo && !self.wait_for_gate() {
                 return Ok(EpisodeEnd::Stopped);
             }
-            let t0 = Instant::now();
-            let mut action = self.infer.act(obs.clone()).map_err(EnvError::Policy)?;
-            self.times.infer_s += t0.elapsed().as_secs_f64();
-            let epsilon = self.shared.epsilon(self.shared.env_steps.load(Ordering::Relaxed));
-            if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {
-                action = self.rng.gen_range(0..self.plan.env.actions_kmh.len() as i64);
-            }
-            let env = self.env.as_mut().expect("reset above");
-            let step = env.step(action as usize).await?;
-            let next = self.encode(&step.observation)?;
-            reward += step.reward;
-            steps += 1;
-            // Only collisions and arrivals end the MDP; a time limit truncates it (bootstrap).
-            let done = matches!(step.outcome, Some(Outcome::Success) | Some(Outcome::Collision { .. }));
-            let t = ToLearner::Step {
-                actor: self.plan.id as u32,
-                obs,
-                action,
-                reward: step.reward as f32,
-                next: next.clone(),
-                done,
+            let action = match expert.as_mut() {
+                Some(p) => crate::env::Policy::act(p, &raw) as i64,
+                None => self.explore(obs.clone())?,
             };
-            if self.tx.send(t).is_err() {
-                return Ok(EpisodeEnd::Stopped);
+            let (reward, outcome, last) = self.decide(action as usize).await?;
+            let next = self.encode(&last)?;
+            total += reward;
+            let k = self.decision_len;
+            steps += k;
+            unsent += k;
+            self.shared.env_steps.fetch_add(k as u64, Ordering::Relaxed);
+            // Only collisions and arrivals end the MDP; a time limit truncates it (bootstrap).
+            let done = matches!(outcome, Some(Outcome::Success) | Some(Outcome::Collision { .. }));
+            for t in nstep.push(obs, action, reward, &next, done, outcome.is_some()) {
+                let msg = ToLearner::Step {
+                    actor: self.plan.id as u32,
+                    obs: t.obs,
+                    action: t.action,
+                    reward: t.reward as f32,
+                    next: t.next,
+                    done: t.done,
+                    steps: t.steps,
+                    env_steps: std::mem::take(&mut unsent),
+                    demo,
+                };
+                if self.tx.send(msg).is_err() {
+                    return Ok(EpisodeEnd::Stopped);
+                }
+                if !demo {
+                    self.shared.transitions.fetch_add(1, Ordering::Relaxed);
+                }
             }
-            self.shared.env_steps.fetch_add(1, Ordering::Relaxed);
-            obs = next;
-            if let Some(outcome) = step.outcome {
+            (obs, raw) = (next, last);
+            if let Some(outcome) = outcome {
                 let env = self.env.as_ref().expect("reset above");
                 let record = EpisodeRecord {
                     actor: self.plan.id,
@@ -249,12 +289,50 @@ impl Actor {
                     seed,
                     outcome: outcome_name(&outcome),
                     steps,
-                    reward,
+                    reward: total,
                     time_s: env.elapsed(),
+                    demo,
                 };
                 return Ok(EpisodeEnd::Finished(record));
             }
         }
+    }
+
+    /// The inference service's action for `obs`, or with probability ε a uniformly random one.
+    fn explore(&mut self, obs: Arc<crate::agent::replay::CompressedObservation>) -> Result<i64, EnvError> {
+        let t0 = Instant::now();
+        let mut action = self.infer.act(obs).map_err(EnvError::Policy)?;
+        self.times.infer_s += t0.elapsed().as_secs_f64();
+        let epsilon = self.shared.epsilon(self.shared.env_steps.load(Ordering::Relaxed));
+        if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {
+            action = self.rng.gen_range(0..self.plan.env.actions_kmh.len() as i64);
+        }
+        Ok(action)
+    }
+
+    /// Holds `action` for one decision: the summed reward, the outcome and the last observation.
+    async fn decide(&mut self, action: usize) -> Result<(f64, Option<Outcome>, crate::obs::Observation), EnvError> {
+        let env = self.env.as_mut().expect("reset before deciding");
+        let (step, taken) = env.step_decision(action, self.plan.mdp.decision_steps).await?;
+        self.decision_len = taken;
+        Ok((step.reward, step.outcome, step.observation))
+    }
+
+    /// Waits until the learner has pre-trained on the demonstrations; false when training stops.
+    fn wait_for_pretraining(&mut self) -> bool {
+        if self.plan.demo_episodes > 0 && !self.demos_reported {
+            self.demos_reported = true;
+            self.shared.demo_actors_done.fetch_add(1, Ordering::SeqCst);
+        }
+        let t0 = Instant::now();
+        while !self.shared.pretrained.load(Ordering::Relaxed) {
+            if self.shared.stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        self.times.gate_s += t0.elapsed().as_secs_f64();
+        true
     }
 
     /// Waits while the actors are ahead of the update ratio; false when training stops.

@@ -17,6 +17,8 @@ pub const FOLDER: &str = "checkpoints";
 pub const LATEST: &str = "latest";
 pub const STATE: &str = "train.json";
 pub const REPLAY: &str = "replay.bin";
+/// The protected demonstration replay (runs with `[demos]`).
+pub const DEMOS: &str = "demos.bin";
 pub const CONFIG: &str = "config.toml";
 const FORMAT: &str = "dqgat-training";
 const VERSION: u32 = 1;
@@ -28,6 +30,12 @@ pub struct TrainState {
     pub format: String,
     pub version: u32,
     pub env_steps: u64,
+    /// Agent transitions stored (decisions; demonstrations excluded). Older runs: env steps.
+    #[serde(default)]
+    pub transitions: u64,
+    /// The demonstration pre-training is done.
+    #[serde(default)]
+    pub pretrained: bool,
     pub grad_steps: u64,
     pub episodes: u64,
     /// Wall time of all runs so far, s.
@@ -45,6 +53,8 @@ impl TrainState {
             format: FORMAT.into(),
             version: VERSION,
             env_steps: 0,
+            transitions: 0,
+            pretrained: false,
             grad_steps: 0,
             episodes: 0,
             wall_s: 0.0,
@@ -143,7 +153,11 @@ pub fn read_state(dir: &Path) -> Result<TrainState, TrainError> {
     let path = dir.join(STATE);
     let fail = |reason: String| TrainError::Resume { path: path.display().to_string(), reason };
     let text = std::fs::read_to_string(&path).map_err(|e| fail(e.to_string()))?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|e| fail(format!("corrupt: {e}")))?;
+    let mut state: TrainState = serde_json::from_str(&text).map_err(|e| fail(format!("corrupt: {e}")))?;
+    if state.transitions == 0 {
+        // Written before decisions and transitions were counted apart: one transition a step.
+        state.transitions = state.env_steps;
+    }
     if state.format != FORMAT || state.version != VERSION {
         return Err(fail(format!("format {} v{}, this build reads {FORMAT} v{VERSION}", state.format, state.version)));
     }

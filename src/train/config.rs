@@ -131,11 +131,16 @@ pub struct NetworkConfig {
     /// `paper` (ResNet-18 on 3×200×280, GAT F = 256) or `cpu` (the CPU-sized net).
     pub size: NetSize,
     pub variant: Variant,
+    /// Graph nodes: the vehicles within this radius of the ego, m (default: the preset's, the BEV
+    /// box); the BEV itself keeps the preset's size.
+    pub graph_radius_m: Option<f64>,
+    /// Graph node slots, the ego included (default: the preset's, 32; at most 64).
+    pub max_nodes: Option<i64>,
 }
 
 impl Default for NetworkConfig {
     fn default() -> Self {
-        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat }
+        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat, graph_radius_m: None, max_nodes: None }
     }
 }
 
@@ -148,10 +153,17 @@ pub enum NetSize {
 
 impl NetworkConfig {
     pub fn build(&self) -> QNetConfig {
-        match self.size {
+        let mut cfg = match self.size {
             NetSize::Paper => QNetConfig::paper(self.variant),
             NetSize::Cpu => QNetConfig::cpu(self.variant),
+        };
+        if let Some(r) = self.graph_radius_m {
+            cfg.graph_radius_m = Some(r);
         }
+        if let Some(n) = self.max_nodes {
+            cfg.max_nodes = n;
+        }
+        cfg
     }
 }
 
@@ -192,11 +204,14 @@ pub struct ExploreConfig {
     pub epsilon_start: f64,
     pub epsilon_end: f64,
     pub epsilon_decay: u64,
+    /// Each actor's decision draws its own noisy-layer noise (instead of one draw shared by the
+    /// inference service's whole batch, which makes the batched actors explore in lockstep).
+    pub noise_per_actor: bool,
 }
 
 impl Default for ExploreConfig {
     fn default() -> Self {
-        ExploreConfig { epsilon_start: 0.0, epsilon_end: 0.0, epsilon_decay: 1 }
+        ExploreConfig { epsilon_start: 0.0, epsilon_end: 0.0, epsilon_decay: 1, noise_per_actor: false }
     }
 }
 
@@ -238,6 +253,11 @@ impl TrainConfig {
             gamma: self.learner.gamma,
             decision_steps: self.mdp.decision_steps,
         }
+    }
+
+    /// The vehicle graph's radius the env builds for this config's network, m.
+    pub fn graph_config_radius(&self) -> Option<f64> {
+        crate::agent::nets::graph_config_for(&self.net()).radius_m
     }
 
     /// The network with this config's sizes.
@@ -289,6 +309,20 @@ impl TrainConfig {
         if s.warmup > self.replay.capacity {
             return fail("schedule.warmup", "must not exceed replay.capacity");
         }
+        let m = &self.mdp;
+        if m.decision_steps == 0 || m.decision_steps > 100 {
+            return fail("mdp.decision_steps", "must be 1 to 100");
+        }
+        if m.n_step == 0 || m.n_step > crate::agent::replay::MAX_BOOTSTRAP_STEPS as u32 {
+            return fail("mdp.n_step", "must be 1 to 127");
+        }
+        if self.learner.target_tau.is_some_and(|t| !(t > 0.0 && t <= 1.0)) {
+            return fail("learner.target_tau", "must be in (0, 1]");
+        }
+        let d = &self.demos;
+        if !(0.0..=1.0).contains(&d.batch_fraction) || !(d.margin >= 0.0 && d.weight >= 0.0) {
+            return fail("demos.batch_fraction / margin / weight", "need a fraction in [0, 1] and margin, weight ≥ 0");
+        }
         let e = &self.explore;
         if !(0.0..=1.0).contains(&e.epsilon_start) || !(0.0..=1.0).contains(&e.epsilon_end) {
             return fail("explore.epsilon_start / epsilon_end", "must be in [0, 1]");
@@ -323,6 +357,43 @@ mod tests {
         assert_eq!(c.schedule.ratio(), 300.0 / 4000.0);
         assert_eq!(c.learner.target_sync_every, 1500);
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn paper_toml_resolves_to_the_papers_values() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml");
+        let c = TrainConfig::load(&path).unwrap();
+        assert_eq!(c.net(), QNetConfig::paper(Variant::DqGat));
+        assert_eq!(c.net().graph_radius_m, None, "graph nodes inside the BEV box");
+        assert_eq!(c.net().max_nodes, 32);
+        assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1 });
+        assert_eq!(c.reward, RewardConfig { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 });
+        let l = &c.learner;
+        assert_eq!((l.learning_rate, l.gamma, l.batch_size, l.target_sync_every), (1e-4, 0.99, 128, 1500));
+        assert_eq!((l.target_tau, l.huber_delta), (None, None), "hard syncs, squared TD error");
+        assert_eq!(c.replay.capacity, 500_000);
+        assert_eq!((c.replay.alpha, c.replay.beta0), (0.6, 0.4));
+        assert_eq!((c.schedule.updates, c.schedule.per_env_steps, c.run.actors), (300, 4000, 6));
+        assert!(!c.explore.noise_per_actor && c.explore.epsilon_start == 0.0, "noisy nets alone, one draw per batch");
+        assert!(!c.demos.enabled(), "no demonstrations");
+        assert_eq!(c.objective(), crate::env::Objective::default());
+    }
+
+    #[test]
+    fn new_mdp_and_learner_keys_are_checked() {
+        for (text, key) in [
+            ("[mdp]\ndecision_steps = 0\n", "mdp.decision_steps"),
+            ("[mdp]\nn_step = 200\n", "mdp.n_step"),
+            ("[learner]\ntarget_tau = 1.5\n", "learner.target_tau"),
+            ("[demos]\nbatch_fraction = 2.0\n", "demos.batch_fraction"),
+            ("[network]\nmax_nodes = 80\n", "max_nodes"),
+            ("[network]\ngraph_radius_m = -1.0\n", "graph_radius_m"),
+        ] {
+            let err = TrainConfig::parse(text).unwrap_err().0;
+            assert!(err.contains(key), "{text}: {err}");
+        }
+        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        assert_eq!(cpu.graph_config_radius(), Some(100.0));
     }
 
     #[test]

@@ -57,6 +57,8 @@ pub struct Learner {
     pub out: PathBuf,
     pub d3qn: D3qn,
     pub replay: PrioritizedReplay<BitplaneCodec>,
+    /// The protected replay of demonstrations (never overwritten), when `demos` is on.
+    pub demos: Option<PrioritizedReplay<BitplaneCodec>>,
     pub shared: Arc<Shared>,
     pub infer: InferenceClient,
     pub state: TrainState,
@@ -71,7 +73,8 @@ pub struct Learner {
     recent: Recent,
     started: Instant,
     wall_before: f64,
-    losses: (f64, f64, f64, u64),
+    /// Sums since the last log: loss, mean Q, gradient norm, steps, margin loss.
+    losses: (f64, f64, f64, u64, f64),
     last_log: (Instant, u64, u64),
     last_bar: Instant,
 }
@@ -91,6 +94,7 @@ impl Learner {
         out: &Path,
         d3qn: D3qn,
         replay: PrioritizedReplay<BitplaneCodec>,
+        demos: Option<PrioritizedReplay<BitplaneCodec>>,
         shared: Arc<Shared>,
         infer: InferenceClient,
         state: TrainState,
@@ -127,6 +131,7 @@ impl Learner {
             out: out.to_path_buf(),
             d3qn,
             replay,
+            demos,
             shared,
             infer,
             state,
@@ -139,7 +144,7 @@ impl Learner {
             recent,
             started: now,
             wall_before,
-            losses: (0.0, 0.0, 0.0, 0),
+            losses: (0.0, 0.0, 0.0, 0, 0.0),
             last_log: (now, env, grad),
             last_bar: now,
         })
@@ -159,6 +164,9 @@ impl Learner {
             }
             if let Some(reason) = self.should_stop() {
                 break reason;
+            }
+            if self.demonstrations_complete() {
+                self.pretrain()?;
             }
             if self.may_learn() {
                 self.learn()?;
@@ -211,25 +219,74 @@ impl Learner {
         }
     }
 
-    /// After the warm-up, while gradient steps lag `ratio · (env steps − warm-up)`.
+    /// After the warm-up (and the demonstration pre-training), while gradient steps lag
+    /// `ratio · (transitions − warm-up)` plus the pre-training's steps.
     fn may_learn(&self) -> bool {
         let s = &self.cfg.schedule;
-        if s.updates == 0 || self.replay.len() < s.warmup {
+        if s.updates == 0 || self.replay.len() < s.warmup || !self.shared.pretrained.load(Ordering::Relaxed) {
             return false;
         }
-        let allowed = self.state.env_steps.saturating_sub(s.warmup as u64) as f64 * s.ratio();
+        let pretrain = if self.demos.is_some() { self.cfg.demos.pretrain_steps } else { 0 };
+        let allowed = self.state.transitions.saturating_sub(s.warmup as u64) as f64 * s.ratio() + pretrain as f64;
         (self.d3qn.grad_steps() as f64) < allowed
+    }
+
+    fn pretrain_steps(&mut self, demos: usize) -> Result<(), TrainError> {
+        while self.d3qn.grad_steps() < self.cfg.demos.pretrain_steps && demos >= self.cfg.learner.batch_size {
+            if self.signal.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            self.learn()?;
+            if self.d3qn.grad_steps() % 250 == 0 {
+                self.log_scalars()?;
+            }
+            self.update_bar();
+        }
+        Ok(())
+    }
+
+    /// Every actor has driven its demonstration episodes and the pre-training has not run yet.
+    fn demonstrations_complete(&self) -> bool {
+        let done = self.shared.demo_actors_done.load(Ordering::SeqCst) >= self.cfg.run.actors as u64;
+        self.demos.is_some() && !self.shared.pretrained.load(Ordering::Relaxed) && done
+    }
+
+    /// `demos.pretrain_steps` gradient steps on the demonstrations alone, then the actors go.
+    fn pretrain(&mut self) -> Result<(), TrainError> {
+        let n = self.demos.as_ref().map_or(0, |d| d.len());
+        tracing::info!("pre-training on {n} demonstration transitions for {} steps", self.cfg.demos.pretrain_steps);
+        // The actors wait meanwhile: the learner may take every core.
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        tch::set_num_threads(cores as i32);
+        let result = self.pretrain_steps(n);
+        let threads = if self.cfg.run.torch_threads > 0 { self.cfg.run.torch_threads } else { cores };
+        tch::set_num_threads(threads as i32);
+        result?;
+        if self.signal.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        self.infer.publish(snapshot(self.d3qn.online_vars()));
+        self.state.pretrained = true;
+        self.shared.pretrained.store(true, Ordering::SeqCst);
+        Ok(())
     }
 
     fn handle(&mut self, m: ToLearner) -> Result<(), TrainError> {
         match m {
-            ToLearner::Step { actor, obs, action, reward, next, done } => {
+            ToLearner::Step { actor, obs, action, reward, next, done, steps, env_steps, demo } => {
                 let t0 = Instant::now();
                 let unwrap = |a: Arc<crate::agent::replay::CompressedObservation>| {
                     Arc::try_unwrap(a).unwrap_or_else(|a| (*a).clone())
                 };
-                self.replay.push_stored(actor, unwrap(obs), action, reward, unwrap(next), done);
-                self.state.env_steps += 1;
+                let (obs, next) = (unwrap(obs), unwrap(next));
+                match self.demos.as_mut().filter(|_| demo) {
+                    Some(demos) => demos.push_stored_n(actor, obs, action, reward, next, done, steps),
+                    None => {
+                        self.replay.push_stored_n(actor, obs, action, reward, next, done, steps);
+                        self.state.transitions += 1;
+                    }
+                }
+                self.state.env_steps += env_steps as u64;
                 self.times.push_s += t0.elapsed().as_secs_f64();
             }
             ToLearner::Episode(e) => self.episode(e)?,
@@ -239,8 +296,13 @@ impl Learner {
     }
 
     fn episode(&mut self, e: EpisodeRecord) -> Result<(), TrainError> {
-        self.state.episodes += 1;
         let steps = self.state.env_steps;
+        if e.demo {
+            // Demonstrations stay out of the agent's rates and episode log.
+            let io = |e| TrainError::io("cannot write scalars.csv", e);
+            return self.log.log(steps, "demos/success", e.success() as u8 as f64).map_err(io);
+        }
+        self.state.episodes += 1;
         let item = (e.success(), e.reward);
         push_window(&mut self.recent.all, item);
         push_window(self.recent.by_scenario.entry(e.scenario.clone()).or_default(), item);
@@ -269,7 +331,14 @@ impl Learner {
 
     fn learn(&mut self) -> Result<(), TrainError> {
         let t0 = Instant::now();
-        let stats = self.d3qn.train_step(&mut self.replay)?;
+        let stats = match self.demos.as_mut() {
+            None => self.d3qn.train_step(&mut self.replay)?,
+            Some(demos) => {
+                let pretraining = !self.shared.pretrained.load(Ordering::Relaxed);
+                mixed_step(&mut self.d3qn, &mut self.replay, demos, &self.cfg.demos, pretraining)?
+            }
+        };
+        self.losses.4 += stats.margin_loss;
         self.times.learn_s += t0.elapsed().as_secs_f64();
         let grad = self.d3qn.grad_steps();
         self.shared.grad_steps.store(grad, Ordering::Relaxed);
@@ -297,20 +366,26 @@ impl Learner {
                 (self.state.sumo_restarts + self.shared.sumo_restarts.load(Ordering::Relaxed)) as f64,
             ),
         ];
-        let (loss, q, norm, n) = self.losses;
+        if let Some(rss) = resident_mb() {
+            rows.push(("perf/rss_mb", rss));
+        }
+        let (loss, q, norm, n, margin) = self.losses;
         if n > 0 {
             rows.extend([
                 ("train/loss", loss / n as f64),
                 ("train/mean_q", q / n as f64),
                 ("train/grad_norm", norm / n as f64),
             ]);
+            if self.demos.is_some() {
+                rows.push(("train/margin_loss", margin / n as f64));
+            }
         }
         for (tag, value) in rows {
             self.log.log(steps, tag, value).map_err(|e| TrainError::io("cannot write scalars.csv", e))?;
         }
         self.log.flush().map_err(|e| TrainError::io("cannot write scalars.csv", e))?;
         let _ = self.episodes_csv.flush();
-        self.losses = (0.0, 0.0, 0.0, 0);
+        self.losses = (0.0, 0.0, 0.0, 0, 0.0);
         self.last_log = (Instant::now(), steps, self.state.grad_steps);
         Ok(())
     }
@@ -352,10 +427,13 @@ impl Learner {
         let state = self.snapshot_state();
         let counters =
             TrainingCounters { grad_steps: state.grad_steps, env_steps: state.env_steps, episodes: state.episodes };
-        let (d3qn, replay) = (&self.d3qn, &self.replay);
+        let (d3qn, replay, demos) = (&self.d3qn, &self.replay, &self.demos);
         let dir = checkpoint::save(&self.out, &state, &self.cfg.to_toml(), self.cfg.run.keep_checkpoints, |dir| {
             crate::agent::checkpoint::save(dir, d3qn, counters)?;
             replay.save(&dir.join(checkpoint::REPLAY))?;
+            if let Some(demos) = demos {
+                demos.save(&dir.join(checkpoint::DEMOS))?;
+            }
             Ok(())
         })?;
         self.times.checkpoint_s += t0.elapsed().as_secs_f64();
@@ -371,4 +449,41 @@ impl Learner {
     pub fn per_scenario_rates(&self) -> Vec<(String, f64, usize)> {
         self.recent.by_scenario.iter().map(|(k, w)| (k.clone(), rates(w).0, w.len())).collect()
     }
+}
+
+/// One gradient step on a batch whose leading rows come from the demonstrations (all of it while
+/// pre-training, else `batch_fraction`), with the margin loss on those rows; each replay gets its
+/// own rows' new priorities.
+fn mixed_step(
+    d3qn: &mut D3qn,
+    replay: &mut PrioritizedReplay<BitplaneCodec>,
+    demos: &mut PrioritizedReplay<BitplaneCodec>,
+    cfg: &super::config::DemoConfig,
+    pretraining: bool,
+) -> Result<crate::agent::d3qn::StepStats, TrainError> {
+    let b = d3qn.config().batch_size;
+    let from_demos = if pretraining { b } else { ((b as f64 * cfg.batch_fraction).round() as usize).min(b) };
+    let from_demos = from_demos.min(demos.len());
+    let batch = if from_demos == 0 {
+        replay.sample(b, d3qn.rng())?
+    } else if from_demos == b {
+        demos.sample(b, d3qn.rng())?
+    } else {
+        let head = demos.sample(from_demos, d3qn.rng())?;
+        head.cat(&replay.sample(b - from_demos, d3qn.rng())?)
+    };
+    let margin = crate::agent::d3qn::MarginLoss { rows: from_demos as i64, margin: cfg.margin, weight: cfg.weight };
+    let stats = d3qn.learn_with(&batch, Some(margin))?;
+    let (demo_rows, agent_rows) = batch.indices.split_at(from_demos);
+    let (demo_td, agent_td) = stats.td_errors.split_at(from_demos);
+    demos.update_priorities(demo_rows, demo_td);
+    replay.update_priorities(agent_rows, agent_td);
+    Ok(stats)
+}
+
+/// This process's resident memory, MB (Linux `/proc/self/statm`).
+fn resident_mb() -> Option<f64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096.0 / 1e6)
 }

@@ -11,6 +11,7 @@ pub mod curves;
 pub mod events;
 pub mod inference;
 pub mod learner;
+pub mod nstep;
 pub mod run;
 pub mod scalars;
 
@@ -58,6 +59,7 @@ impl TrainError {
 
 /// What actors send the learner.
 pub enum ToLearner {
+    /// A transition (n-step over decisions, see [`nstep`]).
     Step {
         actor: u32,
         obs: Arc<CompressedObservation>,
@@ -65,6 +67,12 @@ pub enum ToLearner {
         reward: f32,
         next: Arc<CompressedObservation>,
         done: bool,
+        /// Decisions from s to s′ (the bootstrap's power of γ).
+        steps: u8,
+        /// SUMO steps this actor took since its previous message (for the env-step counter).
+        env_steps: u32,
+        /// FSM-TTC drove (a demonstration for the protected replay).
+        demo: bool,
     },
     Episode(EpisodeRecord),
     /// An actor gave up; training stops with this message.
@@ -74,8 +82,16 @@ pub enum ToLearner {
 /// State the threads share: counters, the stop flag, the update-ratio gate, actor states.
 pub struct Shared {
     pub stop: AtomicBool,
-    /// Env steps taken (transitions sent), this run and the runs it resumes.
+    /// Env steps (0.1 s SUMO steps) taken, this run and the runs it resumes.
     pub env_steps: AtomicU64,
+    /// Agent transitions (decisions) sent, demonstrations excluded: the update ratio counts these.
+    pub transitions: AtomicU64,
+    /// The demonstration pre-training is done (or there is none): actors may start learning.
+    pub pretrained: AtomicBool,
+    /// Actors that drove all their demonstration episodes (the pre-training starts at all).
+    pub demo_actors_done: AtomicU64,
+    /// Gradient steps of the pre-training, outside the update ratio.
+    pretrain_steps: u64,
     pub grad_steps: AtomicU64,
     pub sumo_restarts: AtomicU64,
     pub dropped_episodes: AtomicU64,
@@ -85,11 +101,15 @@ pub struct Shared {
 }
 
 impl Shared {
-    pub fn new(cfg: &TrainConfig, actor_states: Vec<ActorState>, env_steps: u64, grad_steps: u64) -> Shared {
+    pub fn new(cfg: &TrainConfig, actor_states: Vec<ActorState>, state: &checkpoint::TrainState) -> Shared {
         Shared {
             stop: AtomicBool::new(false),
-            env_steps: AtomicU64::new(env_steps),
-            grad_steps: AtomicU64::new(grad_steps),
+            env_steps: AtomicU64::new(state.env_steps),
+            transitions: AtomicU64::new(state.transitions),
+            pretrained: AtomicBool::new(!cfg.demos.enabled() || state.pretrained),
+            demo_actors_done: AtomicU64::new(0),
+            pretrain_steps: if cfg.demos.enabled() { cfg.demos.pretrain_steps } else { 0 },
+            grad_steps: AtomicU64::new(state.grad_steps),
             sumo_restarts: AtomicU64::new(0),
             dropped_episodes: AtomicU64::new(0),
             actor_states: Mutex::new(actor_states),
@@ -98,15 +118,15 @@ impl Shared {
         }
     }
 
-    /// Whether actors may take another step: they keep at most `max_lead` env steps ahead of
-    /// what the learner's gradient steps allow at the update ratio (warm-up excluded).
+    /// Whether actors may take another decision: they keep at most `max_lead` transitions ahead
+    /// of what the learner's gradient steps allow at the update ratio (warm-up excluded).
     pub fn gate_open(&self) -> bool {
         let s = &self.schedule;
         if s.max_lead == 0 || s.updates == 0 {
             return true;
         }
-        let env = self.env_steps.load(Ordering::Relaxed) as f64;
-        let grad = self.grad_steps.load(Ordering::Relaxed) as f64;
+        let env = self.transitions.load(Ordering::Relaxed) as f64;
+        let grad = self.grad_steps.load(Ordering::Relaxed).saturating_sub(self.pretrain_steps) as f64;
         env < s.warmup as f64 + grad / s.ratio() + s.max_lead as f64
     }
 

@@ -129,19 +129,36 @@ fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
 }
 
 /// The learner, the replay and the counters: fresh, or from the resume checkpoint.
-fn start_state(
-    plan: &TrainPlan,
-    codec: &BitplaneCodec,
-) -> Result<(D3qn, PrioritizedReplay<BitplaneCodec>, TrainState), TrainError> {
+/// The learner, the replay, the demonstrations' replay and the counters: fresh, or from the
+/// resume checkpoint.
+type StartState = (D3qn, PrioritizedReplay<BitplaneCodec>, Option<PrioritizedReplay<BitplaneCodec>>, TrainState);
+
+fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
     let cfg = &plan.cfg;
     let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
+    // Room for every demonstration: a protected replay is never overwritten.
+    let demo_capacity = cfg.demos.episodes_per_actor as usize * cfg.run.actors * 2000;
+    let demo_cfg = crate::agent::replay::ReplayConfig { capacity: demo_capacity.max(1), ..cfg.replay.clone() };
     match &plan.resume {
-        None => Ok((d3qn, PrioritizedReplay::new(cfg.replay.clone(), codec.clone())?, TrainState::new(cfg.run.actors))),
+        None => {
+            let demos = match cfg.demos.enabled() {
+                true => Some(PrioritizedReplay::new(demo_cfg, codec.clone())?),
+                false => None,
+            };
+            let replay = PrioritizedReplay::new(cfg.replay.clone(), codec.clone())?;
+            Ok((d3qn, replay, demos, TrainState::new(cfg.run.actors)))
+        }
         Some(dir) => {
             crate::agent::checkpoint::load_into(dir, &mut d3qn)?;
             let replay = PrioritizedReplay::load(&dir.join(checkpoint::REPLAY), codec.clone())?;
+            let demos_path = dir.join(checkpoint::DEMOS);
+            let demos = match (cfg.demos.enabled(), demos_path.exists()) {
+                (false, _) => None,
+                (true, true) => Some(PrioritizedReplay::load(&demos_path, codec.clone())?),
+                (true, false) => Some(PrioritizedReplay::new(demo_cfg, codec.clone())?),
+            };
             let state = checkpoint::read_state(dir)?;
-            Ok((d3qn, replay, state))
+            Ok((d3qn, replay, demos, state))
         }
     }
 }
@@ -172,7 +189,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     crate::atomic::write(&plan.out.join(checkpoint::CONFIG), cfg.to_toml().as_bytes())
         .map_err(|e| TrainError::io(format!("cannot write {}", plan.out.join(checkpoint::CONFIG).display()), e))?;
     let codec = codec_for(cfg)?;
-    let (d3qn, replay, state) = start_state(plan, &codec)?;
+    let (d3qn, replay, demos, state) = start_state(plan, &codec)?;
     let env = cfg.env()?;
     let run = &cfg.run;
     let service = InferenceService::start(
@@ -182,12 +199,16 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         cfg.learner.seed ^ 0x5eed,
         run.actors,
         run.inference_threads,
-        crate::agent::nets::Mode::EXPLORE,
+        if cfg.explore.noise_per_actor {
+            crate::agent::nets::Mode::EXPLORE_PER_SAMPLE
+        } else {
+            crate::agent::nets::Mode::EXPLORE
+        },
     )?;
     // After the service set its own: this thread (the learner's) takes `torch_threads`.
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     tch::set_num_threads(if run.torch_threads > 0 { run.torch_threads } else { cores } as i32);
-    let shared = Arc::new(Shared::new(cfg, state.actors.clone(), state.env_steps, state.grad_steps));
+    let shared = Arc::new(Shared::new(cfg, state.actors.clone(), &state));
     let (env0, grad0) = (state.env_steps, state.grad_steps);
     let scenarios = Arc::new(plan.scenarios.clone());
     let (tx, rx) = mpsc::channel();
@@ -203,6 +224,10 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
             net: cfg.net(),
             codec: codec.clone(),
             start: state.actors[id].clone(),
+            mdp: cfg.mdp.clone(),
+            gamma: cfg.learner.gamma,
+            demo_episodes: cfg.demos.episodes_per_actor,
+            demo_policy: crate::env::FsmTtcConfig::default(),
         };
         let (shared, infer, tx) = (shared.clone(), service.client(), tx.clone());
         let handle = std::thread::Builder::new()
@@ -218,6 +243,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         &plan.out,
         d3qn,
         replay,
+        demos,
         shared.clone(),
         service.client(),
         state,

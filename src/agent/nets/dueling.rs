@@ -1,7 +1,7 @@
 //! Dueling head (Wang et al. 2016; paper Eq. 5): value and advantage streams, each an MLP of noisy
 //! linear layers, combined as Q = V + A − mean_a A so that V and A are identifiable.
 
-use super::noisy_linear::{NoiseSource, NoisyLinear, NoisyLinearConfig};
+use super::noisy_linear::{Noise, NoiseSource, NoisyLinear, NoisyLinearConfig};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Tensor};
 
@@ -34,7 +34,7 @@ impl Stream {
         }
     }
 
-    fn forward(&self, x: &Tensor, noise: bool) -> Tensor {
+    fn forward(&self, x: &Tensor, noise: Noise) -> Tensor {
         self.out.forward(&self.hidden.forward(x, noise).relu(), noise)
     }
 }
@@ -62,7 +62,8 @@ impl DuelingHead {
     }
 
     /// `h: [B, input]` → Q `[B, actions]`.
-    pub fn forward(&self, h: &Tensor, noise: bool) -> DuelingOutput {
+    pub fn forward(&self, h: &Tensor, noise: impl Into<Noise>) -> DuelingOutput {
+        let noise = noise.into();
         let value = self.value.forward(h, noise);
         let advantage = self.advantage.forward(h, noise);
         let centred = &advantage - advantage.mean_dim(-1, true, advantage.kind());

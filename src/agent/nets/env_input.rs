@@ -69,9 +69,10 @@ pub fn bev_config_for(cfg: &QNetConfig) -> Result<BevConfig, AgentError> {
     })
 }
 
-/// The vehicle graph the environment must build for `cfg`: `max_nodes` slots (the ego included).
+/// The vehicle graph the environment must build for `cfg`: `max_nodes` slots (the ego included),
+/// the vehicles within its graph radius (or inside the BEV box).
 pub fn graph_config_for(cfg: &QNetConfig) -> GraphConfig {
-    GraphConfig { max_nodes: cfg.max_nodes.max(1) as usize, radius_m: None }
+    GraphConfig { max_nodes: cfg.max_nodes.max(1) as usize, radius_m: cfg.graph_radius_m }
 }
 
 /// Checks that an environment configured with `bev` and `graph` produces what `cfg` takes.

@@ -29,15 +29,28 @@ pub struct Mode {
     pub batch_stats: bool,
     /// Noisy layers draw fresh factorised noise; off = their mean weights (deterministic).
     pub noise: bool,
+    /// With noise: one draw per sample of the batch instead of one for the batch.
+    pub per_sample_noise: bool,
 }
 
 impl Mode {
     /// Gradient steps: batch statistics and noise.
-    pub const TRAIN: Mode = Mode { batch_stats: true, noise: true };
+    pub const TRAIN: Mode = Mode { batch_stats: true, noise: true, per_sample_noise: false };
     /// Acting while training: exploration noise, running statistics.
-    pub const EXPLORE: Mode = Mode { batch_stats: false, noise: true };
+    pub const EXPLORE: Mode = Mode { batch_stats: false, noise: true, per_sample_noise: false };
+    /// Acting while training, each sample of a batched call (each actor) with its own noise.
+    pub const EXPLORE_PER_SAMPLE: Mode = Mode { batch_stats: false, noise: true, per_sample_noise: true };
     /// Evaluation and deployment: deterministic.
-    pub const EVAL: Mode = Mode { batch_stats: false, noise: false };
+    pub const EVAL: Mode = Mode { batch_stats: false, noise: false, per_sample_noise: false };
+
+    /// What the noisy layers draw in this mode.
+    pub fn noise_kind(self) -> noisy_linear::Noise {
+        match (self.noise, self.per_sample_noise) {
+            (false, _) => noisy_linear::Noise::Off,
+            (true, false) => noisy_linear::Noise::Shared,
+            (true, true) => noisy_linear::Noise::PerSample,
+        }
+    }
 }
 
 /// A batch of observations in the observation issue's format.

@@ -43,6 +43,28 @@ impl NoiseSource {
     }
 }
 
+/// Which noise a forward pass draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Noise {
+    /// The mean weights (deterministic).
+    Off,
+    /// One draw for the whole batch (the paper; what gradient steps use).
+    Shared,
+    /// An independent draw per row of a `[B, fan_in]` batch: each actor in a batched inference
+    /// call explores on its own instead of all of them following one perturbed network.
+    PerSample,
+}
+
+impl From<bool> for Noise {
+    fn from(on: bool) -> Noise {
+        if on {
+            Noise::Shared
+        } else {
+            Noise::Off
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoisyLinearConfig {
@@ -83,14 +105,20 @@ impl NoisyLinear {
         }
     }
 
-    /// `x: [.., fan_in]` → `[.., fan_out]`.
-    pub fn forward(&self, x: &Tensor, noise: bool) -> Tensor {
+    /// `x: [.., fan_in]` → `[.., fan_out]` (per-sample noise needs `x: [B, fan_in]`).
+    pub fn forward(&self, x: &Tensor, noise: impl Into<Noise>) -> Tensor {
         let mean = x.linear(&self.weight_mu, Some(&self.bias_mu));
-        if !noise {
-            return mean;
-        }
-        let eps_in = self.noise.scaled_normals(self.fan_in, x);
-        let eps_out = self.noise.scaled_normals(self.fan_out, x);
+        let (eps_in, eps_out) = match noise.into() {
+            Noise::Off => return mean,
+            Noise::PerSample if x.dim() == 2 => {
+                let b = x.size()[0];
+                let eps_in = self.noise.scaled_normals(b * self.fan_in, x).view([b, self.fan_in]);
+                (eps_in, self.noise.scaled_normals(b * self.fan_out, x).view([b, self.fan_out]))
+            }
+            Noise::Shared | Noise::PerSample => {
+                (self.noise.scaled_normals(self.fan_in, x), self.noise.scaled_normals(self.fan_out, x))
+            }
+        };
         // (σ_W ⊙ ε_out ε_inᵀ) x = ε_out ⊙ (σ_W (ε_in ⊙ x)): never materialises the noisy matrix.
         let noisy = (x * &eps_in).linear::<Tensor>(&self.weight_sigma, None) * &eps_out;
         mean + noisy + &self.bias_sigma * eps_out
@@ -134,5 +162,23 @@ mod tests {
         let e = normals.square() * normals.sign(); // undo f: e = sgn(f)·f²
         assert!(e.mean(tch::Kind::Float).double_value(&[]).abs() < 0.03);
         assert!((e.std(true).double_value(&[]) - 1.0).abs() < 0.03, "standard normals");
+    }
+
+    #[test]
+    fn per_sample_noise_perturbs_each_row_with_its_own_matrix() {
+        let (_vs, l) = layer();
+        let row = Tensor::randn([1, 6], (Kind::Float, Device::Cpu));
+        let x = row.repeat([3, 1]);
+        let start = l.noise.position();
+        let y = l.forward(&x, Noise::PerSample);
+        assert!(!y.get(0).allclose(&y.get(1), 1e-6, 1e-6, false), "identical inputs, different noise");
+        l.noise.set_position(start);
+        let ei = l.noise.scaled_normals(18, &x).view([3, 6]);
+        let eo = l.noise.scaled_normals(12, &x).view([3, 4]);
+        for b in 0..3 {
+            let w = &l.weight_mu + &l.weight_sigma * eo.get(b).unsqueeze(1).matmul(&ei.get(b).unsqueeze(0));
+            let expected = row.matmul(&w.tr()) + &l.bias_mu + &l.bias_sigma * eo.get(b);
+            assert!(y.get(b).allclose(&expected.squeeze_dim(0), 1e-5, 1e-5, false), "row {b}");
+        }
     }
 }

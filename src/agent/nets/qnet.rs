@@ -49,6 +49,10 @@ pub struct QNetConfig {
     pub nodes: NodeEncoderConfig,
     /// N, the node slots per observation (ego + up to N−1 vehicles).
     pub max_nodes: i64,
+    /// The graph's nodes are the vehicles within this distance of the ego, m, nearest first;
+    /// `None` (the paper): those inside the BEV box. Oncoming major-road traffic is 35 m (the BEV's
+    /// reach ahead) from the junction 2.5 s before it arrives, less than crossing takes.
+    pub graph_radius_m: Option<f64>,
     pub gat: GatConfig,
     pub gcn: GcnConfig,
     pub head: DuelingConfig,
@@ -70,6 +74,7 @@ impl QNetConfig {
             bev: BevEncoderConfig::default(),
             nodes: NodeEncoderConfig::default(),
             max_nodes: 32,
+            graph_radius_m: None,
             gat: GatConfig::default(),
             gcn: GcnConfig::default(),
             head: DuelingConfig::default(),
@@ -121,6 +126,15 @@ impl QNetConfig {
                 "bev.in_channels is {} but bev_spec lists {} planes",
                 self.bev.in_channels,
                 self.bev_spec.channel_count()
+            ));
+        }
+        if self.graph_radius_m.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+            return fail(format!("graph_radius_m must be a positive distance, not {:?}", self.graph_radius_m));
+        }
+        if self.max_nodes > 64 {
+            return fail(format!(
+                "max_nodes is {}, at most 64 (the replay stores the node mask in 64 bits)",
+                self.max_nodes
             ));
         }
         if self.actions < 2 || self.max_nodes < 1 || self.nodes.features < 1 {
@@ -293,7 +307,7 @@ impl QNet {
                 }
             }
         };
-        Ok(QOutput { q: self.head.forward(&graph_out, mode.noise).q, attention })
+        Ok(QOutput { q: self.head.forward(&graph_out, mode.noise_kind()).q, attention })
     }
 
     fn check_nodes(&self, obs: &Observation) -> Result<(), AgentError> {

@@ -64,6 +64,9 @@ pub struct Transition<'a, I: ?Sized> {
     pub done: bool,
 }
 
+/// The most decisions one transition may span (its bootstrap discount is γ^steps).
+pub const MAX_BOOTSTRAP_STEPS: u8 = 127;
+
 /// Where a transition's s′ lives.
 #[derive(Debug, Clone, PartialEq)]
 enum Next<S> {
@@ -82,6 +85,8 @@ struct Slot<S> {
     action: i64,
     reward: f32,
     done: bool,
+    /// Decisions between s and s′ (n of an n-step return): the target bootstraps with γ^steps.
+    steps: u8,
     /// Global push counter of this transition (identifies the occupant of a reused slot).
     push: u64,
 }
@@ -99,6 +104,30 @@ pub struct SampledBatch {
     pub next_obs: Observation,
     /// 1.0 where s′ is terminal, `[B]`.
     pub dones: Tensor,
+    /// Decisions from s to s′ `[B]` (f32): the bootstrap is discounted by γ^steps.
+    pub steps: Tensor,
+}
+
+impl SampledBatch {
+    /// `self` then `other`, as one batch (`indices` keep each replay's own slots).
+    pub fn cat(&self, other: &SampledBatch) -> SampledBatch {
+        let both = |a: &Tensor, b: &Tensor| Tensor::cat(&[a, b], 0);
+        let obs = |a: &Observation, b: &Observation| Observation {
+            bev: both(&a.bev, &b.bev),
+            nodes: both(&a.nodes, &b.nodes),
+            mask: both(&a.mask, &b.mask),
+        };
+        SampledBatch {
+            indices: self.indices.iter().chain(&other.indices).copied().collect(),
+            weights: both(&self.weights, &other.weights),
+            obs: obs(&self.obs, &other.obs),
+            actions: both(&self.actions, &other.actions),
+            rewards: both(&self.rewards, &other.rewards),
+            next_obs: obs(&self.next_obs, &other.next_obs),
+            dones: both(&self.dones, &other.dones),
+            steps: both(&self.steps, &other.steps),
+        }
+    }
 }
 
 pub struct PrioritizedReplay<C: ObservationCodec> {
@@ -169,10 +198,27 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
         next_obs: C::Stored,
         done: bool,
     ) {
+        self.push_stored_n(stream, obs, action, reward, next_obs, done, 1);
+    }
+
+    /// [`PrioritizedReplay::push_stored`] of a transition spanning `steps` decisions (an n-step
+    /// return: `reward` is already the discounted sum, s′ is `steps` decisions after s).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_stored_n(
+        &mut self,
+        stream: u32,
+        obs: C::Stored,
+        action: i64,
+        reward: f32,
+        next_obs: C::Stored,
+        done: bool,
+        steps: u8,
+    ) {
+        let steps = steps.clamp(1, MAX_BOOTSTRAP_STEPS);
         let next = Next::Own(next_obs);
         let slot = (self.pushes % self.cfg.capacity as u64) as usize;
         self.share_previous_next(stream, slot, &obs);
-        let entry = Slot { obs, next, action, reward, done, push: self.pushes };
+        let entry = Slot { obs, next, action, reward, done, steps, push: self.pushes };
         if slot == self.slots.len() {
             self.slots.push(entry);
         } else {
@@ -229,6 +275,7 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
             rewards: Tensor::from_slice(&chosen.iter().map(|s| s.reward).collect::<Vec<_>>()),
             next_obs: self.codec.decode_batch(&next),
             dones: Tensor::from_slice(&chosen.iter().map(|s| s.done as u8 as f32).collect::<Vec<_>>()),
+            steps: Tensor::from_slice(&chosen.iter().map(|s| s.steps as f32).collect::<Vec<_>>()),
             indices,
         })
     }

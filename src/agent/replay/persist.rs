@@ -1,6 +1,6 @@
 //! Saving and loading the replay memory for resume. Layout (little-endian): magic, version, the
 //! config as JSON, counters, the largest priority, then per slot its push number, action,
-//! reward, done flag, priority, s (codec record) and s′ (codec record or a slot reference), then
+//! reward, done flag and bootstrap steps, priority, s (codec record) and s′ (codec record or a slot reference), then
 //! the per-stream last slots. Written to a temporary file and renamed into place.
 
 use super::codec::read_u32;
@@ -11,7 +11,8 @@ use std::io::{self, BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DQGATRPL";
-const VERSION: u32 = 1;
+/// 2: the done byte also holds the transition's bootstrap steps (bits 1–7); 1 (read too): done only.
+const VERSION: u32 = 2;
 
 fn u64_of(input: &mut dyn Read) -> io::Result<u64> {
     let mut b = [0u8; 8];
@@ -54,7 +55,7 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
             out.write_all(&s.push.to_le_bytes())?;
             out.write_all(&s.action.to_le_bytes())?;
             out.write_all(&s.reward.to_le_bytes())?;
-            out.write_all(&[s.done as u8])?;
+            out.write_all(&[s.done as u8 | (s.steps << 1)])?;
             out.write_all(&self.tree.get(i).to_bits().to_le_bytes())?;
             self.codec.write(&s.obs, out)?;
             match &s.next {
@@ -109,7 +110,8 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
             }
             let obs = self.codec.read(input)?;
             let next = self.read_next(input, len)?;
-            self.slots.push(Slot { obs, next, action, reward, done: b[4] != 0, push });
+            let (done, steps) = (b[4] & 1 != 0, (b[4] >> 1).max(1));
+            self.slots.push(Slot { obs, next, action, reward, done, steps, push });
             self.tree.set(i, priority);
         }
         self.last_of_stream = read_streams(input)?;
@@ -142,7 +144,7 @@ fn read_header(input: &mut dyn Read) -> io::Result<(ReplayConfig, [u64; 3])> {
         return Err(invalid("not a dqgat replay file"));
     }
     let version = read_u32(input)?;
-    if version != VERSION {
+    if version != VERSION && version != 1 {
         return Err(invalid(format!("replay format version {version}, this build reads {VERSION}")));
     }
     let cfg_len = read_u32(input)? as usize;
