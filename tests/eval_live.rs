@@ -1,9 +1,10 @@
 //! `dqgat eval` on live SUMO: every policy on every scenario, results independent of the number
 //! of workers, jammed timeouts recounted with the trial's next seeds, the files it writes, and
-//! one-line errors for bad arguments.
+//! one-line errors for bad arguments, and the objective audit (each cell's mean discounted return
+//! under a training config's MDP).
 
 use dqgat::agent::policy::Precision;
-use dqgat::env::FsmTtcConfig;
+use dqgat::env::{FsmTtcConfig, Objective};
 use dqgat::eval::{self, EvalPlan, EvalResults, PolicySpec, RECOUNT_STRIDE};
 use dqgat::scenario::{Catalog, Density};
 use std::path::PathBuf;
@@ -25,9 +26,43 @@ fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u
         max_recounts: eval::DEFAULT_MAX_RECOUNTS,
         jobs: 2,
         env,
+        objective: Objective::default(),
+        objective_from: "the paper's MDP".into(),
         progress: false,
     }
 }
+
+/// The objective of a training config in configs/.
+fn objective_of(config: &str) -> Objective {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs").join(config);
+    dqgat::train::TrainConfig::load(&path).unwrap().objective()
+}
+
+/// Each cell's mean discounted return of `policy` under `objective`, on training seeds from 1
+/// (`--tuning`), both densities; checks that a cell's mean is its trials'.
+fn returns_per_cell(policy: PolicySpec, objective: &Objective, scenarios: &[&str], trials: u32) -> Vec<(String, f64)> {
+    let mut p = plan(policy, scenarios, &Density::ALL, trials, 1);
+    (p.objective, p.objective_from) = (objective.clone(), "a test objective".into());
+    assert!(!p.uses_evaluation_seeds());
+    let r = eval::run(&p).unwrap();
+    assert_eq!(r.objective.as_ref(), Some(objective));
+    r.cells
+        .iter()
+        .map(|c| {
+            let rs: Vec<f64> = r
+                .records
+                .iter()
+                .filter(|t| t.scenario == c.scenario && t.density == c.density)
+                .map(|t| t.discounted_return)
+                .collect();
+            let mean = c.return_mean.unwrap();
+            assert!((mean - rs.iter().sum::<f64>() / rs.len() as f64).abs() < 1e-9, "{c:?}");
+            (format!("{} {}", c.scenario, c.density.name()), mean)
+        })
+        .collect()
+}
+
+const TRAINING: [&str; 4] = ["int-cross", "int-left", "t-left", "t-merge"];
 
 /// A freshly initialised CPU-sized DQ-GAT saved as a checkpoint (untrained: it tests the plumbing).
 fn untrained_model(dir: &std::path::Path) {
@@ -136,11 +171,13 @@ fn dqgat(args: &[&str]) -> (i32, String, String) {
 fn eval_writes_the_table_files_and_plot_and_compares_folders() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = |p: &str| tmp.path().join(p).display().to_string();
-    for policy in ["fsm-ttc", "constant:40"] {
+    for (policy, objective) in [("fsm-ttc", "configs/cpu.toml"), ("constant:40", "configs/paper.toml")] {
         let (code, stdout, stderr) = dqgat(&[
             "eval",
             "--policy",
             policy,
+            "--objective",
+            objective,
             "--scenarios",
             "t-merge,roundabout",
             "--traffic",
@@ -160,12 +197,18 @@ fn eval_writes_the_table_files_and_plot_and_compares_folders() {
         );
         let r = EvalResults::read(&tmp.path().join(policy)).unwrap();
         assert_eq!((r.policy.as_str(), r.records.len(), r.evaluation_seeds), (policy, 4, true));
+        assert_eq!(r.objective, Some(objective_of(objective.trim_start_matches("configs/"))));
+        assert!(stdout.contains("| mean reward | discounted return |"), "{stdout}");
+        assert!(r.cells.iter().all(|c| c.return_mean.is_some()));
         let png = std::fs::read(tmp.path().join(policy).join("sr_ct.png")).unwrap();
         assert_eq!(&png[1..4], b"PNG");
         let svg = std::fs::read_to_string(tmp.path().join(policy).join("sr_ct.svg")).unwrap();
         assert!(svg.contains("completion time") && svg.contains(policy), "the plot names its axes and the policy");
         let csv = std::fs::read_to_string(tmp.path().join(policy).join("trials.csv")).unwrap();
         assert_eq!(csv.lines().count(), 5);
+        assert!(csv.starts_with("policy,") && csv.lines().next().unwrap().ends_with(",discounted_return"));
+        let cells = std::fs::read_to_string(tmp.path().join(policy).join("results.csv")).unwrap();
+        assert!(cells.lines().next().unwrap().ends_with(",reward_mean,return_mean"), "{cells}");
     }
     let (code, stdout, stderr) =
         dqgat(&["eval", "--compare", &dir("fsm-ttc"), &dir("constant:40"), "--out", &dir("both")]);
@@ -176,12 +219,13 @@ fn eval_writes_the_table_files_and_plot_and_compares_folders() {
 
 #[test]
 fn bad_eval_arguments_are_one_line_and_exit_2() {
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["eval", "--policy", "fsm"], "unknown policy `fsm`"),
         (&["eval", "--policy", "sumo", "--scenarios", "t-left,nowhere"], "nowhere"),
         (&["eval", "--policy", "dqgat", "--model", "/nonexistent/model"], "/nonexistent/model"),
         (&["eval", "--policy", "sumo", "--seed-base", "5"], "outside the evaluation range"),
         (&["eval", "--policy", "constant:35"], "constant:35 is not an action"),
+        (&["eval", "--policy", "sumo", "--objective", "/nonexistent/objective.toml"], "/nonexistent/objective.toml"),
     ];
     for (args, needle) in cases {
         let (code, _, stderr) = dqgat(args);
@@ -189,6 +233,13 @@ fn bad_eval_arguments_are_one_line_and_exit_2() {
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: one line, got {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
+    // A training config with a typo: the key is named.
+    let typo = tempfile::NamedTempFile::new().unwrap();
+    std::fs::write(typo.path(), "[reward]\ncolision = -50.0\n").unwrap();
+    let (code, _, stderr) = dqgat(&["eval", "--policy", "sumo", "--objective", typo.path().to_str().unwrap()]);
+    assert_eq!(code, 2, "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "one line, got {stderr}");
+    assert!(stderr.contains("colision"), "{stderr}");
     // A folder that is not a checkpoint, and one whose weights are corrupt.
     let empty = tempfile::tempdir().unwrap();
     let broken = tempfile::tempdir().unwrap();
@@ -204,4 +255,38 @@ fn bad_eval_arguments_are_one_line_and_exit_2() {
         assert_eq!(stderr.trim().lines().count(), 1, "one line, got {stderr}");
         assert!(stderr.contains(dir.to_str().unwrap()), "names the folder: {stderr}");
     }
+}
+
+#[test]
+fn the_default_training_objective_prefers_fsm_ttc_to_constant_40() {
+    let objective = objective_of("cpu.toml");
+    let fsm = returns_per_cell(PolicySpec::FsmTtc(FsmTtcConfig::default()), &objective, &TRAINING, 8);
+    let blind = returns_per_cell(PolicySpec::Constant(40.0), &objective, &TRAINING, 8);
+    eprintln!("mean discounted return, 8 training-seed trials per cell, under configs/cpu.toml: {objective:?}");
+    eprintln!("{:<20} {:>10} {:>12}", "cell", "fsm-ttc", "constant:40");
+    let mut worse = Vec::new();
+    for ((cell, f), (_, c)) in fsm.iter().zip(&blind) {
+        eprintln!("{cell:<20} {f:>10.3} {c:>12.3}");
+        if f <= c {
+            worse.push(cell.clone());
+        }
+    }
+    assert!(worse.is_empty(), "FSM-TTC's return does not beat constant:40's in {worse:?}");
+}
+
+#[test]
+fn returns_are_computed_under_the_paper_objective() {
+    let objective = objective_of("paper.toml");
+    assert_eq!(objective, Objective::default());
+    let mut p = plan(PolicySpec::Constant(40.0), &["int-cross"], &[Density::Regular], 2, 1);
+    p.objective = objective;
+    let r = eval::run(&p).unwrap();
+    for t in &r.records {
+        // At most 1 per step (40 km/h / 40), so below Σ 0.99^i = 100; a collision costs 50.
+        let g = t.discounted_return;
+        assert!(g.is_finite() && g != 0.0 && g > -50.0 && g < 100.0, "{t:?}");
+        assert!(t.outcome != "success" || g > 0.0, "{t:?}");
+    }
+    let mean = r.records.iter().map(|t| t.discounted_return).sum::<f64>() / 2.0;
+    assert!((r.cells[0].return_mean.unwrap() - mean).abs() < 1e-9);
 }

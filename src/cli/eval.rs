@@ -47,6 +47,10 @@ pub struct EvalArgs {
     pub compare: Vec<PathBuf>,
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// Training config (TOML) whose MDP scores every trial: each cell reports its trials' mean
+    /// discounted return under it (default: a dqgat model's own config.toml, else the paper's MDP).
+    #[arg(long, value_name = "CONFIG")]
+    pub objective: Option<PathBuf>,
     /// Allow seeds outside the evaluation range (to tune a policy on training seeds; the
     /// results say so).
     #[arg(long)]
@@ -118,6 +122,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
     densities.dedup();
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let env = policy.env_config()?;
+    let (objective, objective_from, note) = eval::audit_objective(&policy, a.objective.as_deref())?;
     let plan = EvalPlan {
         policy,
         scenarios,
@@ -127,6 +132,8 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         max_recounts: a.max_recounts,
         jobs,
         env,
+        objective,
+        objective_from,
         progress: !a.quiet,
     };
     plan.validate()?;
@@ -138,6 +145,9 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
              pick a base in that range, or pass --tuning to tune on training seeds",
             plan.seed_base, range.start, range.end
         )));
+    }
+    if let Some(note) = note {
+        eprintln!("note: {note}");
     }
     Ok(plan)
 }

@@ -1,6 +1,8 @@
 //! The headless benchmark of the paper's Sec. V-C: any policy, 300 trials per scenario and
 //! density on parallel SUMO instances, success rate (S.R.) and completion time (C.T.) per cell,
 //! written as `results.json`, `results.csv`, `trials.csv`, `results.md` and the S.R.–C.T. plot.
+//! Each cell also reports its trials' mean discounted return under a training MDP's objective (the
+//! objective audit), so that one sees which policy a training objective prefers.
 
 pub mod plot;
 pub mod results;
@@ -10,9 +12,9 @@ pub use results::{CellSummary, EvalResults, TrialRecord};
 pub use run::run;
 
 use crate::agent::policy::Precision;
-use crate::env::{Constant, EnvConfig, FsmTtc, FsmTtcConfig, Policy, Random, SumoDriver};
+use crate::env::{Constant, EnvConfig, FsmTtc, FsmTtcConfig, Objective, Policy, Random, SumoDriver};
 use crate::scenario::{Density, Scenario};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A trial that times out is rerun with a fresh seed (the paper's "recount") up to this often.
 pub const DEFAULT_MAX_RECOUNTS: u32 = 5;
@@ -143,6 +145,10 @@ pub struct EvalPlan {
     pub max_recounts: u32,
     pub jobs: usize,
     pub env: EnvConfig,
+    /// The training objective every trial's discounted return is computed under.
+    pub objective: Objective,
+    /// Where `objective` came from (a config file, or the paper's MDP), for the results.
+    pub objective_from: String,
     /// Show a progress bar on stderr.
     pub progress: bool,
 }
@@ -178,6 +184,43 @@ impl EvalPlan {
     }
 }
 
+/// The objective the trials are audited against, where it came from, and a note when a dqgat
+/// model's own objective is unknown. `file` (`--objective`) wins; else a dqgat model's own
+/// training config (`config.toml` in its checkpoint folder), so that its trials are scored by
+/// what it was trained for; else the paper's MDP.
+pub fn audit_objective(
+    policy: &PolicySpec,
+    file: Option<&Path>,
+) -> Result<(Objective, String, Option<String>), EvalError> {
+    if let Some(path) = file {
+        return Ok((load_objective(path, "--objective")?, path.display().to_string(), None));
+    }
+    let paper = || (Objective::default(), "the paper's MDP".to_string());
+    let PolicySpec::Dqgat { model, .. } = policy else {
+        let (objective, from) = paper();
+        return Ok((objective, from, None));
+    };
+    let config = model.join(crate::train::checkpoint::CONFIG);
+    if !config.is_file() {
+        let (objective, from) = paper();
+        let note = format!(
+            "{} has no {}: auditing against the paper's MDP (pass --objective CONFIG for the model's own)",
+            model.display(),
+            crate::train::checkpoint::CONFIG
+        );
+        return Ok((objective, from, Some(note)));
+    }
+    Ok((load_objective(&config, "the model's training config")?, config.display().to_string(), None))
+}
+
+/// A training config's objective, or a one-line input error naming the file.
+fn load_objective(path: &Path, what: &str) -> Result<Objective, EvalError> {
+    match crate::train::TrainConfig::load(path) {
+        Ok(config) => Ok(config.objective()),
+        Err(e) => Err(EvalError::Input(format!("{what}: {e}"))),
+    }
+}
+
 /// The env settings a trained model needs: its BEV and graph (read from the checkpoint's manifest).
 fn dqgat_env(model: &std::path::Path, mut config: EnvConfig) -> Result<EnvConfig, EvalError> {
     let (bev, graph) = crate::agent::policy::model_observation_config(model)?;
@@ -191,4 +234,49 @@ fn dqgat_policy(model: &std::path::Path, precision: Precision, env: &EnvConfig) 
     let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
     policy.check_env(&env.bev, &env.graph, env.actions_kmh.len())?;
     Ok(Box::new(policy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)
+    }
+
+    #[test]
+    fn the_audit_objective_is_the_flags_else_the_models_else_the_papers() {
+        let (o, from, note) = audit_objective(&PolicySpec::Sumo, None).unwrap();
+        assert_eq!((o, from.as_str(), note), (Objective::default(), "the paper's MDP", None));
+        let cpu = config("cpu.toml");
+        let expected = crate::train::TrainConfig::load(&cpu).unwrap().objective();
+        let (o, from, _) = audit_objective(&PolicySpec::Random, Some(&cpu)).unwrap();
+        assert_eq!((o, from), (expected, cpu.display().to_string()));
+
+        let model = tempfile::tempdir().unwrap();
+        let dqgat = PolicySpec::Dqgat { model: model.path().to_path_buf(), precision: Precision::Fp32 };
+        let (o, _, note) = audit_objective(&dqgat, None).unwrap();
+        assert_eq!(o, Objective::default());
+        assert!(note.unwrap().contains("has no config.toml"));
+        let own = "[learner]\ngamma = 0.9\n\n[mdp]\ndecision_steps = 5\n";
+        std::fs::write(model.path().join(crate::train::checkpoint::CONFIG), own).unwrap();
+        let (o, _, note) = audit_objective(&dqgat, None).unwrap();
+        assert_eq!((o.gamma, o.decision_steps, note), (0.9, 5, None));
+        let (o, ..) = audit_objective(&dqgat, Some(&config("paper.toml"))).unwrap();
+        assert_eq!(o, Objective::default(), "--objective wins over the model's own");
+
+        let shipped = PolicySpec::Dqgat { model: default_model(), precision: Precision::Fp32 };
+        let (_, from, note) = audit_objective(&shipped, None).unwrap();
+        assert!(from.ends_with("config.toml") && note.is_none(), "{from}");
+    }
+
+    #[test]
+    fn a_bad_objective_file_is_an_input_error_naming_it() {
+        let e = audit_objective(&PolicySpec::Sumo, Some(Path::new("/nonexistent/o.toml"))).unwrap_err();
+        assert!(e.is_input_error() && e.to_string().contains("/nonexistent/o.toml"), "{e}");
+        let bad = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(bad.path(), "[learner]\ngama = 0.9\n").unwrap();
+        let e = audit_objective(&PolicySpec::Sumo, Some(bad.path())).unwrap_err();
+        assert!(e.is_input_error() && e.to_string().contains("gama") && !e.to_string().contains('\n'), "{e}");
+    }
 }

@@ -1,9 +1,10 @@
 //! Trial records, per-cell summaries (scenario × density) and the files they are written to.
-//! Everything except `timing` is a function of the plan's arguments alone.
+//! Everything except `timing` is a function of the plan's arguments alone. Fields added since the
+//! first format default when absent, so that `--compare` still reads older folders.
 
 use super::{EvalError, EvalPlan};
-use crate::env::Outcome;
-use crate::scenario::{Density, ScenarioSet};
+use crate::env::{Objective, Outcome};
+use crate::scenario::{Density, Scenario, ScenarioSet};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -28,6 +29,9 @@ pub struct TrialRecord {
     pub completion_s: Option<f64>,
     pub reward: f64,
     pub steps: u32,
+    /// Σ_j γ^j R_j of the counted episode under the plan's objective (0 when none ran).
+    #[serde(default)]
+    pub discounted_return: f64,
     /// The vehicle hit, or SUMO's reason for an error.
     pub detail: String,
 }
@@ -46,6 +50,7 @@ impl TrialRecord {
             completion_s: None,
             reward: 0.0,
             steps: 0,
+            discounted_return: 0.0,
             detail: String::new(),
         }
     }
@@ -89,6 +94,39 @@ pub struct CellSummary {
     pub completion_mean_s: Option<f64>,
     pub completion_std_s: Option<f64>,
     pub reward_mean: f64,
+    /// Mean discounted return under the objective, over every trial of the cell whatever its
+    /// outcome (what the objective's learner maximises). None in results older than the audit.
+    #[serde(default)]
+    pub return_mean: Option<f64>,
+}
+
+impl CellSummary {
+    /// The summary of `records`' trials in scenario `s` at `density`.
+    pub fn of(s: &Scenario, density: Density, records: &[TrialRecord]) -> CellSummary {
+        let rs: Vec<&TrialRecord> = records.iter().filter(|r| r.scenario == s.name && r.density == density).collect();
+        let count = |o: &str| rs.iter().filter(|r| r.outcome == o).count() as u32;
+        let cts: Vec<f64> = rs.iter().filter_map(|r| r.completion_s).collect();
+        let (completion_mean_s, completion_std_s) = mean_std(&cts);
+        let n = rs.len().max(1) as f64;
+        CellSummary {
+            scenario: s.name.clone(),
+            display: s.display.clone(),
+            set: s.set,
+            density,
+            trials: rs.len() as u32,
+            successes: count("success"),
+            collisions: count("collision"),
+            timeouts: count("timeout"),
+            errors: count("error"),
+            unstarted: count("unstarted"),
+            recounted: rs.iter().map(|r| r.recounted).sum(),
+            success_rate: 100.0 * count("success") as f64 / n,
+            completion_mean_s,
+            completion_std_s,
+            reward_mean: rs.iter().map(|r| r.reward).sum::<f64>() / n,
+            return_mean: Some(rs.iter().map(|r| r.discounted_return).sum::<f64>() / n),
+        }
+    }
 }
 
 /// Wall-clock facts: the only part of the results that varies between identical runs.
@@ -112,6 +150,12 @@ pub struct EvalResults {
     pub max_recounts: u32,
     /// Whether every seed lies in the evaluation range (else: a tuning run on training seeds).
     pub evaluation_seeds: bool,
+    /// The training objective of the `discounted_return`s (None in results older than the audit).
+    #[serde(default)]
+    pub objective: Option<Objective>,
+    /// Where it came from: a config file or the paper's MDP.
+    #[serde(default)]
+    pub objective_from: String,
     pub dqgat_version: String,
     pub cells: Vec<CellSummary>,
     pub records: Vec<TrialRecord>,
@@ -132,34 +176,12 @@ pub(crate) fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
 impl EvalResults {
     pub fn new(plan: &EvalPlan, mut records: Vec<TrialRecord>, timing: Timing) -> Self {
         records.sort_by(|a, b| (&a.scenario, a.density, a.trial).cmp(&(&b.scenario, b.density, b.trial)));
-        let mut cells = Vec::new();
-        for s in &plan.scenarios {
-            for &density in &plan.densities {
-                let rs: Vec<&TrialRecord> =
-                    records.iter().filter(|r| r.scenario == s.name && r.density == density).collect();
-                let count = |o: &str| rs.iter().filter(|r| r.outcome == o).count() as u32;
-                let cts: Vec<f64> = rs.iter().filter_map(|r| r.completion_s).collect();
-                let (completion_mean_s, completion_std_s) = mean_std(&cts);
-                let n = rs.len().max(1) as f64;
-                cells.push(CellSummary {
-                    scenario: s.name.clone(),
-                    display: s.display.clone(),
-                    set: s.set,
-                    density,
-                    trials: rs.len() as u32,
-                    successes: count("success"),
-                    collisions: count("collision"),
-                    timeouts: count("timeout"),
-                    errors: count("error"),
-                    unstarted: count("unstarted"),
-                    recounted: rs.iter().map(|r| r.recounted).sum(),
-                    success_rate: 100.0 * count("success") as f64 / n,
-                    completion_mean_s,
-                    completion_std_s,
-                    reward_mean: rs.iter().map(|r| r.reward).sum::<f64>() / n,
-                });
-            }
-        }
+        let cells = plan
+            .scenarios
+            .iter()
+            .flat_map(|s| plan.densities.iter().map(move |&density| (s, density)))
+            .map(|(s, density)| CellSummary::of(s, density, &records))
+            .collect();
         let policy_config = match &plan.policy {
             super::PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
             super::PolicySpec::Dqgat { model, precision } => {
@@ -175,6 +197,8 @@ impl EvalResults {
             seed_base: plan.seed_base,
             max_recounts: plan.max_recounts,
             evaluation_seeds: plan.uses_evaluation_seeds(),
+            objective: Some(plan.objective.clone()),
+            objective_from: plan.objective_from.clone(),
             dqgat_version: env!("CARGO_PKG_VERSION").into(),
             cells,
             records,
@@ -201,13 +225,13 @@ impl EvalResults {
 
     fn trials_csv(&self) -> String {
         let mut out = String::from(
-            "policy,scenario,density,trial,seed,attempts,recounted,not_inserted,outcome,completion_s,reward,steps,detail\n",
+            "policy,scenario,density,trial,seed,attempts,recounted,not_inserted,outcome,completion_s,reward,steps,detail,discounted_return\n",
         );
         for r in &self.records {
             let ct = r.completion_s.map_or(String::new(), |c| format!("{c:.1}"));
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{},{},{},{},{ct},{:.4},{},\"{}\"",
+                "{},{},{},{},{},{},{},{},{},{ct},{:.4},{},\"{}\",{:.4}",
                 self.policy,
                 r.scenario,
                 r.density.name(),
@@ -219,7 +243,8 @@ impl EvalResults {
                 r.outcome,
                 r.reward,
                 r.steps,
-                r.detail.replace('"', "'")
+                r.detail.replace('"', "'"),
+                r.discounted_return
             );
         }
         out
@@ -232,13 +257,13 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<(), EvalError> {
 
 /// Every cell of every result set, one row each.
 pub fn cells_csv(sets: &[EvalResults]) -> String {
-    let mut out = String::from("policy,scenario,set,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean\n");
+    let mut out = String::from("policy,scenario,set,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean,return_mean\n");
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.3}"));
     for r in sets {
         for c in &r.cells {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3}",
+                "{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{}",
                 r.policy,
                 c.scenario,
                 c.set,
@@ -253,7 +278,8 @@ pub fn cells_csv(sets: &[EvalResults]) -> String {
                 c.errors,
                 c.unstarted,
                 c.recounted,
-                c.reward_mean
+                c.reward_mean,
+                opt(c.return_mean)
             );
         }
     }
@@ -284,6 +310,9 @@ pub fn markdown(sets: &[EvalResults]) -> String {
             "- `{}`: {} trials per cell, seeds from {} ({seeds}), timeouts recounted up to {} times; {:.0} s wall on {} jobs, {:.0} env steps/s",
             r.policy, r.trials, r.seed_base, r.max_recounts, r.timing.wall_s, r.timing.jobs, r.timing.env_steps_per_s
         );
+        if let Some(o) = &r.objective {
+            let _ = writeln!(out, "  - discounted return under {}", describe(o, &r.objective_from));
+        }
     }
     let header: String = scenarios
         .iter()
@@ -313,10 +342,10 @@ pub fn markdown(sets: &[EvalResults]) -> String {
     }
     let _ = writeln!(
         out,
-        "\n**Per cell**: C.T. mean ± std over successes; failures split by kind; recounted = timeouts rerun with a fresh seed.\n"
+        "\n**Per cell**: C.T. mean ± std over successes; failures split by kind; recounted = timeouts rerun with a fresh seed; discounted return = mean over every trial of Σ γ^j R_j under the objective above.\n"
     );
-    let _ = writeln!(out, "| policy | scenario | traffic | trials | S.R. % | C.T. s | collisions | timeouts | errors | unstarted | recounted | mean reward |");
-    let _ = writeln!(out, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(out, "| policy | scenario | traffic | trials | S.R. % | C.T. s | collisions | timeouts | errors | unstarted | recounted | mean reward | discounted return |");
+    let _ = writeln!(out, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in sets {
         for c in &r.cells {
             let ct = match (c.completion_mean_s, c.completion_std_s) {
@@ -325,7 +354,7 @@ pub fn markdown(sets: &[EvalResults]) -> String {
             };
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {} | {:.2} | {ct} | {} | {} | {} | {} | {} | {:.2} |",
+                "| {} | {} | {} | {} | {:.2} | {ct} | {} | {} | {} | {} | {} | {:.2} | {} |",
                 r.policy,
                 c.display,
                 c.density.name(),
@@ -336,10 +365,127 @@ pub fn markdown(sets: &[EvalResults]) -> String {
                 c.errors,
                 c.unstarted,
                 c.recounted,
-                c.reward_mean
+                c.reward_mean,
+                c.return_mean.map_or("–".into(), |m| format!("{m:.2}"))
             );
         }
     }
     let _ = first;
     out
+}
+
+/// An objective in one line: its source, γ, the decision interval and the reward terms.
+fn describe(o: &Objective, from: &str) -> String {
+    let r = &o.reward;
+    format!(
+        "{from}: γ {} per decision of {} × 0.1 s; reward {} on a collision, {} per km/h per step, {} on success, a time price of {} per s",
+        o.gamma, o.decision_steps, r.collision, r.per_kmh, r.success, r.per_second
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{EnvConfig, RewardConfig};
+    use crate::scenario::Catalog;
+
+    fn plan(objective: Objective) -> EvalPlan {
+        let cat = Catalog::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap();
+        EvalPlan {
+            policy: super::super::PolicySpec::Constant(40.0),
+            scenarios: vec![cat.get("t-left").unwrap().clone()],
+            densities: Density::ALL.to_vec(),
+            trials: 3,
+            seed_base: 1,
+            max_recounts: 5,
+            jobs: 1,
+            env: EnvConfig::default(),
+            objective,
+            objective_from: "a test".into(),
+            progress: false,
+        }
+    }
+
+    /// A trial whose counted episode drove at `kmh` each step and ended with `outcome`, as
+    /// `run::trial` scores it.
+    fn trial(o: &Objective, density: Density, i: u32, kmh: &[f64], outcome: Outcome) -> TrialRecord {
+        let mut r = TrialRecord::new("t-left", density, i);
+        let speeds: Vec<f64> = kmh.iter().map(|v| v / 3.6).collect();
+        r.finish(&outcome, speeds.len() as f64 * 0.1, 0.0, speeds.len() as u32);
+        r.discounted_return = o.episode_return(&speeds, &outcome);
+        r
+    }
+
+    fn crash() -> Outcome {
+        Outcome::Collision { other: "v".into(), kind: "collision".into(), lane: "l".into() }
+    }
+
+    /// The paper's reward with γ = 0.5, so the returns are easy to compute by hand.
+    fn halving() -> Objective {
+        Objective { reward: RewardConfig::default(), gamma: 0.5, decision_steps: 1 }
+    }
+
+    fn results(o: &Objective) -> EvalResults {
+        let records = vec![
+            trial(o, Density::Regular, 0, &[40.0, 40.0, 20.0], Outcome::Success),
+            trial(o, Density::Regular, 1, &[40.0, 40.0], crash()),
+            TrialRecord { outcome: "unstarted".into(), ..TrialRecord::new("t-left", Density::Regular, 2) },
+            trial(o, Density::Dense, 0, &[20.0, 20.0], Outcome::Timeout { jammed: false }),
+        ];
+        let timing = Timing { wall_s: 1.0, jobs: 1, env_steps: 7, env_steps_per_s: 7.0 };
+        EvalResults::new(&plan(o.clone()), records, timing)
+    }
+
+    #[test]
+    fn trial_returns_are_the_discounted_sums_of_their_steps() {
+        let r = results(&halving());
+        let g: Vec<f64> = r.records.iter().map(|t| t.discounted_return).collect();
+        // 1 + 0.5·1 + 0.25·0.5; 1 + 0.5·(−50); nothing ran; 0.5 + 0.5·0.5.
+        for (got, want) in g.iter().zip([1.625, -24.0, 0.0, 0.75]) {
+            assert!((got - want).abs() < 1e-12, "{g:?}");
+        }
+        // Decisions of 2 steps, a price on time and a success bonus: (0.9 + 0.9) + 0.5·(0.9 + 10).
+        let reward = RewardConfig { success: 10.0, per_second: 1.0, ..RewardConfig::default() };
+        let o = Objective { reward, gamma: 0.5, decision_steps: 2 };
+        let t = trial(&o, Density::Regular, 0, &[40.0, 40.0, 40.0], Outcome::Success);
+        assert!((t.discounted_return - 7.25).abs() < 1e-12, "{t:?}");
+    }
+
+    #[test]
+    fn a_cells_return_mean_is_the_mean_of_its_trials_whatever_their_outcome() {
+        let r = results(&halving());
+        let regular = (1.625 - 24.0 + 0.0) / 3.0;
+        assert!((r.cells[0].return_mean.unwrap() - regular).abs() < 1e-12, "{:?}", r.cells[0]);
+        assert!((r.cells[1].return_mean.unwrap() - 0.75).abs() < 1e-12, "{:?}", r.cells[1]);
+        assert_eq!(r.objective, Some(halving()));
+        let csv = cells_csv(std::slice::from_ref(&r));
+        assert!(csv.lines().next().unwrap().ends_with(",reward_mean,return_mean"), "{csv}");
+        assert!(csv.lines().nth(1).unwrap().ends_with(",-7.458"), "{csv}");
+        let md = markdown(std::slice::from_ref(&r));
+        assert!(md.contains("| mean reward | discounted return |") && md.contains("| -7.46 |"), "{md}");
+        assert!(md.contains("discounted return under a test: γ 0.5 per decision of 1 × 0.1 s"), "{md}");
+        let trials = r.trials_csv();
+        assert!(trials.lines().nth(1).unwrap().ends_with(",1.6250"), "{trials}");
+    }
+
+    #[test]
+    fn results_from_before_the_audit_still_load_and_show_no_return() {
+        let mut json = serde_json::to_value(results(&halving())).unwrap();
+        let obj = json.as_object_mut().unwrap();
+        obj.remove("objective");
+        obj.remove("objective_from");
+        for key in ["cells", "records"] {
+            for item in obj[key].as_array_mut().unwrap() {
+                let item = item.as_object_mut().unwrap();
+                item.remove("return_mean");
+                item.remove("discounted_return");
+            }
+        }
+        let old: EvalResults = serde_json::from_value(json).unwrap();
+        assert_eq!((old.objective.as_ref(), old.cells[0].return_mean), (None, None));
+        assert!(cells_csv(std::slice::from_ref(&old)).lines().nth(1).unwrap().ends_with(','));
+        let md = markdown(&[old, results(&halving())]);
+        assert!(md.contains("| 0.00 | – |") && md.contains("| -7.46 |"), "{md}");
+        assert_eq!(md.matches("discounted return under").count(), 1, "{md}");
+    }
 }

@@ -153,12 +153,15 @@ async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Jo
             Err(EnvError::EgoNotInserted { .. }) => {
                 record.not_inserted += 1;
                 record.outcome = "unstarted".into();
+                record.discounted_return = 0.0; // no episode ran, so none counts
                 continue;
             }
             other => other?,
         };
         policy.reset(s, seed);
         let (mut reward, mut steps) = (0.0, 0u32);
+        // The ego's speed after each step: the objective audit scores the episode from these.
+        let mut speeds = Vec::new();
         let outcome = loop {
             let action = policy.act(&obs);
             if let Some(why) = policy.failure() {
@@ -167,6 +170,7 @@ async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Jo
             let step = env.step(action).await?;
             reward += step.reward;
             steps += 1;
+            speeds.push(step.observation.scene.ego.speed);
             obs = step.observation;
             if let Some(o) = step.outcome {
                 break o;
@@ -174,6 +178,8 @@ async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Jo
         };
         env_steps += steps as u64;
         record.finish(&outcome, env.elapsed(), reward, steps);
+        // Overwritten by a later attempt: only the episode that counts is scored.
+        record.discounted_return = plan.objective.episode_return(&speeds, &outcome);
         if outcome == (Outcome::Timeout { jammed: true }) && attempt < plan.max_recounts {
             record.recounted += 1;
             continue;
