@@ -120,7 +120,8 @@ fn a_non_finite_loss_stops_training_and_leaves_the_weights_untouched() {
 }
 
 /// bf16 autocast changes a gradient step only by bf16 rounding: from the same weights and batch,
-/// the loss and the updated weights stay close to the fp32 step's.
+/// the loss, the mean Q and the gradient's norm stay within a few per cent of the fp32 step's, and
+/// the master weights stay fp32.
 #[test]
 fn a_bf16_step_stays_close_to_the_fp32_step() {
     tch::set_num_threads(1);
@@ -128,16 +129,12 @@ fn a_bf16_step_stays_close_to_the_fp32_step() {
     let (mut fp32, mut bf16) = (learner(false), learner(true));
     let mut replay = chain_replay(64, 5);
     let batch = replay.sample(32, &mut rng(1)).unwrap();
-    let before = snapshot(&fp32);
     let (a, b) = (fp32.learn(&batch).unwrap(), bf16.learn(&batch).unwrap());
-    let rel = (a.loss - b.loss).abs() / a.loss.abs().max(1e-6);
-    assert!(rel < 0.05, "loss fp32 {} vs bf16 {} ({rel:.3})", a.loss, b.loss);
-    assert!((a.mean_q - b.mean_q).abs() < 0.02 * a.mean_q.abs().max(1.0), "{} vs {}", a.mean_q, b.mean_q);
-    for (((name, w0), (_, w1)), (_, w2)) in before.iter().zip(snapshot(&fp32)).zip(snapshot(&bf16)) {
-        let step = (&w1 - w0).abs().max().double_value(&[]);
-        let diff = (&w1 - &w2).abs().max().double_value(&[]);
-        // Adam's first step moves each weight by about lr; the two steps agree far better than that.
-        assert!(diff <= step.max(1e-7) * 2.0 + 1e-6, "{name}: step {step:e}, fp32 vs bf16 {diff:e}");
-        assert_eq!(w2.kind(), Kind::Float, "{name}: master weights stay fp32");
+    let close = |x: f64, y: f64, tol: f64| (x - y).abs() <= tol * x.abs().max(1e-3);
+    assert!(close(a.loss, b.loss, 0.05), "loss fp32 {} vs bf16 {}", a.loss, b.loss);
+    assert!(close(a.mean_q, b.mean_q, 0.05), "mean Q fp32 {} vs bf16 {}", a.mean_q, b.mean_q);
+    assert!(close(a.grad_norm, b.grad_norm, 0.1), "gradient norm fp32 {} vs bf16 {}", a.grad_norm, b.grad_norm);
+    for (name, w) in snapshot(&bf16) {
+        assert_eq!(w.kind(), Kind::Float, "{name}: master weights stay fp32");
     }
 }

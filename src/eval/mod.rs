@@ -233,7 +233,22 @@ fn dqgat_env(model: &std::path::Path, mut config: EnvConfig) -> Result<EnvConfig
 fn dqgat_policy(model: &std::path::Path, precision: Precision, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
     let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
     policy.check_env(&env.bev, &env.graph, env.actions_kmh.len())?;
-    Ok(Box::new(policy))
+    match model_decision_steps(model)? {
+        1 => Ok(Box::new(policy)),
+        k => Ok(Box::new(crate::env::Hold::new(Box::new(policy), k))),
+    }
+}
+
+/// How often the model in `model` was trained to decide (`mdp.decision_steps` of the
+/// `config.toml` beside its weights; 1 without one): it drives holding each choice that long.
+pub fn model_decision_steps(model: &Path) -> Result<u32, EvalError> {
+    let config = model.join(crate::train::checkpoint::CONFIG);
+    if !config.is_file() {
+        return Ok(1);
+    }
+    let cfg = crate::train::TrainConfig::load(&config)
+        .map_err(|e| EvalError::Input(format!("the model's training config: {e}")))?;
+    Ok(cfg.mdp.decision_steps.max(1))
 }
 
 #[cfg(test)]
