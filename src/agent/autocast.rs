@@ -6,8 +6,9 @@
 //! Their arguments are `c10::DeviceType` and `c10::ScalarType` (both `enum class : int8_t`) and
 //! `bool`, passed as the C ABI passes `int8_t` and `bool`.
 
+use crate::agent::nets::onednn::symbol;
 use crate::agent::AgentError;
-use std::ffi::{c_void, CStr};
+use std::ffi::c_void;
 use std::sync::OnceLock;
 
 type SetEnabled = unsafe extern "C" fn(i8, bool);
@@ -22,12 +23,6 @@ struct Switches {
     set_enabled: SetEnabled,
     set_dtype: SetDtype,
     clear_cache: ClearCache,
-}
-
-fn symbol(name: &CStr) -> Option<*mut c_void> {
-    // SAFETY: dlsym with RTLD_DEFAULT only searches the symbols already loaded into the process.
-    let p = unsafe { libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr()) };
-    (!p.is_null()).then_some(p)
 }
 
 fn switches() -> Option<&'static Switches> {

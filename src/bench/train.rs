@@ -37,6 +37,8 @@ impl TrainBench {
             cfg.run.env_steps = 0;
             cfg.run.checkpoint_every = u64::MAX / 2;
             cfg.run.log_every = u64::MAX / 2;
+            // The steady state is measured: the demonstration phase and pre-training come once per run.
+            cfg.demos.episodes_per_actor = 0;
             if collect_only {
                 cfg.schedule.updates = 0;
                 cfg.schedule.max_lead = 0;

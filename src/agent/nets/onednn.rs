@@ -69,7 +69,8 @@ struct Shim {
     binary: BinaryFn,
 }
 
-fn symbol(name: &CStr) -> Option<*mut c_void> {
+/// A symbol already loaded into the process (libtorch's), or None.
+pub(crate) fn symbol(name: &CStr) -> Option<*mut c_void> {
     // SAFETY: dlsym with RTLD_DEFAULT only searches the symbols already loaded into the process.
     let p = unsafe { libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr()) };
     (!p.is_null()).then_some(p)
