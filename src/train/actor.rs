@@ -132,8 +132,6 @@ struct Actor {
     episode: u64,
     env: Option<Env>,
     times: ActorTimes,
-    /// SUMO steps the last decision took.
-    decision_len: u32,
     /// This actor counted itself in `demo_actors_done`.
     demos_reported: bool,
 }
@@ -151,18 +149,7 @@ impl Actor {
         let mut rng = ChaCha8Rng::seed_from_u64(plan.base_seed + plan.id as u64);
         rng.set_word_pos(plan.start.rng_position.parse().unwrap_or(0));
         let episode = plan.start.episode;
-        Actor {
-            plan,
-            shared,
-            infer,
-            tx,
-            rng,
-            episode,
-            env: None,
-            times: ActorTimes::default(),
-            decision_len: 0,
-            demos_reported: false,
-        }
+        Actor { plan, shared, infer, tx, rng, episode, env: None, times: ActorTimes::default(), demos_reported: false }
     }
 
     async fn run(&mut self) -> Result<(), String> {
@@ -251,10 +238,11 @@ impl Actor {
                 Some(p) => crate::env::Policy::act(p, &raw) as i64,
                 None => self.explore(obs.clone())?,
             };
-            let (reward, outcome, last) = self.decide(action as usize).await?;
+            let env = self.env.as_mut().expect("reset above");
+            let (step, k) = env.step_decision(action as usize, self.plan.mdp.decision_steps).await?;
+            let (reward, outcome, last) = (step.reward, step.outcome, step.observation);
             let next = self.encode(&last)?;
             total += reward;
-            let k = self.decision_len;
             steps += k;
             unsent += k;
             self.shared.env_steps.fetch_add(k as u64, Ordering::Relaxed);
@@ -308,14 +296,6 @@ impl Actor {
             action = self.rng.gen_range(0..self.plan.env.actions_kmh.len() as i64);
         }
         Ok(action)
-    }
-
-    /// Holds `action` for one decision: the summed reward, the outcome and the last observation.
-    async fn decide(&mut self, action: usize) -> Result<(f64, Option<Outcome>, crate::obs::Observation), EnvError> {
-        let env = self.env.as_mut().expect("reset before deciding");
-        let (step, taken) = env.step_decision(action, self.plan.mdp.decision_steps).await?;
-        self.decision_len = taken;
-        Ok((step.reward, step.outcome, step.observation))
     }
 
     /// Waits until the learner has pre-trained on the demonstrations; false when training stops.
