@@ -14,5 +14,6 @@ pub mod eval;
 pub mod obs;
 pub mod plot;
 pub mod scenario;
+pub mod sim;
 pub mod traci;
 pub mod train;

@@ -94,6 +94,9 @@ pub struct EnvConfig {
     /// the BEV's farthest corner). The BEV and the graph keep only their own region of it; a
     /// policy that reads the scene (FSM-TTC) sees this far: 100 m is 7 s at 50 km/h.
     pub sensing_radius_m: f64,
+    /// Which SUMO the env drives: `traci` (a `sumo` child over TCP) or `libsumo` (SUMO inside a
+    /// worker process per env).
+    pub backend: crate::sim::Backend,
 }
 
 impl Default for EnvConfig {
@@ -107,6 +110,7 @@ impl Default for EnvConfig {
             graph: GraphConfig::default(),
             insert_timeout_s: 60.0,
             sensing_radius_m: 100.0,
+            backend: crate::sim::Backend::Traci,
         }
     }
 }
