@@ -3,9 +3,10 @@
 //! a target speed (SUMO's junction model decides when it may go), and reports what it measured.
 
 use crate::bundled::BundledNet;
+use crate::sim::{Backend, Sim, Simulation};
 use crate::traci::constants as c;
-use crate::traci::vehicle::{self, Departure};
-use crate::traci::{route, simulation, Client, Pipeline, Position2D, SumoConfig, TraciError};
+use crate::traci::vehicle::Departure;
+use crate::traci::{Position2D, SubscriptionResponse, TraciError};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -18,11 +19,12 @@ pub struct Demo {
     pub target_speed: f64,
     /// Give up after this many 0.1 s steps.
     pub max_steps: usize,
+    pub backend: Backend,
 }
 
 impl Default for Demo {
     fn default() -> Self {
-        Self { seed: 1, warmup_s: 60.0, target_speed: 10.0, max_steps: 3000 }
+        Self { seed: 1, warmup_s: 60.0, target_speed: 10.0, max_steps: 3000, backend: Backend::Traci }
     }
 }
 
@@ -45,6 +47,16 @@ pub struct DemoReport {
     pub steps_per_s: f64,
 }
 
+/// Arrivals and colliding vehicles arrive with every step; the collisions themselves are read
+/// only in a step where the ego collides.
+const SIM_VARS: [u8; 2] = [c::VAR_ARRIVED_VEHICLES_IDS, c::VAR_COLLIDING_VEHICLES_IDS];
+
+/// The ids of `var` in the simulation's subscription results.
+fn sim_ids(subs: &[SubscriptionResponse], var: u8) -> impl Iterator<Item = String> + '_ {
+    let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
+    sim.and_then(|v| v.get::<Vec<String>>(var)).and_then(Result::ok).unwrap_or_default().into_iter()
+}
+
 impl Demo {
     pub async fn run(&self) -> Result<DemoReport, TraciError> {
         let net = BundledNet::write().map_err(|e| TraciError::Start(format!("cannot write the bundled net: {e}")))?;
@@ -63,44 +75,41 @@ impl Demo {
         ];
         let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
         args.extend(["--seed".into(), self.seed.to_string()]);
-        let mut client = Client::start(&SumoConfig::new(args)).await?;
-        client.step_to(self.warmup_s).await?;
-        client.exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()])).await?;
-        client
-            .exec(vehicle::add("ego", &Departure { depart_pos: "20".into(), ..Departure::on_route("ego_route") }))
-            .await?;
-        let report = self.drive(&mut client).await?;
-        client.close().await?;
+        let mut sim = Sim::start(self.backend, &args).await?;
+        sim.step_to(self.warmup_s).await?;
+        sim.add_route("ego_route", &["S2C".into(), "C2N".into()]).await?;
+        sim.add_vehicle("ego", &Departure { depart_pos: "20".into(), ..Departure::on_route("ego_route") }).await?;
+        sim.subscribe(c::CMD_GET_SIM_VARIABLE, "", &SIM_VARS).await?;
+        let report = self.drive(&mut sim).await?;
+        sim.close().await?;
         Ok(report)
     }
 
-    async fn drive(&self, client: &mut Client) -> Result<DemoReport, TraciError> {
+    async fn drive(&self, client: &mut Sim) -> Result<DemoReport, TraciError> {
         let vars = [c::VAR_POSITION, c::VAR_SPEED, c::VAR_DISTANCE];
         let started = Instant::now();
         let (mut steps, mut on_road, mut waited, mut distance) = (0usize, 0usize, 0usize, 0.0);
         let (mut in_view_sum, mut max_in_view, mut nearest, mut collisions, mut arrived) =
             (0, 0, f64::INFINITY, 0, false);
         let mut subscribed = false;
-        let mut p = Pipeline::new();
         while steps < self.max_steps && !arrived {
-            p.clear();
-            let step = p.push(simulation::step());
-            let arrivals = p.push(simulation::arrived_ids());
-            let crashes = p.push(simulation::collisions());
-            let mut r = client.run(&mut p).await?;
-            let subs = r.take(step)?;
-            arrived = r.take(arrivals)?.iter().any(|id| id == "ego");
-            collisions += r.take(crashes)?.iter().filter(|col| col.collider == "ego" || col.victim == "ego").count();
+            let subs = client.step().await?;
+            arrived = sim_ids(&subs, c::VAR_ARRIVED_VEHICLES_IDS).any(|id| id == "ego");
+            if sim_ids(&subs, c::VAR_COLLIDING_VEHICLES_IDS).any(|id| id == "ego") {
+                let all = client.collisions().await?;
+                collisions += all.iter().filter(|col| col.collider == "ego" || col.victim == "ego").count();
+            }
             steps += 1;
             if !subscribed {
-                if client.exec(vehicle::ids()).await?.iter().any(|id| id == "ego") {
-                    client.exec(vehicle::set_speed("ego", self.target_speed)).await?;
-                    client.exec(vehicle::subscribe_context("ego", c::CMD_GET_VEHICLE_VARIABLE, 50.0, &vars)).await?;
+                if client.vehicle_ids().await?.iter().any(|id| id == "ego") {
+                    client.set_speed("ego", self.target_speed).await?;
+                    let vehicles = c::CMD_GET_VEHICLE_VARIABLE;
+                    client.subscribe_context(vehicles, "ego", vehicles, 50.0, &vars).await?;
                     subscribed = true;
                 }
                 continue;
             }
-            let Some(objects) = subs.first().and_then(|s| s.context_objects()) else {
+            let Some(objects) = subs.iter().find_map(|s| s.context_objects()) else {
                 continue;
             };
             let Some(ego) = objects.iter().find(|(id, _)| id == "ego").map(|(_, v)| v) else {
@@ -121,7 +130,7 @@ impl Demo {
         let wall_s = started.elapsed().as_secs_f64();
         let ego_time_s = on_road as f64 * 0.1;
         Ok(DemoReport {
-            sumo_version: client.version().1.to_string(),
+            sumo_version: client.describe(),
             seed: self.seed,
             steps,
             ego_time_s,

@@ -80,12 +80,12 @@ async fn standing_behind_a_standing_vehicle_at_the_time_limit_is_a_jam() {
         depart_lane: "0".into(),
         ..vehicle::Departure::on_route("ego")
     };
-    env.sumo().unwrap().exec(vehicle::add("blocker", &blocker)).await.unwrap();
+    env.sumo().unwrap().traci().unwrap().exec(vehicle::add("blocker", &blocker)).await.unwrap();
     let mut outcome = env.step(0).await.unwrap().outcome;
-    env.sumo().unwrap().exec(vehicle::set_speed("blocker", 0.0)).await.unwrap();
+    env.sumo().unwrap().traci().unwrap().exec(vehicle::set_speed("blocker", 0.0)).await.unwrap();
     while outcome.is_none() {
         // 10 km/h until 3 m behind its 5 m body, then stand.
-        let client = env.sumo().unwrap();
+        let client = env.sumo().unwrap().traci().unwrap();
         let gap = client.exec(vehicle::lane_position("blocker")).await.unwrap()
             - 5.0
             - client.exec(vehicle::lane_position("ego")).await.unwrap();
@@ -115,13 +115,13 @@ async fn a_forced_collision_ends_the_episode_as_a_collision_in_every_scenario() 
             depart_lane: "best".into(),
             ..vehicle::Departure::on_route("foe_route")
         };
-        env.sumo().unwrap().exec(route::add("foe_route", foe_route.clone())).await.unwrap();
+        env.sumo().unwrap().traci().unwrap().exec(route::add("foe_route", foe_route.clone())).await.unwrap();
         let mut outcome = None;
         let mut rewards = Vec::new();
         let mut foe_ready = false;
         for step in 0.. {
             if step == delay_steps {
-                env.sumo().unwrap().exec(vehicle::add("foe", &foe)).await.unwrap();
+                env.sumo().unwrap().traci().unwrap().exec(vehicle::add("foe", &foe)).await.unwrap();
             }
             if outcome.is_some() {
                 break;
@@ -130,7 +130,7 @@ async fn a_forced_collision_ends_the_episode_as_a_collision_in_every_scenario() 
             rewards.push(r.reward);
             outcome = r.outcome;
             if !foe_ready && step >= delay_steps {
-                let client = env.sumo().unwrap();
+                let client = env.sumo().unwrap().traci().unwrap();
                 if client.exec(vehicle::ids()).await.unwrap().iter().any(|v| v == "foe") {
                     client.exec(vehicle::set_speed_mode("foe", 32)).await.unwrap();
                     client.exec(vehicle::set_speed("foe", v)).await.unwrap();

@@ -1,12 +1,14 @@
 //! `dqgat bench traci`: steps/s of simulationStep + one context subscription around an ego + setSpeed,
-//! through our client and through SUMO's official Python client, and SUMO alone (the same steps as a
-//! single `simulationStep(t)` with no client work), all on the same scene in the same run.
+//! through our client, through SUMO's official Python client and through libsumo inside this
+//! process (our libsumo backend, no socket), and SUMO alone (the same steps as a single
+//! `simulationStep(t)` with no client work), all on the same scene in the same run.
 
 use super::BenchError;
 use crate::bundled::BundledNet;
+use crate::sim::{LibSumo, Simulation};
 use crate::traci::constants as c;
 use crate::traci::vehicle::{self, Departure};
-use crate::traci::{lane, route, simulation, Client, Pipeline, SumoConfig};
+use crate::traci::{lane, simulation, Client, Pipeline, SumoConfig};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -46,6 +48,8 @@ pub struct TraciReport {
     pub sumo_version: String,
     pub ours: LoopTime,
     pub python: LoopTime,
+    /// The same loop on libsumo in this process (our `--backend libsumo`, without the worker).
+    pub libsumo: LoopTime,
     pub sumo_alone_seconds: f64,
 }
 
@@ -79,6 +83,8 @@ impl TraciReport {
             Some(self.overhead_us(ours.seconds)),
         );
         out += &row("SUMO's Python traci", py.seconds, cpu(py), Some(py.in_view), Some(self.overhead_us(py.seconds)));
+        let ls = &self.libsumo;
+        out += &row("libsumo in process (dqgat shim)", ls.seconds, None, Some(ls.in_view), None);
         out += &row("SUMO alone (no client)", self.sumo_alone_seconds, None, None, None);
         let ratio = self.overhead_us(ours.seconds) / self.overhead_us(py.seconds);
         let cpu_ratio = ours.client_cpu_seconds / py.client_cpu_seconds;
@@ -108,20 +114,26 @@ impl TraciBench {
     }
 
     /// The ego waits 10 m before the minor road's stop line while traffic builds up around it.
-    async fn scene(&self, net: &BundledNet) -> Result<Client, BenchError> {
-        let mut client = Client::start(&SumoConfig::new(self.sumo_args(net))).await?;
-        let stop = client.exec(lane::length("S2C_0")).await? - 10.0;
-        client.exec(route::add("ego_route", vec!["S2C".into(), "C2N".into()])).await?;
+    async fn scene<S: Simulation>(&self, sim: &mut S, stop: f64) -> Result<(), BenchError> {
+        sim.add_route("ego_route", &["S2C".into(), "C2N".into()]).await?;
         let d = Departure { depart_pos: stop.to_string(), ..Departure::on_route("ego_route") };
-        client.exec(vehicle::add("ego", &d)).await?;
-        client.step().await?;
-        client.exec(vehicle::set_speed("ego", 0.0)).await?;
-        client.step_to(self.warmup_s).await?;
-        Ok(client)
+        sim.add_vehicle("ego", &d).await?;
+        sim.step().await?;
+        sim.set_speed("ego", 0.0).await?;
+        sim.step_to(self.warmup_s).await?;
+        Ok(())
     }
 
-    async fn ours(&self, net: &BundledNet) -> Result<(LoopTime, String), BenchError> {
-        let mut client = self.scene(net).await?;
+    /// A TraCI client on the scene, and where the ego waits.
+    async fn traci_scene(&self, net: &BundledNet) -> Result<(Client, f64), BenchError> {
+        let mut client = Client::start(&SumoConfig::new(self.sumo_args(net))).await?;
+        let stop = client.exec(lane::length("S2C_0")).await? - 10.0;
+        self.scene(&mut client, stop).await?;
+        Ok((client, stop))
+    }
+
+    async fn ours(&self, net: &BundledNet) -> Result<(LoopTime, String, f64), BenchError> {
+        let (mut client, stop) = self.traci_scene(net).await?;
         client.exec(vehicle::subscribe_context("ego", c::CMD_GET_VEHICLE_VARIABLE, self.radius, &VARS)).await?;
         let mut pipeline = Pipeline::new();
         let mut in_view = 0usize;
@@ -140,11 +152,28 @@ impl TraciBench {
         let client_cpu_seconds = process_cpu_seconds() - cpu_start;
         let version = client.version().1.to_string();
         client.close().await?;
-        Ok((LoopTime { seconds, client_cpu_seconds, in_view: in_view as f64 / self.steps as f64 }, version))
+        Ok((LoopTime { seconds, client_cpu_seconds, in_view: in_view as f64 / self.steps as f64 }, version, stop))
+    }
+
+    /// The same loop on libsumo in this process; its CPU time is SUMO's too, so none is reported.
+    async fn libsumo(&self, net: &BundledNet, stop: f64) -> Result<LoopTime, BenchError> {
+        let mut sim = LibSumo::start(&self.sumo_args(net))?;
+        self.scene(&mut sim, stop).await?;
+        let vehicles = c::CMD_GET_VEHICLE_VARIABLE;
+        sim.subscribe_context(vehicles, "ego", vehicles, self.radius, &VARS).await?;
+        let mut in_view = 0usize;
+        let start = Instant::now();
+        for _ in 0..self.steps {
+            let subs = sim.set_speed_and_step("ego", 0.0).await?;
+            in_view += subs.first().and_then(|s| s.context_objects()).map_or(0, |o| o.len());
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        Simulation::close(sim).await?;
+        Ok(LoopTime { seconds, client_cpu_seconds: f64::NAN, in_view: in_view as f64 / self.steps as f64 })
     }
 
     async fn sumo_alone(&self, net: &BundledNet) -> Result<f64, BenchError> {
-        let mut client = self.scene(net).await?;
+        let (mut client, _) = self.traci_scene(net).await?;
         let start = Instant::now();
         client.step_to(self.warmup_s + self.steps as f64 * 0.1).await?;
         let seconds = start.elapsed().as_secs_f64();
@@ -180,8 +209,9 @@ impl TraciBench {
     pub async fn run(&self) -> Result<TraciReport, BenchError> {
         let net = BundledNet::write()?;
         let sumo_alone_seconds = self.sumo_alone(&net).await?;
-        let (ours, sumo_version) = self.ours(&net).await?;
+        let (ours, sumo_version, stop) = self.ours(&net).await?;
         let python = self.python(&net)?;
-        Ok(TraciReport { steps: self.steps, sumo_version, ours, python, sumo_alone_seconds })
+        let libsumo = self.libsumo(&net, stop).await?;
+        Ok(TraciReport { steps: self.steps, sumo_version, ours, python, libsumo, sumo_alone_seconds })
     }
 }

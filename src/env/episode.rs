@@ -5,8 +5,9 @@
 use super::{Driver, EnvConfig, EnvError, Outcome, Pid};
 use crate::obs::{Observation, Observer, Scene};
 use crate::scenario::{Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw, EGO_ID};
+use crate::sim::{Sim, Simulation};
 use crate::traci::constants as c;
-use crate::traci::{simulation, vehicle, Client, Pipeline, SubscriptionResponse, SumoConfig};
+use crate::traci::SubscriptionResponse;
 use std::collections::HashMap;
 
 /// Where an env's time went since it was created, s (for `dqgat bench env`).
@@ -50,7 +51,7 @@ pub struct Env {
     /// One observer (static map) per scenario seen, built on first use.
     observers: HashMap<String, Observer>,
     driver: Driver,
-    client: Option<Client>,
+    sim: Option<Sim>,
     files: Option<EpisodeFiles>,
     pid: Pid,
     /// Simulation time when the ego appeared, s.
@@ -71,7 +72,7 @@ impl Env {
             scenario: None,
             observers: HashMap::new(),
             driver: Driver::Policy,
-            client: None,
+            sim: None,
             files: None,
             pid,
             started: 0.0,
@@ -83,9 +84,15 @@ impl Env {
         }
     }
 
-    /// The SUMO process id (the same across resets).
+    /// The SUMO process id (the same across resets); None before the first reset and on libsumo,
+    /// where SUMO runs inside this process.
     pub fn sumo_pid(&self) -> Option<u32> {
-        self.client.as_ref().and_then(|c| c.process()).map(|p| p.pid())
+        self.sim.as_ref().and_then(Simulation::pid)
+    }
+
+    /// Which SUMO this env drives (`SUMO 1.15.0 (TraCI API 20)`), once started.
+    pub fn sumo_version(&self) -> Option<String> {
+        self.sim.as_ref().map(Simulation::describe)
     }
 
     /// Who drives the ego from the next reset on.
@@ -128,12 +135,12 @@ impl Env {
         let horizon_s = s.warmup_s + s.time_limit_s + self.config.insert_timeout_s + 10.0;
         let files = EpisodeFiles::write(s, density.map(|density| TrafficDraw { density, seed, horizon_s }))?;
         let args = s.sumo_args(&files, seed, &sumo_options());
-        match &mut self.client {
-            Some(client) => client.load(&args).await?,
-            None => self.client = Some(Client::start(&SumoConfig::new(args)).await?),
+        match &mut self.sim {
+            Some(sim) => sim.load(&args).await?,
+            None => self.sim = Some(Sim::start(self.config.backend, &args).await?),
         }
         self.files = Some(files);
-        let client = self.client.as_mut().expect("started above");
+        let client = self.sim.as_mut().expect("started above");
         client.step_to(s.warmup_s).await?;
         let max_steps = (self.config.insert_timeout_s / 0.1).round() as usize;
         if s.insert_ego(client, max_steps).await?.is_none() {
@@ -146,23 +153,22 @@ impl Env {
         let observer = self.observers.get_mut(&s.name).expect("inserted above");
         match self.driver {
             Driver::Policy => {
-                client.exec(vehicle::set_speed_mode(EGO_ID, self.config.speed_mode)).await?;
-                client.exec(vehicle::set_speed(EGO_ID, 0.0)).await?;
+                client.set_speed_mode(EGO_ID, self.config.speed_mode).await?;
+                client.set_speed(EGO_ID, 0.0).await?;
             }
             Driver::Sumo => {
-                client.exec(vehicle::set_speed_mode(EGO_ID, SPEED_MODE_ALL_CHECKS)).await?;
+                client.set_speed_mode(EGO_ID, SPEED_MODE_ALL_CHECKS).await?;
                 let top = self.config.actions_kmh.iter().copied().fold(0.0, f64::max) / 3.6;
-                client.exec(vehicle::set_max_speed(EGO_ID, top)).await?;
+                client.set_max_speed(EGO_ID, top).await?;
             }
         }
         let graph_radius = self.config.graph.radius_m.unwrap_or(0.0);
         let radius = crate::obs::context_radius(&self.config.bev).max(self.config.sensing_radius_m).max(graph_radius);
-        client
-            .exec(vehicle::subscribe_context(EGO_ID, c::CMD_GET_VEHICLE_VARIABLE, radius, &crate::obs::CONTEXT_VARS))
-            .await?;
-        client.exec(vehicle::subscribe(EGO_ID, &EGO_VARS)).await?;
-        client.exec(simulation::subscribe("", &SIM_VARS)).await?;
-        self.started = client.exec(simulation::time()).await?;
+        let vehicles = c::CMD_GET_VEHICLE_VARIABLE;
+        client.subscribe_context(vehicles, EGO_ID, vehicles, radius, &crate::obs::CONTEXT_VARS).await?;
+        client.subscribe(vehicles, EGO_ID, &EGO_VARS).await?;
+        client.subscribe(c::CMD_GET_SIM_VARIABLE, "", &SIM_VARS).await?;
+        self.started = client.time().await?;
         observer.reset();
         self.pid.reset();
         let subs = client.step().await?;
@@ -183,14 +189,12 @@ impl Env {
         let n = self.config.actions_kmh.len();
         let target = *self.config.actions_kmh.get(action).ok_or(EnvError::BadAction { action, n })? / 3.6;
         let v = self.pid.next_speed(target, self.speed, 0.1);
-        let client = self.client.as_mut().ok_or(EnvError::NotRunning)?;
-        let mut p = Pipeline::new();
-        if self.driver == Driver::Policy {
-            let _ = p.push(vehicle::set_speed(EGO_ID, v));
-        }
-        let step = p.push(simulation::step());
+        let sim = self.sim.as_mut().ok_or(EnvError::NotRunning)?;
         let t0 = std::time::Instant::now();
-        let subs = client.run(&mut p).await?.take(step)?;
+        let subs = match self.driver {
+            Driver::Policy => sim.set_speed_and_step(EGO_ID, v).await?,
+            Driver::Sumo => sim.step().await?,
+        };
         let t1 = std::time::Instant::now();
         self.times.sumo_s += (t1 - t0).as_secs_f64();
         self.times.steps += 1;
@@ -236,8 +240,8 @@ impl Env {
         let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
         let ids = |var: u8| -> Vec<String> { sim.and_then(|v| v.get(var)).and_then(Result::ok).unwrap_or_default() };
         if ids(c::VAR_COLLIDING_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
-            let client = self.client.as_mut().ok_or(EnvError::NotRunning)?;
-            let collisions = client.exec(simulation::collisions()).await?;
+            let sim = self.sim.as_mut().ok_or(EnvError::NotRunning)?;
+            let collisions = sim.collisions().await?;
             let col = collisions.into_iter().find(|c| c.collider == EGO_ID || c.victim == EGO_ID);
             let (other, kind, lane) = match col {
                 Some(c) => (if c.collider == EGO_ID { c.victim } else { c.collider }, c.kind, c.lane),
@@ -269,9 +273,9 @@ impl Env {
         Ok(None)
     }
 
-    /// The SUMO connection, for tools and tests that stage situations (policies never get it).
-    pub fn sumo(&mut self) -> Option<&mut Client> {
-        self.client.as_mut()
+    /// The simulation, for tools and tests that stage situations (policies never get it).
+    pub fn sumo(&mut self) -> Option<&mut Sim> {
+        self.sim.as_mut()
     }
 
     /// Where this env's time went so far.
@@ -286,8 +290,8 @@ impl Env {
 
     /// Ends SUMO.
     pub async fn close(mut self) -> Result<(), EnvError> {
-        if let Some(client) = self.client.take() {
-            client.close().await?;
+        if let Some(sim) = self.sim.take() {
+            sim.close().await?;
         }
         Ok(())
     }

@@ -1,8 +1,9 @@
 //! The SUMO command line for a scenario episode, and the generated route file it reads.
 
 use super::{Density, Scenario, ScenarioError};
-use crate::traci::vehicle::{self, Departure};
-use crate::traci::{Client, TraciError};
+use crate::sim::Simulation;
+use crate::traci::vehicle::Departure;
+use crate::traci::TraciError;
 use std::path::{Path, PathBuf};
 
 /// Simulation settings shared by every scenario run.
@@ -111,14 +112,14 @@ impl Scenario {
 
     /// Adds the ego at its start and steps until SUMO has inserted it (SUMO waits for a gap at the
     /// start); returns the steps waited, or `None` if it was still not in after `max_steps`.
-    pub async fn insert_ego(&self, client: &mut Client, max_steps: usize) -> Result<Option<usize>, TraciError> {
-        client.exec(vehicle::add(EGO_ID, &self.ego_departure())).await?;
+    pub async fn insert_ego<S: Simulation>(&self, sim: &mut S, max_steps: usize) -> Result<Option<usize>, TraciError> {
+        sim.add_vehicle(EGO_ID, &self.ego_departure()).await?;
         for waited in 0..=max_steps {
-            if client.exec(vehicle::ids()).await?.iter().any(|v| v == EGO_ID) {
+            if sim.vehicle_ids().await?.iter().any(|v| v == EGO_ID) {
                 return Ok(Some(waited));
             }
             if waited < max_steps {
-                client.step().await?;
+                sim.step().await?;
             }
         }
         Ok(None)

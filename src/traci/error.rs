@@ -34,6 +34,9 @@ pub enum Fatal {
     Protocol(DecodeError),
     #[error("connection already broken by an earlier error: {0}")]
     Broken(String),
+    /// SUMO itself gave up (libsumo's `FatalTraCIError` or `ProcessError`).
+    #[error("SUMO stopped: {0}")]
+    Sumo(String),
 }
 
 fn exit_note(exit: &Option<String>) -> String {
