@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use dqgat::bench::traci::TraciBench;
 use dqgat::demo::Demo;
 use dqgat::scenario::Density;
+use dqgat::sim::Backend;
 use std::path::PathBuf;
 
 mod cli;
@@ -32,6 +33,8 @@ enum Command {
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<std::path::PathBuf>,
+        #[command(flatten)]
+        backend: BackendArg,
     },
     /// List the scenario catalog: name, set, description, ego route length, densities.
     Scenarios {
@@ -82,6 +85,8 @@ enum Command {
         /// Checkpoint folder for --policy dqgat.
         #[arg(long)]
         model: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArg,
     },
     /// Evaluate a policy headless: S.R. and C.T. per scenario and density (the paper's Table I).
     Eval(cli::eval::EvalArgs),
@@ -103,6 +108,19 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+    /// An env worker process: serves one env to its parent over stdin/stdout (dqgat starts these
+    /// itself for the libsumo backend).
+    #[command(name = "env-worker", hide = true)]
+    EnvWorker,
+}
+
+/// Which SUMO an env drives.
+#[derive(clap::Args)]
+struct BackendArg {
+    /// Which SUMO the envs drive: traci (a `sumo` child per env) or libsumo (SUMO inside a
+    /// worker process per env).
+    #[arg(long, value_enum, default_value_t = Backend::Traci)]
+    backend: Backend,
 }
 
 /// Which scenario, traffic density and seed.
@@ -165,6 +183,8 @@ enum BenchCommand {
         seed: u64,
         #[arg(long)]
         catalog: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArg,
     },
     Traci {
         #[arg(long, default_value_t = 3000)]
@@ -202,6 +222,9 @@ enum BenchCommand {
         seconds: f64,
         #[arg(long)]
         catalog: Option<PathBuf>,
+        /// Override the config's env.backend.
+        #[arg(long, value_enum)]
+        backend: Option<Backend>,
     },
     /// Gradient steps/s of the D3QN learner at batch 128, and the replay memory's bytes/transition and sample time.
     Learner {
@@ -222,7 +245,10 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the async runtime")
 }
 
-fn demo(seed: u64, target_kmh: f64, max_steps: usize, json: Option<std::path::PathBuf>) -> Result<()> {
+fn demo(seed: u64, target_kmh: f64, max_steps: usize, json: Option<PathBuf>, backend: Backend) -> Result<()> {
+    if backend != Backend::Traci {
+        bail!("dqgat demo --backend {}: the demo drives SUMO over TraCI only so far; drop --backend", backend.name());
+    }
     if !(target_kmh > 0.0 && target_kmh <= 200.0) {
         bail!("--target-kmh must be in (0, 200], got {target_kmh}");
     }
@@ -257,12 +283,12 @@ fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: 
     Ok(())
 }
 
-fn bench_env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64) -> Result<()> {
+fn bench_env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64, backend: Backend) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     let cat = cli::scenarios::catalog(catalog)?;
-    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed };
+    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed, backend };
     let report = runtime()?.block_on(plan.run(&cat.scenarios))?;
     print!("{}", report.markdown());
     Ok(())
@@ -291,12 +317,16 @@ fn bench_infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>)
     Ok(())
 }
 
-fn bench_train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>) -> Result<()> {
+fn bench_train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend: Option<Backend>) -> Result<()> {
     if !(seconds > 0.0) {
         bail!("--seconds must be positive");
     }
+    let mut cfg = dqgat::train::TrainConfig::load(&config)?;
+    if let Some(b) = backend {
+        cfg.env.backend = b;
+    }
     let bench = dqgat::bench::train::TrainBench {
-        config: dqgat::train::TrainConfig::load(&config)?,
+        config: cfg,
         config_name: config.display().to_string(),
         catalog: cli::scenarios::catalog(catalog)?.dir,
         seconds,
@@ -341,9 +371,20 @@ fn main() {
         .with_writer(std::io::stderr)
         .init();
     let result = match Cli::parse().command {
-        Command::Demo { seed, target_kmh, max_steps, json } => demo(seed, target_kmh, max_steps, json),
-        Command::Render { episode: EpisodeArgs { scenario, density, seed }, steps, out, catalog, policy, model } => {
-            cli::render::render(cli::render::RenderArgs { scenario, density, seed, steps, out, catalog, policy, model })
+        Command::Demo { seed, target_kmh, max_steps, json, backend } => {
+            demo(seed, target_kmh, max_steps, json, backend.backend)
+        }
+        Command::Render {
+            episode: EpisodeArgs { scenario, density, seed },
+            steps,
+            out,
+            catalog,
+            policy,
+            model,
+            backend: BackendArg { backend },
+        } => {
+            let args = cli::render::RenderArgs { scenario, density, seed, steps, out, catalog, policy, model, backend };
+            cli::render::render(args)
         }
         Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
         Command::Traffic {
@@ -368,8 +409,8 @@ fn main() {
         Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
             bench_bev(catalog, &scenario, frames, vehicles, seed)
         }
-        Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog } } => {
-            bench_env(catalog, episodes, density, seed)
+        Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog, backend } } => {
+            bench_env(catalog, episodes, density, seed, backend.backend)
         }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
             bench_traci(steps, warmup, radius, seed)
@@ -377,12 +418,13 @@ fn main() {
         Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
             bench_infer(seconds, threads, nets, batches)
         }
-        Command::Bench { what: BenchCommand::Train { config, seconds, catalog } } => {
-            bench_train(config, seconds, catalog)
+        Command::Bench { what: BenchCommand::Train { config, seconds, catalog, backend } } => {
+            bench_train(config, seconds, catalog, backend)
         }
         Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
             bench_learner(paper_steps, cpu_steps, replay_transitions, threads)
         }
+        Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

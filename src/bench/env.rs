@@ -2,7 +2,8 @@
 //! observations (BEV and graph) included, with where the time goes: SUMO, the observation, the
 //! policy, and the resets between episodes.
 
-use crate::env::{Env, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Policy};
+use crate::env::{AnyEnv, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Policy};
+use crate::sim::Backend;
 use crate::scenario::{Density, Scenario};
 use serde::Serialize;
 use std::time::Instant;
@@ -12,6 +13,8 @@ pub struct EnvBench {
     pub episodes: usize,
     pub density: Density,
     pub seed_base: u64,
+    /// On libsumo the env runs in a worker process; its round trips count as SUMO time.
+    pub backend: Backend,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -32,15 +35,16 @@ pub struct EnvRow {
 #[derive(Debug, Clone, Serialize)]
 pub struct EnvReport {
     pub density: Density,
+    pub backend: Backend,
     pub rows: Vec<EnvRow>,
 }
 
 impl EnvBench {
     pub async fn run(&self, scenarios: &[Scenario]) -> Result<EnvReport, EnvError> {
-        let mut env = Env::new(EnvConfig::default());
+        let mut env = AnyEnv::new(EnvConfig { backend: self.backend, ..EnvConfig::default() });
         let mut rows = Vec::new();
         for s in scenarios {
-            let mut policy = FsmTtc::new(FsmTtcConfig::default(), &env.config.actions_kmh);
+            let mut policy = FsmTtc::new(FsmTtcConfig::default(), &env.config().actions_kmh);
             let before = env.times();
             let (mut policy_s, started) = (0.0, Instant::now());
             for e in 0..self.episodes {
@@ -76,17 +80,21 @@ impl EnvBench {
             });
         }
         env.close().await?;
-        Ok(EnvReport { density: self.density, rows })
+        Ok(EnvReport { density: self.density, backend: self.backend, rows })
     }
 }
 
 impl EnvReport {
     pub fn markdown(&self) -> String {
         let mut out = format!(
-            "FSM-TTC episodes, {} traffic, one env on one thread (observations: BEV 200×280×3 and graph)\n\n\
+            "FSM-TTC episodes, {} traffic, one env on one thread, {} (observations: BEV 200×280×3 and graph)\n\n\
              | scenario | episodes | steps | steps/s | steps/s with resets | SUMO µs/step | observation µs/step | policy µs/step | reset ms |\n\
              |---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-            self.density.name()
+            self.density.name(),
+            match self.backend {
+                Backend::Traci => "SUMO over TraCI",
+                Backend::Libsumo => "libsumo in a worker process",
+            }
         );
         for r in &self.rows {
             out += &format!(

@@ -5,6 +5,7 @@ use dqgat::agent::policy::Precision;
 use dqgat::env::FsmTtcConfig;
 use dqgat::eval::{self, EvalError, EvalPlan, EvalResults, PolicySpec};
 use dqgat::scenario::Density;
+use dqgat::sim::Backend;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -47,6 +48,10 @@ pub struct EvalArgs {
     pub compare: Vec<PathBuf>,
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// Which SUMO the envs drive: traci (a `sumo` child per env) or libsumo (SUMO inside a
+    /// worker process per env).
+    #[arg(long, value_enum, default_value_t = Backend::Traci)]
+    pub backend: Backend,
     /// Training config (TOML) whose MDP scores every trial: each cell reports its trials' mean
     /// discounted return under it (default: a dqgat model's own config.toml, else the paper's MDP).
     #[arg(long, value_name = "CONFIG")]
@@ -121,7 +126,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
     let mut densities = a.densities.clone();
     densities.dedup();
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let env = policy.env_config()?;
+    let env = dqgat::env::EnvConfig { backend: a.backend, ..policy.env_config()? };
     let (objective, objective_from, note) = eval::audit_objective(&policy, a.objective.as_deref())?;
     let plan = EvalPlan {
         policy,

@@ -4,7 +4,7 @@
 //! what the policy says about its choice) and a contact sheet of the run.
 
 use anyhow::{bail, Context, Result};
-use dqgat::env::Env;
+use dqgat::env::AnyEnv;
 use dqgat::eval::PolicySpec;
 use dqgat::obs::{static_map, Bev, BevConfig, BevRenderer, Layer, Observation};
 use dqgat::scenario::Density;
@@ -22,6 +22,7 @@ pub struct RenderArgs {
     pub catalog: Option<PathBuf>,
     pub policy: String,
     pub model: Option<PathBuf>,
+    pub backend: dqgat::sim::Backend,
 }
 
 #[derive(Serialize)]
@@ -44,12 +45,12 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let cat = super::scenarios::catalog(a.catalog.clone())?;
     let s = cat.get(&a.scenario)?;
     let spec = PolicySpec::parse(&a.policy, a.model.clone(), dqgat::env::FsmTtcConfig::default())?;
-    let config = spec.env_config()?;
+    let config = dqgat::env::EnvConfig { backend: a.backend, ..spec.env_config()? };
     let mut policy = spec.build(&config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let ego_layer = BevConfig { channels: vec![Layer::Ego], ..config.bev.clone() };
     let ego_only = BevRenderer::new(ego_layer.clone(), static_map(s, &ego_layer));
-    let mut env = Env::new(config);
+    let mut env = AnyEnv::new(config);
     env.set_driver(policy.driver());
     let rt = super::runtime()?;
     let (frames, trace, outcome) = rt.block_on(async {
@@ -62,7 +63,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
             frames.push(write_frame(&a.out, step, &obs, &ego_only)?);
             let action = policy.act(&obs);
             let r = env.step(action).await?;
-            let target = env.config.actions_kmh[action];
+            let target = env.config().actions_kmh[action];
             let speed = r.observation.scene.ego.speed * 3.6;
             let note = policy.explain().replace(',', ";");
             let _ = writeln!(trace, "{step},{:.1},{action},{target},{speed:.2},{:.4},{note}", env.elapsed(), r.reward);

@@ -2,6 +2,7 @@
 //! Ctrl-C or SIGTERM checkpoints and stops; a second one exits at once.
 
 use anyhow::{Context, Result};
+use dqgat::sim::Backend;
 use dqgat::train::{self, TrainConfig, TrainPlan};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -28,6 +29,10 @@ pub struct TrainArgs {
     pub actors: Option<usize>,
     #[arg(long)]
     pub catalog: Option<PathBuf>,
+    /// Override the config's env.backend: traci (a `sumo` child per actor) or libsumo (SUMO inside
+    /// a worker process per actor).
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -43,6 +48,9 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
     }
     if let Some(n) = a.actors {
         cfg.run.actors = n;
+    }
+    if let Some(b) = a.backend {
+        cfg.env.backend = b;
     }
     let out = match (&a.out, &a.resume) {
         (Some(out), _) => out.clone(),

@@ -2,7 +2,12 @@
 //! episodes with TraCI `load`). The agent picks a target speed each 0.1 s step; a PID turns it into
 //! the ego's speed, SUMO's lane following steers, and every step returns the observation (BEV and
 //! vehicle graph), the reward and, at the end, the outcome.
+//!
+//! [`AnyEnv`] is what applications drive: an in-process [`Env`] on TraCI, or a [`WorkerEnv`] (an
+//! `Env` hosted in its own `dqgat env-worker` process) on libsumo, which holds one simulation per
+//! process.
 
+pub mod any;
 pub mod conflicts;
 pub mod episode;
 pub mod fsm_ttc;
@@ -11,19 +16,22 @@ pub mod path;
 pub mod pid;
 pub mod policy;
 pub mod seeds;
+pub mod worker;
 
+pub use any::AnyEnv;
 pub use conflicts::ConflictMap;
 pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use objective::Objective;
 pub use pid::{Pid, PidConfig};
 pub use policy::{Constant, Driver, Hold, Policy, Random, SumoDriver};
+pub use worker::{WorkerEnv, WorkerError, WorkerOptions};
 
 use crate::obs::{BevConfig, GraphConfig};
 use serde::{Deserialize, Serialize};
 
 /// Why an episode ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase", tag = "outcome")]
 pub enum Outcome {
     /// The ego reached its goal without a collision.
@@ -145,4 +153,19 @@ pub enum EnvError {
     /// The policy could not choose an action (a model that does not fit the observation).
     #[error("{0}")]
     Policy(String),
+    /// The env's worker process failed (see [`WorkerError`]).
+    #[error(transparent)]
+    Worker(#[from] WorkerError),
+}
+
+impl EnvError {
+    /// True when the env's simulation is gone (SUMO or its worker crashed, hung or broke the
+    /// protocol): drop the env, or reset it, to start a fresh one. Callers restart on these.
+    pub fn is_fatal(&self) -> bool {
+        match self {
+            EnvError::Traci(e) | EnvError::Scenario(crate::scenario::ScenarioError::Traci(e)) => e.is_fatal(),
+            EnvError::Worker(e) => e.is_fatal(),
+            _ => false,
+        }
+    }
 }

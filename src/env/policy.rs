@@ -6,9 +6,10 @@ use crate::obs::Observation;
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// Who drives the ego.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Driver {
     /// The policy's target speeds through the env's speed controller, SUMO's safety checks off.
     #[default]

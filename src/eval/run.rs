@@ -4,7 +4,7 @@
 
 use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
-use crate::env::{Env, EnvError, Outcome, Policy};
+use crate::env::{AnyEnv, EnvError, Outcome, Policy};
 use crate::scenario::{Density, Scenario};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -113,7 +113,7 @@ fn worker(
             let mut restarts = 0;
             let done = loop {
                 match rt.block_on(trial(plan, &mut env, policy.as_mut(), job)) {
-                    Err(EnvError::Traci(e)) if e.is_fatal() && restarts < SUMO_RESTARTS => {
+                    Err(e) if e.is_fatal() && restarts < SUMO_RESTARTS => {
                         tracing::warn!("SUMO failed in {} trial {}: {e}; restarting it", job.scenario.name, job.trial);
                         restarts += 1;
                         env = new_env(plan, policy.as_ref());
@@ -133,15 +133,16 @@ fn worker(
     }
 }
 
-fn new_env(plan: &EvalPlan, policy: &dyn Policy) -> Env {
-    let mut env = Env::new(plan.env.clone());
+/// On the plan's backend: in this thread over TraCI, or in a worker process on libsumo.
+fn new_env(plan: &EvalPlan, policy: &dyn Policy) -> AnyEnv {
+    let mut env = AnyEnv::new(plan.env.clone());
     env.set_driver(policy.driver());
     env
 }
 
 /// One trial: episodes with the trial's seeds until one does not time out (or the recounts run
 /// out); an ego SUMO cannot insert (its start blocked by a queue) also takes the next seed.
-async fn trial(plan: &EvalPlan, env: &mut Env, policy: &mut dyn Policy, job: &Job<'_>) -> Result<Done, EnvError> {
+async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: &Job<'_>) -> Result<Done, EnvError> {
     let (s, density) = (job.scenario, job.density);
     let mut record = TrialRecord::new(&s.name, density, job.trial);
     let mut env_steps = 0;

@@ -99,11 +99,13 @@ impl BevConfig {
 }
 
 /// One BEV frame: `channels × height × width` bytes, row-major per channel.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Bev {
     pub channels: usize,
     pub height: usize,
     pub width: usize,
+    /// As one byte string, not a sequence of numbers: env workers send a BEV every step.
+    #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
 }
 

@@ -38,7 +38,7 @@ impl Default for GraphConfig {
 }
 
 /// One step's graph: `max_nodes` rows (padded with zeros), a mask of the valid ones.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VehicleGraph {
     /// Vehicle ids of the valid nodes, the ego first.
     pub ids: Vec<String>,

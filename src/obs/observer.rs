@@ -9,9 +9,10 @@ use crate::scenario::Scenario;
 use crate::traci::constants as c;
 use crate::traci::request::Subscribe;
 use crate::traci::vehicle;
+use serde::{Deserialize, Serialize};
 
 /// A step's observation.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
     pub scene: Scene,
     pub bev: Bev,

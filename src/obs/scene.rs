@@ -4,13 +4,14 @@
 use crate::traci::constants as c;
 use crate::traci::{Position2D, SubscriptionResponse};
 use nalgebra::{Isometry2, Point2, Vector2};
+use serde::{Deserialize, Serialize};
 
 /// The variables the observation's context subscription asks SUMO for, per vehicle.
 pub const CONTEXT_VARS: [u8; 6] =
     [c::VAR_POSITION, c::VAR_ANGLE, c::VAR_SPEED, c::VAR_ACCELERATION, c::VAR_LENGTH, c::VAR_WIDTH];
 
 /// One vehicle as SUMO reports it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VehicleState {
     pub id: String,
     /// Front bumper centre (SUMO's position), m.
@@ -74,7 +75,7 @@ impl VehicleState {
 }
 
 /// The ego and the vehicles around it at one step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
     pub time: f64,
     pub ego: VehicleState,

@@ -105,7 +105,7 @@ struct ScenarioFile {
 }
 
 /// The ego's task in a scenario, resolved against the net.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EgoTask {
     pub route: Vec<String>,
     pub start_lane: Option<u32>,
@@ -129,8 +129,9 @@ impl EgoTask {
     }
 }
 
-/// A scenario: net, traffic and ego task, all checked.
-#[derive(Debug, Clone)]
+/// A scenario: net, traffic and ego task, all checked. Serializable whole (an env worker gets
+/// the scenario of each reset, a training run's shortened time limit included).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Scenario {
     pub name: String,
     pub display: String,

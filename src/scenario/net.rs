@@ -5,13 +5,14 @@
 use super::ScenarioError;
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// A point in network coordinates, m.
 pub type Point = [f64; 2];
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Lane {
     pub id: String,
     pub index: u32,
@@ -28,7 +29,7 @@ pub struct Lane {
     pub disallow: String,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Edge {
     pub id: String,
     /// Empty for a normal edge; `internal` for junction interiors (ids start with ':').
@@ -50,7 +51,7 @@ impl Edge {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Junction {
     pub id: String,
     /// SUMO junction type: `priority`, `dead_end`, `internal`, `allway_stop`, …
@@ -65,7 +66,7 @@ pub struct Junction {
 }
 
 /// A lane-to-lane connection between two normal edges.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Connection {
     pub from: String,
     pub to: String,
@@ -77,7 +78,8 @@ pub struct Connection {
     pub via: String,
 }
 
-#[derive(Debug, Clone, Default)]
+/// Serializable so that env workers receive a scenario whole (its net included).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Net {
     pub file: PathBuf,
     pub edges: BTreeMap<String, Edge>,
@@ -87,6 +89,7 @@ pub struct Net {
     /// waiting position split a connection's interior into two lanes).
     pub internal_via: BTreeMap<String, String>,
     /// The junction whose <request> children are being read.
+    #[serde(skip)]
     current_junction: Option<String>,
 }
 

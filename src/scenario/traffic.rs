@@ -76,7 +76,7 @@ struct TrafficFile {
 }
 
 /// A validated traffic description for one net.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrafficSpec {
     pub file: PathBuf,
     pub description: String,

@@ -1,13 +1,14 @@
-//! An actor: one thread, one SUMO (one [`Env`] reused across episodes), its own RNG seeded
-//! `base_seed + id`. Each episode picks a training scenario and density; every step asks the
-//! inference service for an action and sends the transition to the learner. A SUMO that dies or
-//! hangs is restarted with backoff; only the broken episode is dropped.
+//! An actor: one thread, one SUMO (one [`AnyEnv`] reused across episodes, in a worker process on
+//! libsumo), its own RNG seeded `base_seed + id`. Each episode picks a training scenario and
+//! density; every step asks the inference service for an action and sends the transition to the
+//! learner. A SUMO (or worker) that dies or hangs is restarted with backoff; only the broken
+//! episode is dropped.
 
 use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
 use crate::agent::nets::QNetConfig;
 use crate::agent::replay::{BitplaneCodec, HostObservation, ObservationCodec};
-use crate::env::{Env, EnvConfig, EnvError, Outcome};
+use crate::env::{AnyEnv, EnvConfig, EnvError, Outcome};
 use crate::scenario::{Density, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -130,7 +131,7 @@ struct Actor {
     tx: Sender<ToLearner>,
     rng: ChaCha8Rng,
     episode: u64,
-    env: Option<Env>,
+    env: Option<AnyEnv>,
     times: ActorTimes,
     /// This actor counted itself in `demo_actors_done`.
     demos_reported: bool,
@@ -170,7 +171,7 @@ impl Actor {
                 }
                 Ok(EpisodeEnd::Skipped) => {}
                 Ok(EpisodeEnd::Stopped) => return Ok(()),
-                Err(EnvError::Traci(e)) if e.is_fatal() => {
+                Err(e) if e.is_fatal() => {
                     failures += 1;
                     self.shared.sumo_restarts.fetch_add(1, Ordering::Relaxed);
                     self.shared.dropped_episodes.fetch_add(1, Ordering::Relaxed);
@@ -222,7 +223,7 @@ impl Actor {
             crate::env::Policy::reset(&mut p, s, seed);
             p
         });
-        let env = self.env.get_or_insert_with(|| Env::new(self.plan.env.clone()));
+        let env = self.env.get_or_insert_with(|| AnyEnv::new(self.plan.env.clone()));
         let mut raw = match env.reset(s, Some(density), seed).await {
             Err(EnvError::EgoNotInserted { .. }) => return Ok(EpisodeEnd::Skipped),
             other => other?,

@@ -26,6 +26,15 @@ pub struct TrainConfig {
     pub reward: RewardConfig,
     pub mdp: MdpConfig,
     pub demos: DemoConfig,
+    pub env: EnvSection,
+}
+
+/// The simulation the actors drive.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvSection {
+    /// `traci` (a `sumo` child per actor) or `libsumo` (SUMO inside a worker process per actor).
+    pub backend: crate::sim::Backend,
 }
 
 /// The decision process the agent learns, beyond the reward: how often it decides and how far
@@ -273,6 +282,7 @@ impl TrainConfig {
             bev: crate::agent::nets::bev_config_for(&net).map_err(bad)?,
             graph: crate::agent::nets::graph_config_for(&net),
             reward: self.reward.clone(),
+            backend: self.env.backend,
             ..EnvConfig::default()
         })
     }

@@ -1,0 +1,112 @@
+//! [`AnyEnv`]: the env applications drive, on the backend its config names: TraCI in this process
+//! ([`Env`], one `sumo` child per env), or libsumo in a worker process ([`WorkerEnv`]: libsumo
+//! holds one simulation per process, so envs that run side by side each need their own).
+
+use super::worker::{WorkerEnv, WorkerOptions};
+use super::{Driver, Env, EnvConfig, EnvError, EnvTimes, StepResult};
+use crate::obs::Observation;
+use crate::scenario::{Density, Scenario};
+use crate::sim::Backend;
+
+pub enum AnyEnv {
+    Local(Env),
+    Worker(WorkerEnv),
+}
+
+impl AnyEnv {
+    /// A worker for `Backend::Libsumo`, an in-process env for `Backend::Traci`; SUMO (and the
+    /// worker) start on the first reset.
+    pub fn new(config: EnvConfig) -> Self {
+        match config.backend {
+            Backend::Traci => AnyEnv::Local(Env::new(config)),
+            Backend::Libsumo => AnyEnv::Worker(WorkerEnv::new(config)),
+        }
+    }
+
+    /// An env in a worker process whatever the backend (a TraCI env in a worker behaves exactly
+    /// as one in this process).
+    pub fn worker(config: EnvConfig, options: WorkerOptions) -> Self {
+        AnyEnv::Worker(WorkerEnv::with_options(config, options))
+    }
+
+    pub fn config(&self) -> &EnvConfig {
+        match self {
+            AnyEnv::Local(e) => &e.config,
+            AnyEnv::Worker(e) => &e.config,
+        }
+    }
+
+    /// Who drives the ego from the next reset on.
+    pub fn set_driver(&mut self, driver: Driver) {
+        match self {
+            AnyEnv::Local(e) => e.set_driver(driver),
+            AnyEnv::Worker(e) => e.set_driver(driver),
+        }
+    }
+
+    /// The current episode's scenario.
+    pub fn scenario(&self) -> Option<&Scenario> {
+        match self {
+            AnyEnv::Local(e) => e.scenario(),
+            AnyEnv::Worker(e) => e.scenario(),
+        }
+    }
+
+    pub async fn reset(
+        &mut self,
+        scenario: &Scenario,
+        density: Option<Density>,
+        seed: u64,
+    ) -> Result<Observation, EnvError> {
+        match self {
+            AnyEnv::Local(e) => e.reset(scenario, density, seed).await,
+            AnyEnv::Worker(e) => e.reset(scenario, density, seed).await,
+        }
+    }
+
+    pub async fn step(&mut self, action: usize) -> Result<StepResult, EnvError> {
+        match self {
+            AnyEnv::Local(e) => e.step(action).await,
+            AnyEnv::Worker(e) => e.step(action).await,
+        }
+    }
+
+    /// One decision of up to `steps` steps holding `action` (one round trip to a worker).
+    pub async fn step_decision(&mut self, action: usize, steps: u32) -> Result<(StepResult, u32), EnvError> {
+        match self {
+            AnyEnv::Local(e) => e.step_decision(action, steps).await,
+            AnyEnv::Worker(e) => e.step_decision(action, steps).await,
+        }
+    }
+
+    /// Episode time so far, s.
+    pub fn elapsed(&self) -> f64 {
+        match self {
+            AnyEnv::Local(e) => e.elapsed(),
+            AnyEnv::Worker(e) => e.elapsed(),
+        }
+    }
+
+    pub fn times(&self) -> EnvTimes {
+        match self {
+            AnyEnv::Local(e) => e.times(),
+            AnyEnv::Worker(e) => e.times(),
+        }
+    }
+
+    /// SUMO's process id (a worker's own under libsumo).
+    pub fn sumo_pid(&self) -> Option<u32> {
+        match self {
+            AnyEnv::Local(e) => e.sumo_pid(),
+            AnyEnv::Worker(e) => e.sumo_pid(),
+        }
+    }
+
+    /// Ends SUMO (and the worker).
+    pub async fn close(self) -> Result<(), EnvError> {
+        match self {
+            AnyEnv::Local(e) => e.close().await,
+            AnyEnv::Worker(e) => e.close().await,
+        }
+    }
+}
