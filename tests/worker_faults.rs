@@ -79,7 +79,10 @@ async fn a_missing_or_foreign_worker_binary_is_a_one_line_error_naming_the_fix()
     let err = WorkerEnv::with_options(EnvConfig::default(), foreign).reset(s, None, 1).await.unwrap_err();
     let text = err.to_string();
     assert!(matches!(err, EnvError::Worker(WorkerError::Start(_))), "{err:?}");
-    assert!(text.contains("/bin/true is not this build's `dqgat env-worker`") && text.contains("exit status 0"), "{text}");
+    assert!(
+        text.contains("/bin/true is not this build's `dqgat env-worker`") && text.contains("exit status 0"),
+        "{text}"
+    );
     assert!(!text.contains('\n'), "{text}");
 }
 

@@ -3,8 +3,8 @@
 //! policy, and the resets between episodes.
 
 use crate::env::{AnyEnv, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Policy};
-use crate::sim::Backend;
 use crate::scenario::{Density, Scenario};
+use crate::sim::Backend;
 use serde::Serialize;
 use std::time::Instant;
 

@@ -8,6 +8,8 @@ use crate::obs::Observation;
 use crate::scenario::{Density, Scenario};
 use crate::sim::Backend;
 
+// Both variants hold a config of several hundred bytes; an env is made once per thread.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyEnv {
     Local(Env),
     Worker(WorkerEnv),

@@ -104,8 +104,6 @@ pub struct Bev {
     pub channels: usize,
     pub height: usize,
     pub width: usize,
-    /// As one byte string, not a sequence of numbers: env workers send a BEV every step.
-    #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
 }
 

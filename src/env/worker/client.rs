@@ -2,6 +2,7 @@
 //! (as `Env` starts SUMO on its first reset); a worker lost to a fatal error is replaced on the
 //! next reset.
 
+use super::packing::WireObservation;
 use super::process::{worker_exe, WorkerProcess};
 use super::protocol::{Reply, Request, Status};
 use super::{WorkerError, WorkerOptions};
@@ -83,8 +84,7 @@ impl WorkerEnv {
         let t0 = Instant::now();
         self.running = false;
         self.scenario = Some(scenario.clone());
-        let request =
-            Request::Reset { scenario: Box::new(scenario.clone()), density, seed, driver: self.driver };
+        let request = Request::Reset { scenario: Box::new(scenario.clone()), density, seed, driver: self.driver };
         let result = match self.ensure_worker().await {
             Ok(()) => self.call(&request, self.options.reset_timeout).await,
             Err(e) => Err(e),
@@ -92,9 +92,10 @@ impl WorkerEnv {
         self.times.reset_s += t0.elapsed().as_secs_f64();
         match result? {
             Reply::Reset { observation, .. } => {
+                let observation = self.unpack("reset", *observation)?;
                 self.running = true;
                 tracing::debug!(worker = self.worker_pid(), sumo = self.sumo_pid(), "env worker reset");
-                Ok(*observation)
+                Ok(observation)
             }
             other => Err(self.unexpected("reset", other)),
         }
@@ -125,7 +126,8 @@ impl WorkerEnv {
                     self.running = false;
                 }
                 let outcome = step.outcome.map(Into::into);
-                Ok((StepResult { observation: step.observation, reward: step.reward, outcome }, taken))
+                let observation = self.unpack("step", step.observation)?;
+                Ok((StepResult { observation, reward: step.reward, outcome }, taken))
             }
             other => Err(self.unexpected("step", other)),
         }
@@ -201,11 +203,18 @@ impl WorkerEnv {
         }
     }
 
+    fn unpack(&mut self, request: &'static str, wire: WireObservation) -> Result<Observation, EnvError> {
+        wire.into_observation().map_err(|reason| self.broken(request, reason))
+    }
+
     /// A reply that does not answer the request: the protocol is broken, the worker is dropped.
     fn unexpected(&mut self, request: &'static str, reply: Reply) -> EnvError {
+        self.broken(request, format!("answered with {}", reply_name(&reply)))
+    }
+
+    fn broken(&mut self, request: &'static str, reason: String) -> EnvError {
         let pid = self.worker.take().map_or(0, |w| w.pid());
         self.running = false;
-        let reason = format!("answered with {}", reply_name(&reply));
         EnvError::Worker(WorkerError::Protocol { pid, request, reason })
     }
 }

@@ -11,6 +11,14 @@ use std::io::Write;
 
 /// Runs the worker on this process's stdin and stdout until the parent closes it.
 pub fn serve() -> Result<(), WorkerError> {
+    use std::io::IsTerminal;
+    if std::io::stdin().is_terminal() || std::io::stdout().is_terminal() {
+        return Err(WorkerError::Start(
+            "`dqgat env-worker` speaks a binary protocol to the dqgat that starts it (for --backend libsumo); \
+             it is not run by hand"
+                .into(),
+        ));
+    }
     let mut out = std::io::BufWriter::new(protocol_stdout()?);
     let mut input = std::io::BufReader::new(std::io::stdin().lock());
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -57,7 +65,9 @@ async fn handle(env: &mut Option<Env>, request: Request) -> Reply {
         }
         Request::Reset { scenario, density, seed, driver } => {
             e.set_driver(driver);
-            e.reset(&scenario, density, seed).await.map(|o| Reply::Reset { observation: Box::new(o), status: status(e) })
+            e.reset(&scenario, density, seed)
+                .await
+                .map(|o| Reply::Reset { observation: Box::new(o.into()), status: status(e) })
         }
         Request::Step { action } => e.step(action as usize).await.map(|s| step_reply(e, s, 1)),
         Request::StepDecision { action, steps } => {
@@ -70,7 +80,8 @@ async fn handle(env: &mut Option<Env>, request: Request) -> Reply {
 }
 
 fn step_reply(env: &Env, step: StepResult, taken: u32) -> Reply {
-    let step = WireStep { observation: step.observation, reward: step.reward, outcome: step.outcome.map(Into::into) };
+    let step =
+        WireStep { observation: step.observation.into(), reward: step.reward, outcome: step.outcome.map(Into::into) };
     Reply::Step { step: Box::new(step), taken, status: status(env) }
 }
 

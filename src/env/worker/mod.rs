@@ -3,7 +3,8 @@
 //! simulation per process, so every env on libsumo that runs beside others lives in a worker.
 //!
 //! - [`protocol`]: length-prefixed, lz4-compressed bincode frames over the worker's stdin/stdout;
-//!   [`wire`]: errors, outcomes and times in a form that crosses the boundary unchanged.
+//!   [`wire`]: errors, outcomes and times in a form that crosses the boundary unchanged;
+//!   [`packing`]: observations with their BEV as bits.
 //! - [`process`]: finding the `dqgat` binary, spawning the worker (its own process group, killed
 //!   with its parent), its stderr tail, its exit.
 //! - [`client`]: [`WorkerEnv`], the parent side; [`host`]: [`serve`], the worker side.
@@ -14,6 +15,7 @@
 
 pub mod client;
 pub mod host;
+pub mod packing;
 pub mod process;
 pub mod protocol;
 pub mod wire;

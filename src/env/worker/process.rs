@@ -27,7 +27,8 @@ pub fn worker_exe(explicit: Option<&Path>) -> Result<PathBuf, WorkerError> {
             ))),
         };
     }
-    let me = std::env::current_exe().map_err(|e| WorkerError::Start(format!("cannot tell this executable's path: {e}")))?;
+    let me =
+        std::env::current_exe().map_err(|e| WorkerError::Start(format!("cannot tell this executable's path: {e}")))?;
     if me.file_name().is_some_and(|n| n == BINARY) {
         return Ok(me);
     }
@@ -45,7 +46,14 @@ pub fn worker_exe(explicit: Option<&Path>) -> Result<PathBuf, WorkerError> {
 
 /// The last bytes the worker wrote to stderr, and whether its stderr has closed.
 #[derive(Clone, Default)]
-struct StderrTail(Arc<(Mutex<(Vec<u8>, bool)>, Condvar)>);
+struct StderrTail(Arc<TailState>);
+
+#[derive(Default)]
+struct TailState {
+    /// The bytes kept, and whether the pipe has closed.
+    bytes: Mutex<(Vec<u8>, bool)>,
+    closed: Condvar,
+}
 
 const STDERR_KEEP: usize = 8 << 10;
 
@@ -53,27 +61,26 @@ impl StderrTail {
     /// A thread, not a task: the pipe must be drained even when no runtime polls, or the worker
     /// blocks on a full pipe.
     fn drain_from(&self, mut pipe: impl Read + Send + 'static) {
-        let tail = self.clone();
+        let tail = self.0.clone();
         std::thread::spawn(move || {
             let mut chunk = [0u8; 4096];
             while let Ok(n @ 1..) = pipe.read(&mut chunk) {
-                let mut buf = tail.0 .0.lock().unwrap_or_else(|e| e.into_inner());
+                let mut buf = tail.bytes.lock().unwrap_or_else(|e| e.into_inner());
                 buf.0.extend_from_slice(&chunk[..n]);
                 if buf.0.len() > STDERR_KEEP {
                     let cut = buf.0.len() - STDERR_KEEP;
                     buf.0.drain(..cut);
                 }
             }
-            tail.0 .0.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
-            tail.0 .1.notify_all();
+            tail.bytes.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
+            tail.closed.notify_all();
         });
     }
 
     /// The last few lines as one, once the pipe has closed (or `wait` has passed).
     fn last_lines(&self, wait: Duration) -> String {
-        let (lock, closed) = &*self.0;
-        let guard = lock.lock().unwrap_or_else(|e| e.into_inner());
-        let (guard, _) = closed.wait_timeout_while(guard, wait, |b| !b.1).unwrap_or_else(|e| e.into_inner());
+        let guard = self.0.bytes.lock().unwrap_or_else(|e| e.into_inner());
+        let (guard, _) = self.0.closed.wait_timeout_while(guard, wait, |b| !b.1).unwrap_or_else(|e| e.into_inner());
         let text = String::from_utf8_lossy(&guard.0);
         let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
         match &lines[lines.len().saturating_sub(3)..] {
@@ -101,7 +108,10 @@ impl WorkerProcess {
         cmd.arg(SUBCOMMAND).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped());
         detach_and_tie_to_parent(&mut cmd);
         let mut child = cmd.spawn().map_err(|e| {
-            WorkerError::Start(format!("cannot run {}: {e}; build it, or set {EXE_VAR} to a `dqgat` binary", exe.display()))
+            WorkerError::Start(format!(
+                "cannot run {}: {e}; build it, or set {EXE_VAR} to a `dqgat` binary",
+                exe.display()
+            ))
         })?;
         let pid = child.id();
         let stderr = StderrTail::default();
@@ -109,7 +119,9 @@ impl WorkerProcess {
             stderr.drain_from(pipe);
         }
         let pipes = child.stdin.take().zip(child.stdout.take());
-        let wrap = |(i, o): (std::process::ChildStdin, std::process::ChildStdout)| -> std::io::Result<_> { Ok((ChildStdin::from_std(i)?, ChildStdout::from_std(o)?)) };
+        let wrap = |(i, o): (std::process::ChildStdin, std::process::ChildStdout)| -> std::io::Result<_> {
+            Ok((ChildStdin::from_std(i)?, ChildStdout::from_std(o)?))
+        };
         let (stdin, stdout) = match pipes.map(wrap) {
             Some(Ok(p)) => p,
             other => {

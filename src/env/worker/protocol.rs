@@ -1,14 +1,15 @@
 //! The parent–worker protocol over the worker's stdin and stdout: one request, one reply, in
 //! order. Each message is a frame: a `u32` little-endian length, then that many bytes of an
 //! lz4 block (its uncompressed size prepended, `u32` LE) holding the bincode-serialized message.
-//! Observations are mostly a byte raster of a few planes, which lz4 shrinks tenfold.
+//! Observations are mostly a raster of a few 0/1 planes: they travel as bits ([`super::packing`]),
+//! which lz4 shrinks further.
 //!
 //! Every length is checked against [`MAX_MESSAGE`] before anything is allocated, so a garbled or
 //! hostile frame is an error, never a panic or a huge allocation.
 
+use super::packing::WireObservation;
 use super::wire::{WireError, WireOutcome, WireTimes};
 use crate::env::{Driver, EnvConfig};
-use crate::obs::Observation;
 use crate::scenario::{Density, Scenario};
 use bincode::Options;
 use serde::de::DeserializeOwned;
@@ -26,13 +27,25 @@ pub const MAX_MESSAGE: usize = 64 << 20;
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub enum Request {
     /// The first request: the env to host.
-    Init { config: Box<EnvConfig> },
+    Init {
+        config: Box<EnvConfig>,
+    },
     /// `Env::set_driver` then `Env::reset`: the driver travels with each reset because it takes
     /// effect there.
-    Reset { scenario: Box<Scenario>, density: Option<Density>, seed: u64, driver: Driver },
-    Step { action: u64 },
+    Reset {
+        scenario: Box<Scenario>,
+        density: Option<Density>,
+        seed: u64,
+        driver: Driver,
+    },
+    Step {
+        action: u64,
+    },
     /// A whole decision in one round trip.
-    StepDecision { action: u64, steps: u32 },
+    StepDecision {
+        action: u64,
+        steps: u32,
+    },
     /// End SUMO and exit.
     Close,
 }
@@ -41,19 +54,33 @@ pub enum Request {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Reply {
     /// Unasked, first: who answers.
-    Hello { protocol: u32, version: String, pid: u32 },
+    Hello {
+        protocol: u32,
+        version: String,
+        pid: u32,
+    },
     /// `Init` or `Close` went through.
     Done,
-    Reset { observation: Box<Observation>, status: Status },
-    Step { step: Box<WireStep>, taken: u32, status: Status },
+    Reset {
+        observation: Box<WireObservation>,
+        status: Status,
+    },
+    Step {
+        step: Box<WireStep>,
+        taken: u32,
+        status: Status,
+    },
     /// The request failed in the env; the worker goes on.
-    Failed { error: WireError, status: Status },
+    Failed {
+        error: WireError,
+        status: Status,
+    },
 }
 
 /// `StepResult` on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WireStep {
-    pub observation: Observation,
+    pub observation: WireObservation,
     pub reward: f64,
     pub outcome: Option<WireOutcome>,
 }
@@ -107,7 +134,8 @@ pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, FrameError> {
 
 /// A message from a frame's payload (the bytes after the length prefix).
 pub fn decode<T: DeserializeOwned>(payload: &[u8]) -> Result<T, FrameError> {
-    let (size, block) = lz4_flex::block::uncompressed_size(payload).map_err(|e| FrameError::Decompress(e.to_string()))?;
+    let (size, block) =
+        lz4_flex::block::uncompressed_size(payload).map_err(|e| FrameError::Decompress(e.to_string()))?;
     if size > MAX_MESSAGE {
         return Err(FrameError::TooLarge(size));
     }
@@ -188,7 +216,7 @@ pub async fn write_message<T: Serialize>(w: &mut (impl AsyncWrite + Unpin), mess
 mod tests {
     use super::*;
     use crate::env::Outcome;
-    use crate::obs::{Bev, Scene, VehicleGraph, VehicleState};
+    use crate::obs::{Bev, Observation, Scene, VehicleGraph, VehicleState};
     use proptest::prelude::*;
 
     fn observation(seed: u8) -> Observation {
@@ -207,7 +235,11 @@ mod tests {
         Observation {
             scene: Scene { time: 61.3, ego, others: vec![other] },
             bev: Bev { channels: 3, height: 200, width: 280, data },
-            graph: VehicleGraph { ids: vec!["ego".into(), "car.7".into()], raw: vec![[0.1; 10], [-3.0; 10]], max_nodes: 32 },
+            graph: VehicleGraph {
+                ids: vec!["ego".into(), "car.7".into()],
+                raw: vec![[0.1; 10], [-3.0; 10]],
+                max_nodes: 32,
+            },
         }
     }
 
@@ -221,11 +253,18 @@ mod tests {
             Some(Outcome::Error { reason: "the ego was teleported".into() }),
         ];
         for (i, outcome) in outcomes.into_iter().enumerate() {
-            let step = WireStep { observation: observation(i as u8), reward: 0.1 + 1e-17, outcome: outcome.map(Into::into) };
+            let step = WireStep {
+                observation: observation(i as u8).into(),
+                reward: 0.1 + 1e-17,
+                outcome: outcome.map(Into::into),
+            };
             let reply = Reply::Step { step: Box::new(step.clone()), taken: 3, status: Status::default() };
             let frame = encode(&reply).unwrap();
-            let Reply::Step { step: back, taken: 3, .. } = decode::<Reply>(&frame[4..]).unwrap() else { panic!("another reply") };
+            let Reply::Step { step: back, taken: 3, .. } = decode::<Reply>(&frame[4..]).unwrap() else {
+                panic!("another reply")
+            };
             assert_eq!(*back, step);
+            assert_eq!(back.observation.into_observation().unwrap(), observation(i as u8));
         }
         let config = EnvConfig { actions_kmh: vec![0.0, 12.5], insert_timeout_s: 0.0, ..EnvConfig::default() };
         let frame = encode(&Request::Init { config: Box::new(config.clone()) }).unwrap();
@@ -240,16 +279,22 @@ mod tests {
         for s in &catalog.scenarios {
             let mut s = s.clone();
             s.time_limit_s = 20.0; // as a training run shortens it
-            let request = Request::Reset { scenario: Box::new(s), density: Some(Density::Dense), seed: 3, driver: Driver::Sumo };
-            let back: Request = decode(&encode(&request).unwrap()[4..]).unwrap();
-            assert_eq!(format!("{back:?}"), format!("{request:?}"));
+            let request =
+                Request::Reset { scenario: Box::new(s), density: Some(Density::Dense), seed: 3, driver: Driver::Sumo };
+            let frame = encode(&request).unwrap();
+            let back: Request = decode(&frame[4..]).unwrap();
+            // Byte for byte: every serialized field (the net parser's scratch state is not one).
+            assert_eq!(encode(&back).unwrap(), frame);
+            let Request::Reset { scenario, .. } = back else { panic!("another request") };
+            assert_eq!(scenario.time_limit_s, 20.0);
         }
     }
 
     #[test]
     fn a_bev_frame_compresses_well() {
-        let frame = encode(&Reply::Reset { observation: Box::new(observation(0)), status: Status::default() }).unwrap();
-        assert!(frame.len() < 3 * 200 * 280 / 5, "{} bytes", frame.len());
+        let frame =
+            encode(&Reply::Reset { observation: Box::new(observation(0).into()), status: Status::default() }).unwrap();
+        assert!(frame.len() < 3 * 200 * 280 / 50, "{} bytes", frame.len());
     }
 
     #[test]
@@ -305,7 +350,7 @@ mod tests {
 
         #[test]
         fn corrupted_frames_are_errors_not_panics(flip in 0usize..4096, value in any::<u8>()) {
-            let frame = encode(&Reply::Reset { observation: Box::new(observation(1)), status: Status::default() }).unwrap();
+            let frame = encode(&Reply::Reset { observation: Box::new(observation(1).into()), status: Status::default() }).unwrap();
             let mut payload = frame[4..].to_vec();
             let i = flip % payload.len();
             payload[i] ^= value | 1;

@@ -66,20 +66,40 @@ impl From<WireTimes> for EnvTimes {
 pub enum WireError {
     Traci(WireTraci),
     Scenario(WireScenario),
-    EgoNotInserted { scenario: String, seed: u64, seconds: f64 },
-    BadAction { action: u64, n: u64 },
+    EgoNotInserted {
+        scenario: String,
+        seed: u64,
+        seconds: f64,
+    },
+    BadAction {
+        action: u64,
+        n: u64,
+    },
     NotRunning,
     Policy(String),
     /// Anything else, by message and tier (a worker's own failure, a future variant).
-    Other { message: String, fatal: bool },
+    Other {
+        message: String,
+        fatal: bool,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireTraci {
-    Command { command: String, message: String, not_implemented: bool },
+    Command {
+        command: String,
+        message: String,
+        not_implemented: bool,
+    },
     /// A reply of the wrong type: its message (the expected type is a `&'static str`).
-    Type { command: String, message: String },
-    Fatal { command: String, reason: WireFatal },
+    Type {
+        command: String,
+        message: String,
+    },
+    Fatal {
+        command: String,
+        reason: WireFatal,
+    },
     Start(String),
 }
 
@@ -125,7 +145,9 @@ impl From<WireError> for EnvError {
         match e {
             WireError::Traci(t) => EnvError::Traci(t.into()),
             WireError::Scenario(s) => EnvError::Scenario(s.into()),
-            WireError::EgoNotInserted { scenario, seed, seconds } => EnvError::EgoNotInserted { scenario, seed, seconds },
+            WireError::EgoNotInserted { scenario, seed, seconds } => {
+                EnvError::EgoNotInserted { scenario, seed, seconds }
+            }
             WireError::BadAction { action, n } => EnvError::BadAction { action: action as usize, n: n as usize },
             WireError::NotRunning => EnvError::NotRunning,
             WireError::Policy(m) => EnvError::Policy(m),
@@ -145,7 +167,9 @@ impl From<&TraciError> for WireTraci {
             TraciError::Type { command, mismatch } => {
                 WireTraci::Type { command: command.clone(), message: mismatch.to_string() }
             }
-            TraciError::Fatal { command, reason } => WireTraci::Fatal { command: command.clone(), reason: reason.into() },
+            TraciError::Fatal { command, reason } => {
+                WireTraci::Fatal { command: command.clone(), reason: reason.into() }
+            }
             TraciError::Start(m) => WireTraci::Start(m.clone()),
         }
     }
@@ -195,7 +219,9 @@ impl From<&ScenarioError> for WireScenario {
     fn from(e: &ScenarioError) -> Self {
         match e {
             ScenarioError::Io { path, source } => WireScenario::Io { path: path.clone(), message: source.to_string() },
-            ScenarioError::Toml { path, message } => WireScenario::Toml { path: path.clone(), message: message.clone() },
+            ScenarioError::Toml { path, message } => {
+                WireScenario::Toml { path: path.clone(), message: message.clone() }
+            }
             ScenarioError::Xml { path, message } => WireScenario::Xml { path: path.clone(), message: message.clone() },
             ScenarioError::Invalid { path, message } => {
                 WireScenario::Invalid { path: path.clone(), message: message.clone() }
@@ -257,7 +283,10 @@ mod tests {
                 command: command("simulation.time"),
                 mismatch: TypeMismatch { expected: "double", found: "string".into() },
             }),
-            EnvError::Traci(TraciError::Fatal { command: command("simulation.step"), reason: Fatal::Timeout(Duration::from_secs(60)) }),
+            EnvError::Traci(TraciError::Fatal {
+                command: command("simulation.step"),
+                reason: Fatal::Timeout(Duration::from_secs(60)),
+            }),
             EnvError::Traci(TraciError::Fatal {
                 command: command("simulation.step"),
                 reason: Fatal::Io(io(std::io::ErrorKind::ConnectionReset), Some("SUMO exit status: 1: boom".into())),
@@ -271,7 +300,10 @@ mod tests {
             EnvError::Traci(TraciError::Start("`sumo` not found on PATH".into())),
             EnvError::Scenario(ScenarioError::Io { path: "/a/b.xml".into(), source: io(std::io::ErrorKind::NotFound) }),
             EnvError::Scenario(ScenarioError::Invalid { path: "s.toml".into(), message: "bad".into() }),
-            EnvError::Scenario(ScenarioError::Traci(TraciError::Fatal { command: command("step"), reason: Fatal::Closed(None) })),
+            EnvError::Scenario(ScenarioError::Traci(TraciError::Fatal {
+                command: command("step"),
+                reason: Fatal::Closed(None),
+            })),
             EnvError::EgoNotInserted { scenario: "t-left".into(), seed: 7, seconds: 0.0 },
             EnvError::BadAction { action: 9, n: 5 },
             EnvError::NotRunning,
@@ -302,7 +334,8 @@ mod tests {
             not_implemented: true,
         }));
         assert!(matches!(command, EnvError::Traci(TraciError::Command { not_implemented: true, .. })), "{command:?}");
-        let (_, fatal) = round_trip(EnvError::Traci(TraciError::Fatal { command: "c".into(), reason: Fatal::Closed(None) }));
+        let (_, fatal) =
+            round_trip(EnvError::Traci(TraciError::Fatal { command: "c".into(), reason: Fatal::Closed(None) }));
         assert!(matches!(fatal, EnvError::Traci(ref t) if t.is_fatal()), "{fatal:?}");
     }
 }
