@@ -147,13 +147,20 @@ fn plan(backend: Backend) -> EvalPlan {
     }
 }
 
-/// Eval on two worker processes (the libsumo backend's path; the worker hosts a TraCI env until
-/// libsumo lands) matches eval in process, trial by trial.
+/// Eval on libsumo (two worker processes) gives the same trials as eval on TraCI in process.
 #[test]
 fn eval_on_workers_gives_the_in_process_results() {
     // No explicit binary: found as the `dqgat` one folder above this test's (target/*/deps/).
-    let mut local = eval::run(&plan(Backend::Traci)).unwrap().records;
-    let mut workers = eval::run(&plan(Backend::Libsumo)).unwrap().records;
+    let (traci, libsumo) = (eval::run(&plan(Backend::Traci)).unwrap(), eval::run(&plan(Backend::Libsumo)).unwrap());
+    assert_eq!((traci.timing.backend, libsumo.timing.backend), (Backend::Traci, Backend::Libsumo));
+    // results.json is the same, timing (wall time, backend) aside.
+    let json = |r: &eval::EvalResults| {
+        let mut v = serde_json::to_value(r).unwrap();
+        v.as_object_mut().unwrap().remove("timing");
+        v
+    };
+    assert_eq!(json(&traci), json(&libsumo));
+    let (mut local, mut workers) = (traci.records, libsumo.records);
     let key = |r: &eval::TrialRecord| (r.scenario.clone(), r.trial);
     local.sort_by_key(key);
     workers.sort_by_key(key);

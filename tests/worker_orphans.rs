@@ -69,9 +69,16 @@ fn killing_the_parent_leaves_no_worker_or_sumo_behind() {
     unsafe { libc::kill(eval.id() as i32, libc::SIGKILL) };
     let status = eval.wait().unwrap();
     assert_eq!(std::os::unix::process::ExitStatusExt::signal(&status), Some(libc::SIGKILL));
-    // The worker (now this process's child) dies of its parent-death signal, then its SUMO.
+    // The worker (now this process's child) dies of its parent-death signal, then its SUMO child if
+    // it has one (a TraCI env).
     let worker_status = wait_child(worker, Duration::from_secs(30)).expect("the worker outlived its parent");
     assert!(libc::WIFSIGNALED(worker_status) && libc::WTERMSIG(worker_status) == libc::SIGKILL, "{worker_status}");
-    let sumo_status = wait_child(sumo, Duration::from_secs(30)).expect("SUMO outlived its worker");
-    assert!(libc::WIFSIGNALED(sumo_status) && libc::WTERMSIG(sumo_status) == libc::SIGKILL, "{sumo_status}");
+    if sumo != worker {
+        let sumo_status = wait_child(sumo, Duration::from_secs(30)).expect("SUMO outlived its worker");
+        assert!(libc::WIFSIGNALED(sumo_status) && libc::WTERMSIG(sumo_status) == libc::SIGKILL, "{sumo_status}");
+    }
+    // On libsumo SUMO runs inside the worker (it reports its own pid as SUMO's): nothing else to reap.
+    for pid in [worker, sumo] {
+        assert!(!Path::new(&format!("/proc/{pid}")).exists(), "process {pid} is still there");
+    }
 }

@@ -137,6 +137,10 @@ pub struct Timing {
     /// Env steps of every episode run, recounted ones included.
     pub env_steps: u64,
     pub env_steps_per_s: f64,
+    /// Which SUMO backend ran the trials (`traci`, `libsumo`); results older than the libsumo
+    /// backend ran on TraCI.
+    #[serde(default)]
+    pub backend: crate::sim::Backend,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -432,7 +436,7 @@ mod tests {
             TrialRecord { outcome: "unstarted".into(), ..TrialRecord::new("t-left", Density::Regular, 2) },
             trial(o, Density::Dense, 0, &[20.0, 20.0], Outcome::Timeout { jammed: false }),
         ];
-        let timing = Timing { wall_s: 1.0, jobs: 1, env_steps: 7, env_steps_per_s: 7.0 };
+        let timing = Timing { wall_s: 1.0, jobs: 1, env_steps: 7, env_steps_per_s: 7.0, backend: Default::default() };
         EvalResults::new(&plan(o.clone()), records, timing)
     }
 

@@ -76,7 +76,13 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
         return Err(e);
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let timing = Timing { wall_s, jobs: plan.jobs, env_steps, env_steps_per_s: env_steps as f64 / wall_s };
+    let timing = Timing {
+        wall_s,
+        jobs: plan.jobs,
+        env_steps,
+        env_steps_per_s: env_steps as f64 / wall_s,
+        backend: plan.env.backend,
+    };
     Ok(EvalResults::new(plan, records, timing))
 }
 
