@@ -66,12 +66,17 @@ fn killing_the_parent_leaves_no_worker_or_sumo_behind() {
         }
     }
     let Some((worker, sumo)) = pids else { panic!("no worker reset logged; stderr: {seen:?}") };
+    // Stopped, the worker cannot see its stdin close and exit by itself: only the parent-death
+    // signal can end it (SIGKILL ends stopped processes too).
+    unsafe { libc::kill(worker as i32, libc::SIGSTOP) };
     unsafe { libc::kill(eval.id() as i32, libc::SIGKILL) };
     let status = eval.wait().unwrap();
     assert_eq!(std::os::unix::process::ExitStatusExt::signal(&status), Some(libc::SIGKILL));
     // The worker (now this process's child) dies of its parent-death signal, then its SUMO.
     let worker_status = wait_child(worker, Duration::from_secs(30)).expect("the worker outlived its parent");
     assert!(libc::WIFSIGNALED(worker_status) && libc::WTERMSIG(worker_status) == libc::SIGKILL, "{worker_status}");
-    let sumo_status = wait_child(sumo, Duration::from_secs(30)).expect("SUMO outlived its worker");
-    assert!(libc::WIFSIGNALED(sumo_status) && libc::WTERMSIG(sumo_status) == libc::SIGKILL, "{sumo_status}");
+    // Then SUMO: its parent-death signal, or its own end when it notices the dead worker first
+    // (SIGPIPE, or an exit on the closed connection). Either way it is gone, not orphaned.
+    let sumo_status = wait_child(sumo, Duration::from_secs(30));
+    assert!(sumo_status.is_some(), "SUMO outlived its worker");
 }

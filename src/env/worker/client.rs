@@ -161,8 +161,10 @@ impl WorkerEnv {
             return Ok(());
         }
         let exe = worker_exe(self.options.exe.as_deref())?;
-        let mut worker = WorkerProcess::spawn(&exe, self.options.timeout).await?;
-        match worker.call(&Request::Init { config: Box::new(self.config.clone()) }, self.options.timeout).await? {
+        // Part of a reset, under its deadline: loading the binary (libtorch with it) can take seconds.
+        let deadline = self.options.reset_timeout;
+        let mut worker = WorkerProcess::spawn(&exe, deadline).await?;
+        match worker.call(&Request::Init { config: Box::new(self.config.clone()) }, deadline).await? {
             Reply::Done => {}
             Reply::Failed { error, .. } => return Err(error.into()),
             other => return Err(self.unexpected("init", other)),
