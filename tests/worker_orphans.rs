@@ -66,6 +66,9 @@ fn killing_the_parent_leaves_no_worker_or_sumo_behind() {
         }
     }
     let Some((worker, sumo)) = pids else { panic!("no worker reset logged; stderr: {seen:?}") };
+    // Stopped, the worker cannot see its stdin close and exit by itself: only the parent-death
+    // signal can end it (SIGKILL ends stopped processes too).
+    unsafe { libc::kill(worker as i32, libc::SIGSTOP) };
     unsafe { libc::kill(eval.id() as i32, libc::SIGKILL) };
     let status = eval.wait().unwrap();
     assert_eq!(std::os::unix::process::ExitStatusExt::signal(&status), Some(libc::SIGKILL));
@@ -74,8 +77,9 @@ fn killing_the_parent_leaves_no_worker_or_sumo_behind() {
     let worker_status = wait_child(worker, Duration::from_secs(30)).expect("the worker outlived its parent");
     assert!(libc::WIFSIGNALED(worker_status) && libc::WTERMSIG(worker_status) == libc::SIGKILL, "{worker_status}");
     if sumo != worker {
-        let sumo_status = wait_child(sumo, Duration::from_secs(30)).expect("SUMO outlived its worker");
-        assert!(libc::WIFSIGNALED(sumo_status) && libc::WTERMSIG(sumo_status) == libc::SIGKILL, "{sumo_status}");
+        // A TraCI env's SUMO: its parent-death signal, or its own end when it notices the dead
+        // worker first (SIGPIPE, or an exit on the closed connection). Either way it is gone.
+        assert!(wait_child(sumo, Duration::from_secs(30)).is_some(), "SUMO outlived its worker");
     }
     // On libsumo SUMO runs inside the worker (it reports its own pid as SUMO's): nothing else to reap.
     for pid in [worker, sumo] {

@@ -73,7 +73,13 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(plan.policy.name().replace(':', "-")));
     prepare_out(&out)?;
     let n = plan.scenarios.len() * plan.densities.len() * plan.trials as usize;
-    eprintln!("dqgat eval: {} on {n} trials with {} jobs -> {}", plan.policy.name(), plan.jobs, out.display());
+    eprintln!(
+        "dqgat eval: {} on {n} trials with {} jobs on {} -> {}",
+        plan.policy.name(),
+        plan.jobs,
+        plan.env.backend.name(),
+        out.display()
+    );
     let results = eval::run(&plan)?;
     results.write(&out)?;
     eval::plot::draw(std::slice::from_ref(&results), &out)?;
