@@ -44,6 +44,7 @@ fn build_libsumo_shim() {
     let Some((include, lib)) = find_libsumo() else {
         println!("cargo:warning=libsumo (include/libsumo/libsumo.h, libsumocpp.so) not found in $SUMO_HOME or /usr: --backend libsumo will report that it is missing; run .ci/setup");
         println!("cargo:rustc-env=DQGAT_LIBSUMO_SHIM=");
+        println!("cargo:rustc-env=DQGAT_LIBSUMO_LIBDIR=");
         return;
     };
     let compiler = cc::Build::new().cpp(true).get_compiler();
@@ -62,4 +63,5 @@ fn build_libsumo_shim() {
         .unwrap_or_else(|e| panic!("cannot run the C++ compiler {}: {e}", compiler.path().display()));
     assert!(status.success(), "compiling {} failed", shim.display());
     println!("cargo:rustc-env=DQGAT_LIBSUMO_SHIM={}", out.display());
+    println!("cargo:rustc-env=DQGAT_LIBSUMO_LIBDIR={}", lib.display());
 }

@@ -246,6 +246,7 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
 }
 
 fn demo(seed: u64, target_kmh: f64, max_steps: usize, json: Option<PathBuf>, backend: Backend) -> Result<()> {
+    backend.check().map_err(anyhow::Error::msg)?;
     if !(target_kmh > 0.0 && target_kmh <= 200.0) {
         bail!("--target-kmh must be in (0, 200], got {target_kmh}");
     }
@@ -281,6 +282,7 @@ fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: 
 }
 
 fn bench_env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64, backend: Backend) -> Result<()> {
+    backend.check().map_err(anyhow::Error::msg)?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -322,6 +324,7 @@ fn bench_train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend:
     if let Some(b) = backend {
         cfg.env.backend = b;
     }
+    cfg.env.backend.check().map_err(anyhow::Error::msg)?;
     let bench = dqgat::bench::train::TrainBench {
         config: cfg,
         config_name: config.display().to_string(),

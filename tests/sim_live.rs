@@ -198,3 +198,40 @@ async fn a_refused_libsumo_command_leaves_the_simulation_running_and_a_bad_load_
     assert!((sim.time().await.unwrap() - 5.0).abs() < 1e-9);
     sim.close().await.unwrap();
 }
+
+/// A scenario whose vehicle types SUMO rejects: a copy of `t-left` with `accel="fast"`.
+fn broken_vtypes_catalog(dir: &std::path::Path) -> Catalog {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let (nets, routes) = (dir.join("sumo-nets/t-left"), dir.join("routes"));
+    std::fs::create_dir_all(&nets).unwrap();
+    std::fs::create_dir_all(&routes).unwrap();
+    for f in ["scenario.toml", "t-junction.net.xml"] {
+        std::fs::copy(root.join("sumo-nets/t-left").join(f), nets.join(f)).unwrap();
+    }
+    std::fs::copy(root.join("routes/t-junction.toml"), routes.join("t-junction.toml")).unwrap();
+    let vtypes = std::fs::read_to_string(root.join("routes/vtypes.add.xml")).unwrap();
+    // The first `accel="2.6"` becomes `accel="fast" x="2.6"`.
+    let broken = vtypes.replacen("accel=\"", "accel=\"fast\" x=\"", 1);
+    assert_ne!(broken, vtypes);
+    std::fs::write(routes.join("vtypes.add.xml"), broken).unwrap();
+    Catalog::load(&dir.join("sumo-nets")).unwrap()
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_vehicle_type_sumo_rejects_reads_the_same_on_both_backends() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cat = broken_vtypes_catalog(tmp.path());
+    let s = cat.get("t-left").unwrap();
+    let mut messages = Vec::new();
+    for backend in [Backend::Traci, Backend::Libsumo] {
+        // On libsumo the env runs in a worker process, as every command runs it.
+        let mut env = dqgat::env::AnyEnv::new(EnvConfig { backend, ..EnvConfig::default() });
+        let err = env.reset(s, Some(Density::Regular), 1).await.err().expect("SUMO refuses the vehicle types");
+        assert!(err.is_fatal(), "{backend:?}: no simulation runs: {err}");
+        messages.push(err.to_string());
+    }
+    for m in &messages {
+        assert!(!m.contains('\n'), "one line: {m:?}");
+        assert!(m.contains("Invalid Car-Following-Model Attribute accel"), "SUMO's own words: {m}");
+    }
+}

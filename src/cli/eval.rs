@@ -132,6 +132,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
     let mut densities = a.densities.clone();
     densities.dedup();
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    a.backend.check().map_err(anyhow::Error::msg)?;
     let env = dqgat::env::EnvConfig { backend: a.backend, ..policy.env_config()? };
     let (objective, objective_from, note) = eval::audit_objective(&policy, a.objective.as_deref())?;
     let plan = EvalPlan {

@@ -45,6 +45,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let cat = super::scenarios::catalog(a.catalog.clone())?;
     let s = cat.get(&a.scenario)?;
     let spec = PolicySpec::parse(&a.policy, a.model.clone(), dqgat::env::FsmTtcConfig::default())?;
+    a.backend.check().map_err(anyhow::Error::msg)?;
     let config = dqgat::env::EnvConfig { backend: a.backend, ..spec.env_config()? };
     let mut policy = spec.build(&config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;

@@ -52,6 +52,7 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
     if let Some(b) = a.backend {
         cfg.env.backend = b;
     }
+    cfg.env.backend.check().map_err(anyhow::Error::msg)?;
     let out = match (&a.out, &a.resume) {
         (Some(out), _) => out.clone(),
         (None, Some(resume)) => run_folder_of(resume),

@@ -26,6 +26,15 @@ pub enum Backend {
 }
 
 impl Backend {
+    /// Whether this backend can run here (for libsumo: its shim and SUMO's library are on disk),
+    /// as one line naming the fix; checked when a command's arguments are resolved.
+    pub fn check(self) -> Result<(), String> {
+        match self {
+            Backend::Traci => Ok(()),
+            Backend::Libsumo => libsumo::check(),
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Backend::Traci => "traci",

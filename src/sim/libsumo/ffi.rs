@@ -95,6 +95,28 @@ fn shim_path() -> Result<PathBuf, String> {
     }
 }
 
+/// Whether the shim and the libsumo it was built against are on disk, without loading either
+/// (loading libsumocpp pulls in ~220 libraries; the workers do that): a check for plan time.
+pub fn check() -> Result<(), String> {
+    let path = shim_path()?;
+    if !path.is_file() {
+        let fix = match std::env::var_os("DQGAT_LIBSUMO_SHIM") {
+            Some(_) => "point DQGAT_LIBSUMO_SHIM at dqgat's libdqgat_libsumo.so or unset it",
+            None => "rebuild dqgat (`cargo build --release`)",
+        };
+        return Err(format!("the libsumo backend {} is missing: {fix}, or use --backend traci", path.display()));
+    }
+    let libdir = env!("DQGAT_LIBSUMO_LIBDIR");
+    let sumocpp = std::path::Path::new(libdir).join("libsumocpp.so");
+    if std::env::var_os("DQGAT_LIBSUMO_SHIM").is_none() && !libdir.is_empty() && !sumocpp.is_file() {
+        return Err(format!(
+            "libsumo ({}) is missing: install SUMO (`sudo apt-get install sumo`, or run .ci/setup), or use --backend traci",
+            sumocpp.display()
+        ));
+    }
+    Ok(())
+}
+
 fn load() -> Result<Api, String> {
     let path = shim_path()?;
     // SAFETY: loading our own shim, whose initialisers only set up libsumo's statics.

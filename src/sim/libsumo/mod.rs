@@ -20,6 +20,7 @@ use crate::traci::response::decode_subscription;
 use crate::traci::simulation::Collision;
 use crate::traci::vehicle::Departure;
 use crate::traci::{Fatal, SubscriptionResponse, TraciError};
+pub use ffi::check;
 use ffi::{Api, Status};
 use std::ffi::{c_char, c_int, CString};
 use std::future::{ready, Future};
@@ -60,7 +61,7 @@ impl LibSumo {
     /// SUMO's own `Error:` lines, or libsumo's message when it printed none.
     fn load_failure(&self, what: &str, said: &str) -> String {
         let errors: Vec<&str> = said.lines().map(str::trim).filter(|l| l.starts_with("Error")).collect();
-        let message = if errors.is_empty() { self.api.error() } else { errors.join(" ") };
+        let message = if errors.is_empty() { self.api.error() } else { errors.join(" | ") };
         format!("SUMO (libsumo) could not {what} the simulation: {message}")
     }
 
