@@ -2,7 +2,9 @@
 //! drive identical simulations, an env on either gives identical episodes, and libsumo's failures
 //! are one-line errors in SUMO's words, of the same tier as TraCI's.
 //!
-//! libsumo holds one simulation per process, so the tests here that use it take `LIBSUMO` first.
+//! libsumo holds one simulation per process, so the tests here that use it in process take `LIBSUMO`
+//! first and hold it to the end (each test has its own runtime and thread: blocking is the point).
+#![allow(clippy::await_holding_lock)]
 
 use dqgat::env::{Env, EnvConfig, FsmTtc, FsmTtcConfig, Outcome, Policy};
 use dqgat::scenario::{Catalog, Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw};
@@ -226,7 +228,7 @@ async fn a_vehicle_type_sumo_rejects_reads_the_same_on_both_backends() {
     for backend in [Backend::Traci, Backend::Libsumo] {
         // On libsumo the env runs in a worker process, as every command runs it.
         let mut env = dqgat::env::AnyEnv::new(EnvConfig { backend, ..EnvConfig::default() });
-        let err = env.reset(s, Some(Density::Regular), 1).await.err().expect("SUMO refuses the vehicle types");
+        let err = env.reset(s, Some(Density::Regular), 1).await.expect_err("SUMO refuses the vehicle types");
         assert!(err.is_fatal(), "{backend:?}: no simulation runs: {err}");
         messages.push(err.to_string());
     }
