@@ -10,7 +10,7 @@ use dqgat::env::{Env, EnvConfig, FsmTtc, FsmTtcConfig, Outcome, Policy};
 use dqgat::scenario::{Catalog, Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw};
 use dqgat::sim::{Backend, LibSumo, Sim, Simulation};
 use dqgat::traci::constants as c;
-use dqgat::traci::{Client, SumoConfig, TraciError};
+use dqgat::traci::{Client, SumoConfig};
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -49,27 +49,16 @@ fn frames(subs: &[dqgat::traci::SubscriptionResponse]) -> Vec<Frame> {
 async fn trace<S: Simulation>(sim: &mut S, s: &Scenario, steps: usize) -> Vec<Vec<Frame>> {
     sim.step_to(s.warmup_s).await.unwrap();
     s.insert_ego(sim, 600).await.unwrap().expect("the ego is inserted");
+    // The env's speed mode (no right-of-way checks): the ego crosses, and later leaves.
+    sim.set_speed_mode("ego", EnvConfig::default().speed_mode).await.unwrap();
     let vehicles = c::CMD_GET_VEHICLE_VARIABLE;
     sim.subscribe_context(c::CMD_GET_JUNCTION_VARIABLE, &s.junction, vehicles, 150.0, &VARS).await.unwrap();
     sim.subscribe_context(vehicles, "ego", vehicles, 60.0, &VARS).await.unwrap();
     let mut out = Vec::with_capacity(steps);
-    let mut ego_in = true;
     for step in 0..steps {
-        let subs = if ego_in {
-            let speed = [6.0, 0.0, 11.0][(step / 80) % 3];
-            sim.set_speed_and_step("ego", speed).await
-        } else {
-            sim.step().await
-        };
-        let subs = match subs {
-            Ok(subs) => subs,
-            // The ego left at its route's end: a refused command, the simulation goes on.
-            Err(TraciError::Command { .. }) if ego_in => {
-                ego_in = false;
-                sim.step().await.unwrap()
-            }
-            Err(e) => panic!("step {step}: {e}"),
-        };
+        // Once the ego has left at its route's end, the speed is refused and the step runs anyway.
+        let speed = [8.0, 0.0, 13.0][(step / 60) % 3];
+        let subs = sim.set_speed_and_step("ego", speed).await.unwrap_or_else(|e| panic!("step {step}: {e}"));
         out.push(frames(&subs));
     }
     out
@@ -87,6 +76,7 @@ fn episode_args(s: &Scenario, seed: u64) -> (EpisodeFiles, Vec<String>) {
 async fn traci_and_libsumo_drive_identical_simulations() {
     let _one = LIBSUMO.lock().unwrap_or_else(|e| e.into_inner());
     let cat = catalog();
+    let mut ego_left = Vec::new();
     for (name, seed) in [("int-cross", 11), ("t-merge", 4)] {
         let s = cat.get(name).unwrap();
         let (_files, args) = episode_args(s, seed);
@@ -100,11 +90,14 @@ async fn traci_and_libsumo_drive_identical_simulations() {
         let seen: std::collections::BTreeSet<&str> =
             over_traci.iter().flatten().flatten().map(|v| v.0.as_str()).collect();
         assert!(seen.len() > 20, "{name}: only {} vehicles in 600 steps of dense traffic", seen.len());
+        // Whether the ego reached its route's end (its context ends, the steps go on without it).
+        ego_left.push(over_traci.last().is_some_and(|f| f.len() == 1));
         assert_eq!(over_traci.len(), over_libsumo.len());
         for (step, (a, b)) in over_traci.iter().zip(&over_libsumo).enumerate() {
             assert_eq!(a, b, "{name} seed {seed}: the backends differ at step {step}");
         }
     }
+    assert!(ego_left.contains(&true), "in one scenario at least the ego leaves and the steps go on: {ego_left:?}");
 }
 
 /// An episode's rewards, outcome and every observation's scene, driven by FSM-TTC.
@@ -151,7 +144,7 @@ async fn an_env_on_libsumo_gives_the_same_episodes_as_on_traci() {
 }
 
 #[tokio::test(flavor = "current_thread")]
-async fn libsumo_reports_a_bad_net_in_sumos_words_on_one_line_as_traci_does() {
+async fn libsumo_reports_a_bad_net_or_option_in_sumos_words_on_one_line_as_traci_does() {
     let _one = LIBSUMO.lock().unwrap_or_else(|e| e.into_inner());
     let args: Vec<String> = ["--net-file", "/nonexistent/missing.net.xml"].map(String::from).to_vec();
     let libsumo = match LibSumo::start(&args) {
@@ -167,8 +160,16 @@ async fn libsumo_reports_a_bad_net_in_sumos_words_on_one_line_as_traci_does() {
         assert!(message.contains("/nonexistent/missing.net.xml"), "SUMO's words name the file: {message}");
     }
     assert!(!libsumo.contains("Process Error") || libsumo.contains("missing.net.xml"), "{libsumo}");
-    // A failed start leaves the process free for the next simulation.
+    // An option SUMO does not know, likewise.
     let s = catalog().get("int-cross").unwrap().clone();
+    let (_files, mut args) = episode_args(&s, 1);
+    args.push("--no-such-option".into());
+    let libsumo = LibSumo::start(&args).err().map(|e| e.to_string()).expect("libsumo refuses the option");
+    let traci = Client::start(&SumoConfig::new(args.clone())).await.err().map(|e| e.to_string()).expect("so does sumo");
+    for message in [&libsumo, &traci] {
+        assert!(!message.contains('\n') && message.contains("no-such-option"), "{message}");
+    }
+    // A failed start leaves the process free for the next simulation.
     let (_files, good) = episode_args(&s, 1);
     let mut sim = LibSumo::start(&good).unwrap();
     Simulation::step(&mut sim).await.unwrap();

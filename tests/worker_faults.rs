@@ -3,6 +3,7 @@
 
 use dqgat::env::{EnvConfig, EnvError, WorkerEnv, WorkerError, WorkerOptions};
 use dqgat::scenario::{Catalog, Density};
+use dqgat::sim::Backend;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -23,26 +24,31 @@ fn gone(pid: u32) -> bool {
 async fn a_worker_killed_mid_episode_is_one_fatal_line_and_the_next_reset_restarts_it() {
     let cat = catalog();
     let s = cat.get("int-left").unwrap();
-    let mut env = WorkerEnv::with_options(EnvConfig::default(), options());
+    // A libsumo worker, SUMO inside it: SIGKILL as `kill -9`, SIGABRT as a crash inside SUMO (an
+    // uncaught C++ exception or a failed assertion aborts).
+    let config = EnvConfig { backend: Backend::Libsumo, ..EnvConfig::default() };
+    let mut env = WorkerEnv::with_options(config, options());
     env.reset(s, Some(Density::Regular), 1).await.unwrap();
-    for _ in 0..20 {
-        env.step(3).await.unwrap();
+    for signal in [libc::SIGKILL, libc::SIGABRT] {
+        for _ in 0..20 {
+            env.step(3).await.unwrap();
+        }
+        let pid = env.worker_pid().unwrap();
+        unsafe { libc::kill(pid as i32, signal) };
+        let err = env.step(3).await.unwrap_err();
+        let text = err.to_string();
+        assert!(err.is_fatal(), "{text}");
+        assert!(matches!(err, EnvError::Worker(WorkerError::Died { pid: p, .. }) if p == pid), "{err:?}");
+        assert!(text.contains(&format!("env worker {pid} died during step")), "{text}");
+        assert!(text.contains(&format!("killed by signal {signal}")), "{text}");
+        assert!(text.contains(&format!("dqgat env-worker {pid}: ready")), "the stderr tail: {text}");
+        assert!(!text.contains('\n'), "one line: {text}");
+        assert!(gone(pid), "the dead worker is reaped");
+        assert!(matches!(env.step(3).await, Err(EnvError::NotRunning)), "no episode until the next reset");
+        env.reset(s, Some(Density::Regular), 1).await.unwrap();
+        let fresh = env.worker_pid().unwrap();
+        assert_ne!(fresh, pid);
     }
-    let pid = env.worker_pid().unwrap();
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    let err = env.step(3).await.unwrap_err();
-    let text = err.to_string();
-    assert!(err.is_fatal(), "{text}");
-    assert!(matches!(err, EnvError::Worker(WorkerError::Died { pid: p, .. }) if p == pid), "{err:?}");
-    assert!(text.contains(&format!("env worker {pid} died during step")), "{text}");
-    assert!(text.contains("killed by signal 9"), "{text}");
-    assert!(text.contains(&format!("dqgat env-worker {pid}: ready")), "the stderr tail: {text}");
-    assert!(!text.contains('\n'), "one line: {text}");
-    assert!(gone(pid), "the dead worker is reaped");
-    assert!(matches!(env.step(3).await, Err(EnvError::NotRunning)), "no episode until the next reset");
-    env.reset(s, Some(Density::Regular), 1).await.unwrap();
-    let fresh = env.worker_pid().unwrap();
-    assert_ne!(fresh, pid);
     env.step(3).await.unwrap();
     env.close().await.unwrap();
 }

@@ -56,7 +56,8 @@ pub trait Simulation: Send {
     fn step(&mut self) -> impl Future<Output = Result<Vec<SubscriptionResponse>, TraciError>> + Send;
     /// Simulates up to `time` s (no-op when it is not ahead of now).
     fn step_to(&mut self, time: f64) -> impl Future<Output = Result<Vec<SubscriptionResponse>, TraciError>> + Send;
-    /// Sets `vehicle`'s speed (m/s) and steps, in one exchange.
+    /// Sets `vehicle`'s speed (m/s) and steps, in one exchange. As in TraCI's pipelined message, a
+    /// refused speed (the vehicle has left) does not stop the step.
     fn set_speed_and_step(
         &mut self,
         vehicle: &str,

@@ -281,9 +281,13 @@ int dq_step(double time) {
     });
 }
 
+// As in TraCI's pipelined message, a refused speed (the vehicle has left) does not stop the step.
 int dq_set_speed_and_step(const char* vehicle, double speed) {
     return guarded([&] {
-        libsumo::Vehicle::setSpeed(vehicle, speed);
+        try {
+            libsumo::Vehicle::setSpeed(vehicle, speed);
+        } catch (const libsumo::TraCIException&) {
+        }
         libsumo::Simulation::step();
         write_step_results();
     });
