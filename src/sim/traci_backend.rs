@@ -1,9 +1,9 @@
 //! [`Simulation`] over TraCI: each call is one exchange with the `sumo` child.
 
 use super::Simulation;
+use crate::traci::request::{Subscribe, SubscriptionKind};
 use crate::traci::simulation::Collision;
 use crate::traci::vehicle::Departure;
-use crate::traci::request::{Subscribe, SubscriptionKind};
 use crate::traci::{route, simulation, vehicle, Client, Pipeline, SubscriptionResponse, TraciError};
 use std::future::Future;
 

@@ -13,7 +13,7 @@ use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// Where to find the SUMO binaries, as one line for the user.
@@ -104,33 +104,45 @@ impl Drop for PortLease {
     }
 }
 
-/// The last bytes SUMO wrote to stderr, kept for error messages.
+/// The last bytes a child (SUMO, an env worker) wrote to stderr, kept for error messages, and
+/// whether its stderr has closed.
 #[derive(Clone, Default)]
-struct StderrTail(Arc<Mutex<Vec<u8>>>);
+pub(crate) struct StderrTail(Arc<TailState>);
+
+#[derive(Default)]
+struct TailState {
+    /// The bytes kept, and whether the pipe has closed.
+    bytes: Mutex<(Vec<u8>, bool)>,
+    closed: Condvar,
+}
 
 const STDERR_KEEP: usize = 16 << 10;
 
 impl StderrTail {
-    fn drain_from(&self, mut pipe: impl Read + Send + 'static) {
-        let tail = self.clone();
-        // A thread, not a task: the pipe must be drained even when no runtime is polling, or SUMO
-        // blocks on a full pipe.
+    /// A thread, not a task: the pipe must be drained even when no runtime polls, or the child
+    /// blocks on a full pipe.
+    pub(crate) fn drain_from(&self, mut pipe: impl Read + Send + 'static) {
+        let tail = self.0.clone();
         std::thread::spawn(move || {
             let mut chunk = [0u8; 4096];
             while let Ok(n @ 1..) = pipe.read(&mut chunk) {
-                let mut buf = tail.0.lock().unwrap_or_else(|e| e.into_inner());
-                buf.extend_from_slice(&chunk[..n]);
-                if buf.len() > STDERR_KEEP {
-                    let cut = buf.len() - STDERR_KEEP;
-                    buf.drain(..cut);
+                let mut buf = tail.bytes.lock().unwrap_or_else(|e| e.into_inner());
+                buf.0.extend_from_slice(&chunk[..n]);
+                if buf.0.len() > STDERR_KEEP {
+                    let cut = buf.0.len() - STDERR_KEEP;
+                    buf.0.drain(..cut);
                 }
             }
+            tail.bytes.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
+            tail.closed.notify_all();
         });
     }
 
-    fn text(&self) -> String {
-        let buf = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        String::from_utf8_lossy(&buf).trim().to_string()
+    /// The text kept, once the pipe has closed (a dying child's last words) or `wait` has passed.
+    pub(crate) fn text(&self, wait: Duration) -> String {
+        let guard = self.0.bytes.lock().unwrap_or_else(|e| e.into_inner());
+        let (guard, _) = self.0.closed.wait_timeout_while(guard, wait, |b| !b.1).unwrap_or_else(|e| e.into_inner());
+        String::from_utf8_lossy(&guard.0).trim().to_string()
     }
 }
 
@@ -206,7 +218,7 @@ impl SumoProcess {
                     return Err(TraciError::Start(format!(
                         "SUMO did not listen on port {} within the start timeout; its stderr: {}",
                         process.port(),
-                        last_lines(&process.stderr.text())
+                        last_lines(&process.stderr.text(Duration::ZERO))
                     )))
                 }
                 _ => std::thread::sleep(Duration::from_millis(5)),
@@ -228,8 +240,7 @@ impl SumoProcess {
 
     /// After an exit, give the drain thread a moment to collect SUMO's last words.
     fn stderr_after_exit(&self) -> String {
-        std::thread::sleep(Duration::from_millis(20));
-        self.stderr.text()
+        self.stderr.text(Duration::from_millis(20))
     }
 
     /// `Some("SUMO exited with ...: <stderr>")` if SUMO has exited or does so within a moment, for
@@ -267,27 +278,34 @@ impl Drop for SumoProcess {
     }
 }
 
-fn last_lines(text: &str) -> String {
-    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
-    let tail = &lines[lines.len().saturating_sub(3)..];
-    if tail.is_empty() {
-        "(no output)".into()
-    } else {
-        tail.join(" | ")
+/// The last three non-empty lines as one.
+pub(crate) fn last_lines(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    match &lines[lines.len().saturating_sub(3)..] {
+        [] => "(no output)".into(),
+        tail => tail.join(" | "),
     }
 }
 
-/// Own process group (a Ctrl-C in the terminal reaches us, not SUMO, so we can shut down in order)
-/// and SIGKILL when the parent dies, so even `kill -9` of dqgat leaves no SUMO behind. Linux's
-/// parent-death signal follows the spawning *thread*: spawn from threads that outlive the child.
-fn detach_and_tie_to_parent(cmd: &mut Command) {
+/// Own process group (a Ctrl-C in the terminal reaches us, not the child, so we can shut down in
+/// order) and SIGKILL when the parent dies, so even `kill -9` of dqgat leaves no SUMO or env worker
+/// behind; a parent that died before `prctl` took effect is caught by comparing the parent's pid.
+/// Linux's parent-death signal follows the spawning *thread*: spawn from threads that outlive the
+/// child.
+pub(crate) fn detach_and_tie_to_parent(cmd: &mut Command) {
     use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             libc::setpgid(0, 0);
             #[cfg(target_os = "linux")]
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                if libc::getppid() != parent {
+                    libc::_exit(1);
+                }
+            }
             Ok(())
         });
     }

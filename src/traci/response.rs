@@ -118,6 +118,12 @@ fn error_text(v: Value) -> String {
     }
 }
 
+/// What a step's answer carries: the number of subscription responses, then each one.
+pub fn decode_step_results(r: &mut Reader<'_>) -> Result<Vec<SubscriptionResponse>, DecodeError> {
+    let n = r.count(2)?;
+    (0..n).map(|_| decode_subscription(r)).collect()
+}
+
 /// One subscription response command.
 pub fn decode_subscription(r: &mut Reader<'_>) -> Result<SubscriptionResponse, DecodeError> {
     let (response, mut body) = r.command()?;
@@ -171,10 +177,7 @@ fn decode_payload(r: &mut Reader<'_>, expect: &Expect) -> Result<Reply, DecodeEr
             expect_consumed(&body, "get response")?;
             Reply::Value(value)
         }
-        Expect::Step => {
-            let n = r.count(2)?;
-            Reply::Step((0..n).map(|_| decode_subscription(r)).collect::<Result<_, _>>()?)
-        }
+        Expect::Step => Reply::Step(decode_step_results(r)?),
         Expect::Subscribe { response, object } => {
             let sub = decode_subscription(r)?;
             if sub.response != *response || sub.object_id != *object {

@@ -4,10 +4,9 @@
 
 use super::protocol::{decode, read_frame, write_message, FrameError, Reply, Request, PROTOCOL};
 use super::{WorkerError, EXE_VAR, SUBCOMMAND};
-use std::io::Read;
+use crate::traci::process::{detach_and_tie_to_parent, last_lines, StderrTail};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 use tokio::io::BufReader;
 use tokio::process::{ChildStdin, ChildStdout};
@@ -42,52 +41,6 @@ pub fn worker_exe(explicit: Option<&Path>) -> Result<PathBuf, WorkerError> {
             candidates[1].parent().unwrap_or(dir).display()
         ))
     })
-}
-
-/// The last bytes the worker wrote to stderr, and whether its stderr has closed.
-#[derive(Clone, Default)]
-struct StderrTail(Arc<TailState>);
-
-#[derive(Default)]
-struct TailState {
-    /// The bytes kept, and whether the pipe has closed.
-    bytes: Mutex<(Vec<u8>, bool)>,
-    closed: Condvar,
-}
-
-const STDERR_KEEP: usize = 8 << 10;
-
-impl StderrTail {
-    /// A thread, not a task: the pipe must be drained even when no runtime polls, or the worker
-    /// blocks on a full pipe.
-    fn drain_from(&self, mut pipe: impl Read + Send + 'static) {
-        let tail = self.0.clone();
-        std::thread::spawn(move || {
-            let mut chunk = [0u8; 4096];
-            while let Ok(n @ 1..) = pipe.read(&mut chunk) {
-                let mut buf = tail.bytes.lock().unwrap_or_else(|e| e.into_inner());
-                buf.0.extend_from_slice(&chunk[..n]);
-                if buf.0.len() > STDERR_KEEP {
-                    let cut = buf.0.len() - STDERR_KEEP;
-                    buf.0.drain(..cut);
-                }
-            }
-            tail.bytes.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
-            tail.closed.notify_all();
-        });
-    }
-
-    /// The last few lines as one, once the pipe has closed (or `wait` has passed).
-    fn last_lines(&self, wait: Duration) -> String {
-        let guard = self.0.bytes.lock().unwrap_or_else(|e| e.into_inner());
-        let (guard, _) = self.0.closed.wait_timeout_while(guard, wait, |b| !b.1).unwrap_or_else(|e| e.into_inner());
-        let text = String::from_utf8_lossy(&guard.0);
-        let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-        match &lines[lines.len().saturating_sub(3)..] {
-            [] => "(no output)".into(),
-            tail => tail.join(" | "),
-        }
-    }
 }
 
 /// A running worker. Dropping it closes its stdin (the worker ends its SUMO and exits), waits a
@@ -203,7 +156,7 @@ impl WorkerProcess {
         };
         match status {
             Some(status) => {
-                let stderr = self.stderr.last_lines(Duration::from_millis(500));
+                let stderr = last_lines(&self.stderr.text(Duration::from_millis(500)));
                 WorkerError::Died { pid: self.pid, request, status: describe(status), stderr }
             }
             None => {
@@ -285,29 +238,6 @@ fn signal_name(sig: i32) -> String {
         return format!("signal {sig}");
     }
     unsafe { std::ffi::CStr::from_ptr(text) }.to_string_lossy().into_owned()
-}
-
-/// Its own process group (a Ctrl-C in the terminal reaches dqgat, which shuts its workers down in
-/// order) and SIGKILL when the parent dies, so `kill -9` of dqgat leaves no worker behind (and the
-/// worker's own SUMO follows it the same way). A parent that died before `prctl` took effect is
-/// caught by comparing the parent's pid.
-fn detach_and_tie_to_parent(cmd: &mut Command) {
-    use std::os::unix::process::CommandExt;
-    let parent = std::process::id() as libc::pid_t;
-    // SAFETY: only async-signal-safe calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(move || {
-            libc::setpgid(0, 0);
-            #[cfg(target_os = "linux")]
-            {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                if libc::getppid() != parent {
-                    libc::_exit(1);
-                }
-            }
-            Ok(())
-        });
-    }
 }
 
 #[cfg(test)]

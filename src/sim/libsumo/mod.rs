@@ -16,8 +16,9 @@ mod stderr;
 
 use super::Simulation;
 use crate::traci::codec::Reader;
-use crate::traci::response::decode_subscription;
+use crate::traci::response::decode_step_results;
 use crate::traci::simulation::Collision;
+use crate::traci::value::{FromValue, Value};
 use crate::traci::vehicle::Departure;
 use crate::traci::{Fatal, SubscriptionResponse, TraciError};
 pub use ffi::check;
@@ -78,11 +79,9 @@ impl LibSumo {
         }
         match Status::from(f(self.api)) {
             Status::Ok => Ok(()),
-            Status::Command => Err(TraciError::Command {
-                command: command.into(),
-                message: self.api.error(),
-                not_implemented: false,
-            }),
+            Status::Command => {
+                Err(TraciError::Command { command: command.into(), message: self.api.error(), not_implemented: false })
+            }
             Status::Fatal => {
                 let message = self.api.error();
                 self.broken = Some(message.clone());
@@ -102,10 +101,7 @@ impl LibSumo {
     }
 
     fn step_results(&self, command: &str) -> Result<Vec<SubscriptionResponse>, TraciError> {
-        self.decode(command, |r| {
-            let n = r.count(2)?;
-            (0..n).map(|_| decode_subscription(r)).collect()
-        })
+        self.decode(command, decode_step_results)
     }
 
     fn step_now(&mut self, time: f64) -> Result<Vec<SubscriptionResponse>, TraciError> {
@@ -132,7 +128,12 @@ impl LibSumo {
         }
     }
 
-    fn with_id(&mut self, command: &str, id: &str, f: impl FnOnce(&Api, *const c_char) -> c_int) -> Result<(), TraciError> {
+    fn with_id(
+        &mut self,
+        command: &str,
+        id: &str,
+        f: impl FnOnce(&Api, *const c_char) -> c_int,
+    ) -> Result<(), TraciError> {
         let id = cstring(command, id)?;
         self.call(command, |a| f(a, id.as_ptr()))
     }
@@ -143,42 +144,15 @@ impl LibSumo {
     }
 
     fn collisions_now(&mut self) -> Result<Vec<Collision>, TraciError> {
-        self.call("simulation.collisions", |a| unsafe { (a.collisions)() })?;
-        self.decode("simulation.collisions", |r| {
-            let n = r.count(4 * 6 + 8 * 3)?;
-            (0..n)
-                .map(|_| {
-                    Ok(Collision {
-                        collider: r.string()?,
-                        victim: r.string()?,
-                        collider_type: r.string()?,
-                        victim_type: r.string()?,
-                        collider_speed: r.f64()?,
-                        victim_speed: r.f64()?,
-                        kind: r.string()?,
-                        lane: r.string()?,
-                        pos: r.f64()?,
-                    })
-                })
-                .collect()
-        })
+        const COMMAND: &str = "simulation.collisions";
+        self.call(COMMAND, |a| unsafe { (a.collisions)() })?;
+        let value = self.decode(COMMAND, Value::decode)?;
+        Vec::<Collision>::from_value(value).map_err(|mismatch| TraciError::Type { command: COMMAND.into(), mismatch })
     }
 
     fn add_vehicle_now(&mut self, id: &str, d: &Departure) -> Result<(), TraciError> {
-        let fields = [
-            &d.route_id,
-            &d.type_id,
-            &d.depart,
-            &d.depart_lane,
-            &d.depart_pos,
-            &d.depart_speed,
-            &d.arrival_lane,
-            &d.arrival_pos,
-            &d.arrival_speed,
-        ]
-        .map(|s| s.to_string());
         let id = cstring("vehicle.add", id)?;
-        let c_fields = fields.iter().map(|s| cstring("vehicle.add", s)).collect::<Result<Vec<_>, _>>()?;
+        let c_fields = d.fields().iter().map(|s| cstring("vehicle.add", s)).collect::<Result<Vec<_>, _>>()?;
         let ptrs: Vec<*const c_char> = c_fields.iter().map(|s| s.as_ptr()).collect();
         self.call("vehicle.add", |a| unsafe { (a.add_vehicle)(id.as_ptr(), ptrs.as_ptr()) })
     }

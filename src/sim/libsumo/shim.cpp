@@ -357,24 +357,29 @@ int dq_set_max_speed(const char* id, double v) {
     return guarded([&] { libsumo::Vehicle::setMaxSpeed(id, v); });
 }
 
-// The number of collisions, then for each: collider, victim, collider type, victim type
-// (strings), collider speed, victim speed (doubles), type, lane (strings), pos (double).
+// Every collision as SUMO's TraCI server answers getCollisions: a compound of the count, then
+// for each collider, victim, their types, their speeds, type, lane and position, every item typed.
 int dq_collisions() {
     return guarded([&] {
         g_buffer.clear();
         Writer w{g_buffer};
         auto all = libsumo::Simulation::getCollisions();
+        auto text = [&w](const std::string& s) { w.u8(libsumo::TYPE_STRING); w.str(s); };
+        auto number = [&w](double v) { w.u8(libsumo::TYPE_DOUBLE); w.f64(v); };
+        w.u8(libsumo::TYPE_COMPOUND);
+        w.i32(static_cast<int32_t>(1 + 9 * all.size()));
+        w.u8(libsumo::TYPE_INTEGER);
         w.i32(static_cast<int32_t>(all.size()));
         for (const auto& c : all) {
-            w.str(c.collider);
-            w.str(c.victim);
-            w.str(c.colliderType);
-            w.str(c.victimType);
-            w.f64(c.colliderSpeed);
-            w.f64(c.victimSpeed);
-            w.str(c.type);
-            w.str(c.lane);
-            w.f64(c.pos);
+            text(c.collider);
+            text(c.victim);
+            text(c.colliderType);
+            text(c.victimType);
+            number(c.colliderSpeed);
+            number(c.victimSpeed);
+            text(c.type);
+            text(c.lane);
+            number(c.pos);
         }
     });
 }

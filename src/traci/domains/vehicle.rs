@@ -133,6 +133,22 @@ pub struct Departure {
 }
 
 impl Departure {
+    /// The nine strings of `vehicle.add`, in SUMO's order: route, type, depart, depart lane, pos
+    /// and speed, arrival lane, pos and speed.
+    pub fn fields(&self) -> [&str; 9] {
+        [
+            &self.route_id,
+            &self.type_id,
+            &self.depart,
+            &self.depart_lane,
+            &self.depart_pos,
+            &self.depart_speed,
+            &self.arrival_lane,
+            &self.arrival_pos,
+            &self.arrival_speed,
+        ]
+    }
+
     /// SUMO's Python-client defaults for `vehicle.add`.
     pub fn on_route(route_id: impl Into<String>) -> Self {
         Self {
@@ -151,18 +167,7 @@ impl Departure {
 
 /// Insert a vehicle (`ADD_FULL`).
 pub fn add(id: impl Into<String>, d: &Departure) -> Set {
-    let fields = [
-        &d.route_id,
-        &d.type_id,
-        &d.depart,
-        &d.depart_lane,
-        &d.depart_pos,
-        &d.depart_speed,
-        &d.arrival_lane,
-        &d.arrival_pos,
-        &d.arrival_speed,
-    ];
-    let mut items: Vec<Value> = fields.iter().map(|s| Value::String(s.to_string())).collect();
+    let mut items: Vec<Value> = d.fields().iter().map(|s| Value::String(s.to_string())).collect();
     // fromTaz, toTaz, line; person capacity and number.
     items.extend([Value::String(String::new()), Value::String(String::new()), Value::String(String::new())]);
     items.extend([Value::Int(0), Value::Int(0)]);
