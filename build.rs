@@ -5,8 +5,9 @@
 //! 2. Builds the libsumo shim (`src/sim/libsumo/shim.cpp`) as a shared library of its own,
 //!    `libdqgat_libsumo.so`, linked against SUMO's `libsumocpp`. dqgat loads it with `dlopen` only
 //!    when an env runs on libsumo: libsumocpp pulls in ~220 libraries (GUI toolkits included), which
-//!    every other command and test should not pay for. SUMO from `$SUMO_HOME` (a build or PyPI's
-//!    eclipse-sumo, `include/libsumo` and `lib`/`lib64`) takes precedence over Debian's in /usr.
+//!    every other command and test should not pay for. One shim per SUMO found (`$SUMO_HOME`, a build
+//!    or PyPI's eclipse-sumo with `include/libsumo` and `lib`/`lib64`; Debian's in /usr; those .ci/setup
+//!    put in `.deps/`); at run time dqgat loads the one for the SUMO that SUMO_HOME selects.
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -18,50 +19,81 @@ fn main() {
     build_libsumo_shim();
 }
 
-/// Where libsumo's headers and `libsumocpp.so` are: `(include dir, lib dir)`.
-fn find_libsumo() -> Option<(PathBuf, PathBuf)> {
+/// Every SUMO with libsumo (headers and `libsumocpp.so`) to build a shim for, `$SUMO_HOME` first:
+/// `(include dir, canonical lib dir)`. Besides SUMO_HOME and Debian's /usr, the SUMOs that .ci/setup
+/// unpacks into `.deps/eclipse-sumo-*` get one, so a test run can switch SUMO_HOME without a rebuild.
+/// The search matches `traci::install::libsumo_dir_in`, which picks the shim at run time.
+fn find_libsumos() -> Vec<(PathBuf, PathBuf)> {
     let mut roots = Vec::new();
     if let Some(home) = std::env::var_os("SUMO_HOME") {
         roots.push(PathBuf::from(home));
     }
     roots.push(PathBuf::from("/usr"));
-    roots.into_iter().find_map(|root| {
+    let deps = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it")).join(".deps");
+    if deps.is_dir() {
+        println!("cargo:rerun-if-changed={}", deps.display());
+        let mut pypi: Vec<PathBuf> = std::fs::read_dir(&deps)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with("eclipse-sumo-"))
+            .map(|e| e.path().join("sumo"))
+            .collect();
+        pypi.sort();
+        roots.extend(pypi);
+    }
+    let mut found: Vec<(PathBuf, PathBuf)> = Vec::new();
+    for root in roots {
         let include = root.join("include");
         if !include.join("libsumo/libsumo.h").is_file() {
-            return None;
+            continue;
         }
         let libs = ["lib64", "lib", "lib/x86_64-linux-gnu", "lib/aarch64-linux-gnu"];
-        let lib = libs.iter().map(|l| root.join(l)).find(|d| d.join("libsumocpp.so").is_file())?;
-        Some((include, lib))
-    })
+        let Some(lib) = libs.iter().map(|l| root.join(l)).find(|d| d.join("libsumocpp.so").is_file()) else {
+            continue;
+        };
+        let lib = std::fs::canonicalize(&lib).unwrap_or(lib);
+        if !found.iter().any(|(_, l)| *l == lib) {
+            found.push((include, lib));
+        }
+    }
+    found
 }
 
 fn build_libsumo_shim() {
     let shim = Path::new("src/sim/libsumo/shim.cpp");
     println!("cargo:rerun-if-changed={}", shim.display());
     println!("cargo:rerun-if-env-changed=SUMO_HOME");
-    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("libdqgat_libsumo.so");
-    let Some((include, lib)) = find_libsumo() else {
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    let libsumos = find_libsumos();
+    if libsumos.is_empty() {
         println!("cargo:warning=libsumo (include/libsumo/libsumo.h, libsumocpp.so) not found in $SUMO_HOME or /usr: --backend libsumo will report that it is missing; run .ci/setup");
-        println!("cargo:rustc-env=DQGAT_LIBSUMO_SHIM=");
-        println!("cargo:rustc-env=DQGAT_LIBSUMO_LIBDIR=");
-        return;
-    };
+    }
+    // `lib dir=shim` pairs, `;`-separated: dqgat loads the shim built for the libsumo SUMO_HOME picks.
+    let mut shims = Vec::new();
+    for (i, (include, lib)) in libsumos.iter().enumerate() {
+        let out = out_dir.join(format!("libsumo-{i}")).join("libdqgat_libsumo.so");
+        std::fs::create_dir_all(out.parent().expect("a folder")).expect("OUT_DIR is writable");
+        compile_shim(shim, include, lib, &out);
+        shims.push(format!("{}={}", lib.display(), out.display()));
+    }
+    println!("cargo:rustc-env=DQGAT_LIBSUMO_SHIMS={}", shims.join(";"));
+}
+
+fn compile_shim(shim: &Path, include: &Path, lib: &Path, out: &Path) {
     let compiler = cc::Build::new().cpp(true).get_compiler();
     let status = Command::new(compiler.path())
         .args(["-std=c++17", "-O2", "-shared", "-fPIC", "-Wall", "-Wextra"])
         .arg("-I")
-        .arg(&include)
+        .arg(include)
         .arg(shim)
         .arg("-o")
-        .arg(&out)
+        .arg(out)
         .arg("-L")
-        .arg(&lib)
+        .arg(lib)
         .arg(format!("-Wl,-rpath,{}", lib.display()))
         .arg("-lsumocpp")
         .status()
         .unwrap_or_else(|e| panic!("cannot run the C++ compiler {}: {e}", compiler.path().display()));
-    assert!(status.success(), "compiling {} failed", shim.display());
-    println!("cargo:rustc-env=DQGAT_LIBSUMO_SHIM={}", out.display());
-    println!("cargo:rustc-env=DQGAT_LIBSUMO_LIBDIR={}", lib.display());
+    assert!(status.success(), "compiling {} against {} failed", shim.display(), include.display());
 }

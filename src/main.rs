@@ -370,6 +370,11 @@ fn main() {
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
         .init();
+    // clap's own --version would print dqgat's version only; users also need to know which SUMO runs.
+    if matches!(std::env::args().nth(1).as_deref(), Some("--version" | "-V")) {
+        println!("{}", cli::version_text());
+        return;
+    }
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json, backend } => {
             demo(seed, target_kmh, max_steps, json, backend.backend)

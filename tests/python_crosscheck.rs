@@ -1,6 +1,7 @@
 //! Cross-check against SUMO's official Python client (`traci` from sumo-tools, /usr/bin/python3):
 //! the same net, seed and commands must give the same vehicle positions and speeds, bit for bit.
 
+#[path = "common/mod.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
 mod common;
 
 use common::{start, sumo_args};

@@ -1,5 +1,6 @@
 //! Faults around the SUMO process: death, hangs, bad start arguments, many instances at once.
 
+#[path = "common/mod.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
 mod common;
 
 use common::{config, start, sumo_children};
@@ -59,6 +60,7 @@ async fn missing_binary_names_the_install_command() {
 fn sixteen_parallel_instances_repeatedly_with_zero_failures() {
     const INSTANCES: usize = 16;
     const ROUNDS: usize = 3;
+    let mut pids = Vec::new();
     for round in 0..ROUNDS {
         let threads: Vec<_> = (0..INSTANCES)
             .map(|i| {
@@ -66,22 +68,26 @@ fn sixteen_parallel_instances_repeatedly_with_zero_failures() {
                     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
                     rt.block_on(async move {
                         let mut client = Client::start(&config(100 + i as u64, true)).await?;
+                        let pid = client.process().expect("started by us").pid();
                         for _ in 0..50 {
                             client.step().await?;
                         }
                         let t = client.exec(simulation::time()).await?;
                         client.close().await?;
-                        Ok::<f64, TraciError>(t)
+                        Ok::<(f64, u32), TraciError>((t, pid))
                     })
                 })
             })
             .collect();
         for (i, t) in threads.into_iter().enumerate() {
-            let time = t.join().expect("no panic").unwrap_or_else(|e| panic!("round {round} instance {i}: {e}"));
+            let (time, pid) = t.join().expect("no panic").unwrap_or_else(|e| panic!("round {round} instance {i}: {e}"));
             assert!((time - 5.0).abs() < 1e-9);
+            pids.push(pid);
         }
     }
-    assert!(sumo_children().is_empty(), "no orphan or zombie sumo: {:?}", sumo_children());
+    // Only these 48 SUMOs are checked: other tests of this binary run their own SUMOs meanwhile.
+    let left: Vec<u32> = sumo_children().into_iter().filter(|p| pids.contains(p)).collect();
+    assert!(left.is_empty(), "no orphan or zombie sumo: {left:?}");
 }
 
 #[tokio::test]

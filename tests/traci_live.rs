@@ -1,5 +1,6 @@
 //! The TraCI client against a real `sumo` process on the small junction in tests/nets/cross.
 
+#[path = "common/mod.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
 mod common;
 
 use common::{start, sumo_args};
@@ -20,8 +21,10 @@ async fn add_vehicle(client: &mut Client, id: &str, edges: &[&str], depart_pos: 
 async fn version_step_and_time() {
     let mut client = start(1, false).await;
     let (api, identifier) = client.version();
-    assert_eq!(api, 20);
-    assert!(identifier.starts_with("SUMO 1."), "{identifier}");
+    let binary = dqgat::traci::find_sumo_tool("sumo").unwrap();
+    assert_eq!(identifier, format!("SUMO {}", dqgat::traci::sumo_version(&binary).unwrap()), "the SUMO we started");
+    assert_eq!(api, common::expected_api(identifier));
+    assert!(dqgat::traci::install::SUPPORTED_API.contains(&api));
     assert_eq!(client.exec(simulation::delta_t()).await.unwrap(), 0.1);
     for _ in 0..10 {
         client.step().await.unwrap();
@@ -96,7 +99,14 @@ async fn network_getters() {
     assert_eq!(shape.len(), 2);
     assert!((shape[0].x - 1.75).abs() < 0.01 && shape[0].y < -190.0, "{shape:?}");
     assert_eq!(client.exec(lane::edge_id("W2C_1")).await.unwrap(), "W2C");
-    assert!(client.exec(lane::allowed("S2C_0")).await.unwrap().is_empty(), "all classes allowed");
+    // Every class is allowed: SUMO 1.15 says so with an empty list, 1.28 lists them all.
+    let allowed = client.exec(lane::allowed("S2C_0")).await.unwrap();
+    match client.version().0 {
+        20 => assert!(allowed.is_empty(), "{allowed:?}"),
+        _ => assert!(
+            allowed.len() > 25 && ["passenger", "truck", "bicycle"].iter().all(|c| allowed.iter().any(|a| a == c))
+        ),
+    }
     // The minor approach yields: none of its links has priority; the major approach's do.
     let minor = client.exec(lane::links("S2C_0")).await.unwrap();
     assert_eq!(minor.len(), 3, "{minor:?}");

@@ -1,5 +1,6 @@
 //! Variable and context subscriptions against live SUMO: results equal the plain getters.
 
+#[path = "common/mod.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
 mod common;
 
 use common::{start, start_dense};

@@ -186,7 +186,7 @@ impl TraciBench {
         std::fs::write(&script, PYTHON_LOOP)?;
         let sumo = crate::traci::find_sumo_tool("sumo")?;
         let home = std::env::var_os("SUMO_HOME").map(std::path::PathBuf::from);
-        let home = home.or_else(|| crate::traci::process::default_sumo_home(&sumo)).unwrap_or_default();
+        let home = home.or_else(|| crate::traci::default_sumo_home(&sumo)).unwrap_or_default();
         let out = std::process::Command::new("/usr/bin/python3")
             .arg(&script)
             .arg(serde_json::to_string(&self.sumo_args(net)).expect("strings serialise"))

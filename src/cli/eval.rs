@@ -74,10 +74,11 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     prepare_out(&out)?;
     let n = plan.scenarios.len() * plan.densities.len() * plan.trials as usize;
     eprintln!(
-        "dqgat eval: {} on {n} trials with {} jobs on {} -> {}",
+        "dqgat eval: {} on {n} trials with {} jobs on {}, {} -> {}",
         plan.policy.name(),
         plan.jobs,
         plan.env.backend.name(),
+        dqgat::traci::describe_sumo()?,
         out.display()
     );
     let results = eval::run(&plan)?;

@@ -17,3 +17,16 @@ pub fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()
     use anyhow::Context;
     dqgat::atomic::write(path, text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }
+
+/// `dqgat --version`: dqgat's version and the SUMO it would run (SUMO_HOME first, then PATH).
+pub fn version_text() -> String {
+    let sumo = dqgat::traci::describe_sumo().unwrap_or_else(|e| format!("SUMO: {e}"));
+    let home =
+        std::env::var("SUMO_HOME").map(|h| format!("SUMO_HOME={h}")).unwrap_or_else(|_| "SUMO_HOME unset".into());
+    let libsumo = match (dqgat::sim::Backend::Libsumo.check(), dqgat::traci::install::libsumo_dir()) {
+        (Ok(()), Some(dir)) => format!("libsumo backend: {}/libsumocpp.so", dir.display()),
+        (Ok(()), None) => "libsumo backend: DQGAT_LIBSUMO_SHIM".into(),
+        (Err(e), _) => format!("libsumo backend unavailable: {e}"),
+    };
+    format!("dqgat {}\n{sumo}, {home}\n{libsumo}", env!("CARGO_PKG_VERSION"))
+}

@@ -82,11 +82,12 @@ pub fn train(a: TrainArgs) -> Result<()> {
     install_signal_handlers(&plan.signal)?;
     let cfg = &plan.cfg;
     eprintln!(
-        "dqgat train: {} {} net, {} actors on {} -> {}{}",
+        "dqgat train: {} {} net, {} actors on {}, {} -> {}{}",
         cfg.network.variant.name(),
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
         cfg.run.actors,
         plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        dqgat::traci::describe_sumo()?,
         plan.out.display(),
         plan.resume.as_ref().map_or(String::new(), |r| format!(" (resuming {})", r.display())),
     );

@@ -161,6 +161,9 @@ pub struct EvalResults {
     #[serde(default)]
     pub objective_from: String,
     pub dqgat_version: String,
+    /// The SUMO that ran the trials (`1.15.0`, `1.28.0`; empty in results older than this field).
+    #[serde(default)]
+    pub sumo_version: String,
     pub cells: Vec<CellSummary>,
     pub records: Vec<TrialRecord>,
     pub timing: Timing,
@@ -204,6 +207,7 @@ impl EvalResults {
             objective: Some(plan.objective.clone()),
             objective_from: plan.objective_from.clone(),
             dqgat_version: env!("CARGO_PKG_VERSION").into(),
+            sumo_version: crate::traci::install::current_sumo_version().unwrap_or_default(),
             cells,
             records,
             timing,
@@ -311,8 +315,9 @@ pub fn markdown(sets: &[EvalResults]) -> String {
             if r.evaluation_seeds { "evaluation seeds" } else { "TRAINING seeds (a tuning run, not an evaluation)" };
         let _ = writeln!(
             out,
-            "- `{}`: {} trials per cell, seeds from {} ({seeds}), timeouts recounted up to {} times; {:.0} s wall on {} jobs, {:.0} env steps/s",
-            r.policy, r.trials, r.seed_base, r.max_recounts, r.timing.wall_s, r.timing.jobs, r.timing.env_steps_per_s
+            "- `{}`: {} trials per cell, seeds from {} ({seeds}), timeouts recounted up to {} times; {:.0} s wall on {} jobs, {:.0} env steps/s{}",
+            r.policy, r.trials, r.seed_base, r.max_recounts, r.timing.wall_s, r.timing.jobs, r.timing.env_steps_per_s,
+            match r.sumo_version.as_str() { "" => String::new(), v => format!(", SUMO {v}") }
         );
         if let Some(o) = &r.objective {
             let _ = writeln!(out, "  - discounted return under {}", describe(o, &r.objective_from));

@@ -3,7 +3,8 @@
 //! `--check` regenerates into a temporary file and fails if a committed net differs.
 
 use super::ScenarioError;
-use crate::traci::{default_sumo_home, find_sumo_tool};
+use crate::traci::find_sumo_tool;
+use crate::traci::install::set_child_sumo_home;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -66,7 +67,7 @@ pub fn build_one(config: &Path, check: bool) -> Result<NetBuild, ScenarioError> 
         }
     };
     let committed = std::fs::read_to_string(&net).ok();
-    let same = committed.as_deref().map(without_header) == Some(without_header(&built));
+    let same = committed.as_deref().map(comparable) == Some(comparable(&built));
     let status = match (same, check) {
         (true, _) => NetStatus::UpToDate,
         (false, true) => NetStatus::Stale,
@@ -86,11 +87,7 @@ fn run_netconvert(config: &Path, out: &Path) -> Result<(), ScenarioError> {
     let mut cmd = Command::new(&binary);
     cmd.current_dir(folder).arg("-c").arg(config.file_name().unwrap_or_default()).arg("--output-file").arg(out);
     // netconvert validates its inputs against the XSDs under SUMO_HOME; Debian does not set it.
-    if std::env::var_os("SUMO_HOME").is_none() {
-        if let Some(home) = default_sumo_home(&binary) {
-            cmd.env("SUMO_HOME", home);
-        }
-    }
+    set_child_sumo_home(&mut cmd, &binary);
     let result = cmd.output().map_err(|e| ScenarioError::Netconvert {
         path: config.to_path_buf(),
         message: format!("cannot run {}: {e}", binary.display()),
@@ -113,6 +110,17 @@ fn output_file(config: &str) -> Option<String> {
     Some(rest[v..v + end].to_string())
 }
 
+/// A net as compared by `--check`: without netconvert's header comment and with the file format's
+/// version blanked. SUMO 1.15 writes `<net version="1.9"`, 1.28 `<net version="1.20"` for the
+/// same net (every other byte of our nets is the same), and each SUMO loads either.
+fn comparable(net: &str) -> String {
+    let net = without_header(net);
+    let Some(at) = net.find("<net version=\"") else { return net.to_string() };
+    let value = at + "<net version=\"".len();
+    let end = net[value..].find('"').map_or(value, |e| value + e);
+    format!("{}{}", &net[..value], &net[end..])
+}
+
 /// netconvert starts its output with a comment holding the date and the options: not part of the net.
 fn without_header(net: &str) -> &str {
     match (net.find("<!-- generated on"), net.find("-->")) {
@@ -130,6 +138,15 @@ mod tests {
         let cfg = "<configuration><output>\n  <output-file value=\"x.net.xml\"/>\n</output></configuration>";
         assert_eq!(output_file(cfg).as_deref(), Some("x.net.xml"));
         assert_eq!(output_file("<configuration/>"), None);
+    }
+
+    #[test]
+    fn net_format_version_is_ignored_and_the_rest_compared() {
+        let v115 = "<!-- generated on x -->\n<net version=\"1.9\" junctionCornerDetail=\"8\">\n<edge id=\"a\"/>";
+        let v128 = "<!-- generated on y -->\n<net version=\"1.20\" junctionCornerDetail=\"8\">\n<edge id=\"a\"/>";
+        assert_eq!(comparable(v115), comparable(v128));
+        assert_ne!(comparable(v115), comparable(&v128.replace("id=\"a\"", "id=\"b\"")));
+        assert_ne!(comparable(v115), comparable(&v128.replace("Detail=\"8\"", "Detail=\"5\"")));
     }
 
     #[test]

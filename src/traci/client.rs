@@ -4,6 +4,7 @@ use super::codec::Writer;
 use super::connection::Connection;
 use super::constants as c;
 use super::error::{Fatal, TraciError};
+use super::install::SUPPORTED_API;
 use super::pipeline::{Pipeline, Replies};
 use super::process::{SumoConfig, SumoProcess};
 use super::request::{Control, GetVersion, Request, Step};
@@ -13,7 +14,8 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use tokio::net::TcpStream;
 
-/// The TraCI API level of SUMO 1.15, the version this client is written against.
+/// The TraCI API level of SUMO 1.15, whose constants this client mirrors; newer SUMOs up to
+/// [`SUPPORTED_API`]'s end are tested too.
 pub const API_VERSION: i32 = c::TRACI_VERSION;
 
 pub struct Client {
@@ -69,15 +71,16 @@ impl Client {
                 None => return Err(e),
             },
         };
-        if api < API_VERSION {
+        if api < *SUPPORTED_API.start() {
             return Err(TraciError::Start(format!(
                 "{identifier} speaks TraCI API {api}; dqgat needs API {API_VERSION} (SUMO 1.15) or newer: {}",
-                super::process::INSTALL_HINT
+                super::install::INSTALL_HINT
             )));
         }
-        if api > API_VERSION {
+        if api > *SUPPORTED_API.end() {
             tracing::warn!(
-                "{identifier} speaks TraCI API {api}, newer than {API_VERSION} (SUMO 1.15) which dqgat was tested with"
+                "{identifier} speaks TraCI API {api}, newer than {} (SUMO 1.28) which dqgat was tested with",
+                SUPPORTED_API.end()
             );
         }
         client.version = (api, identifier);

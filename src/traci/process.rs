@@ -8,6 +8,7 @@
 //! fails to bind is restarted on a fresh port, a bounded number of times.
 
 use super::error::TraciError;
+use super::install::{find_sumo_tool, set_child_sumo_home, INSTALL_HINT};
 use std::collections::HashSet;
 use std::io::Read;
 use std::net::TcpListener;
@@ -15,34 +16,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
-
-/// Where to find the SUMO binaries, as one line for the user.
-pub const INSTALL_HINT: &str = "install SUMO with `sudo apt-get install sumo sumo-tools` (or run .ci/setup), \
-     or set SUMO_HOME to a SUMO installation";
-
-/// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`.
-pub fn find_sumo_tool(name: &str) -> Result<PathBuf, TraciError> {
-    let home = std::env::var_os("SUMO_HOME").map(|h| PathBuf::from(h).join("bin").join(name));
-    let on_path = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).map(|d| d.join(name)).collect::<Vec<_>>())
-        .unwrap_or_default();
-    home.into_iter()
-        .chain(on_path)
-        .find(|p| is_executable(p))
-        .ok_or_else(|| TraciError::Start(format!("`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}")))
-}
-
-/// Debian installs binaries in /usr/bin and data in /usr/share/sumo; a SUMO build keeps `bin/` beside its data.
-pub fn default_sumo_home(binary: &Path) -> Option<PathBuf> {
-    let bin_dir = std::fs::canonicalize(binary).ok()?.parent()?.to_path_buf();
-    let prefix = bin_dir.parent()?;
-    [prefix.join("share/sumo"), prefix.to_path_buf()].into_iter().find(|h| h.join("data/xsd").is_dir())
-}
-
-fn is_executable(p: &Path) -> bool {
-    use std::os::unix::fs::PermissionsExt;
-    p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
-}
 
 /// How to start SUMO.
 #[derive(Debug, Clone)]
@@ -185,12 +158,7 @@ impl SumoProcess {
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
-        if std::env::var_os("SUMO_HOME").is_none() {
-            // Without SUMO_HOME, SUMO warns and cannot find its XML schemas for validation.
-            if let Some(home) = default_sumo_home(binary) {
-                cmd.env("SUMO_HOME", home);
-            }
-        }
+        set_child_sumo_home(&mut cmd, binary);
         detach_and_tie_to_parent(&mut cmd);
         let mut child = cmd
             .spawn()

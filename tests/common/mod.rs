@@ -73,3 +73,12 @@ pub fn sumo_children() -> Vec<u32> {
     }
     out
 }
+
+/// The TraCI API level each SUMO the suite runs against speaks (tests/sumo_1_28.rs runs 1.28).
+pub fn expected_api(identifier: &str) -> i32 {
+    match identifier {
+        "SUMO 1.15.0" => 20,
+        "SUMO 1.28.0" => 22,
+        other => panic!("{other} is not a SUMO this suite knows: add its API level here"),
+    }
+}

@@ -9,9 +9,10 @@ import sys
 
 sys.path.insert(0, os.path.join(os.environ.get("SUMO_HOME", "/usr/share/sumo"), "tools"))
 import traci  # noqa: E402
+from sumolib import checkBinary  # noqa: E402  ($SUMO_HOME/bin first, as dqgat looks)
 
 args, steps = json.loads(sys.argv[1]), int(sys.argv[2])
-traci.start(["sumo"] + args, stdout=sys.stderr)
+traci.start([checkBinary("sumo")] + args, stdout=sys.stderr)
 for step in range(steps):
     if step == 50:
         traci.route.add("probe_route", ["S2C", "C2E"])

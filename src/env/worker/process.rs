@@ -59,12 +59,9 @@ impl WorkerProcess {
     pub async fn spawn(exe: &Path, timeout: Duration) -> Result<WorkerProcess, WorkerError> {
         let mut cmd = Command::new(exe);
         cmd.arg(SUBCOMMAND).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped());
-        if std::env::var_os("SUMO_HOME").is_none() {
-            // libsumo, like the `sumo` binary, warns without SUMO_HOME and cannot find its XML schemas.
-            let home = crate::traci::find_sumo_tool("sumo").ok().and_then(|b| crate::traci::default_sumo_home(&b));
-            if let Some(home) = home {
-                cmd.env("SUMO_HOME", home);
-            }
+        // libsumo, like the `sumo` binary, warns without SUMO_HOME and cannot find its XML schemas.
+        if let Ok(sumo) = crate::traci::find_sumo_tool("sumo") {
+            crate::traci::install::set_child_sumo_home(&mut cmd, &sumo);
         }
         detach_and_tie_to_parent(&mut cmd);
         let mut child = cmd.spawn().map_err(|e| {

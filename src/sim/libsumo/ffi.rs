@@ -1,11 +1,11 @@
 //! The shim's C functions (`shim.cpp`), looked up once in `libdqgat_libsumo.so`.
 //!
-//! Where the shim is: `$DQGAT_LIBSUMO_SHIM`, else beside the running binary (an installed copy),
-//! else where build.rs built it.
+//! Where the shim is: `$DQGAT_LIBSUMO_SHIM`, else where build.rs built it for the libsumo that
+//! SUMO_HOME selects, else beside the running binary (an installed copy).
 
 use libloading::Library;
 use std::ffi::{c_char, c_int, CStr, CString};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// A shim call's outcome (`shim.cpp`: 0, 1, 2).
@@ -76,27 +76,46 @@ impl Api {
     }
 }
 
-/// Where to load the shim from.
+/// Where to load the shim from: `$DQGAT_LIBSUMO_SHIM`; else the shim build.rs built for the libsumo
+/// that SUMO_HOME selects (`traci::install::libsumo_dir`); else one beside the running binary (an
+/// installed copy).
 fn shim_path() -> Result<PathBuf, String> {
     const NAME: &str = "libdqgat_libsumo.so";
     if let Some(p) = std::env::var_os("DQGAT_LIBSUMO_SHIM") {
         return Ok(PathBuf::from(p));
     }
+    let libdir = crate::traci::install::libsumo_dir();
+    if let Some(built) = libdir.as_deref().and_then(built_shim_for) {
+        return Ok(built);
+    }
     let beside = std::env::current_exe().ok().and_then(|e| e.parent().map(|d| d.join(NAME)));
     if let Some(p) = beside.filter(|p| p.is_file()) {
         return Ok(p);
     }
-    match env!("DQGAT_LIBSUMO_SHIM") {
-        "" => Err("this dqgat was built without libsumo (build.rs found no include/libsumo/libsumo.h and \
-                   libsumocpp.so in $SUMO_HOME or /usr): install SUMO (`sudo apt-get install sumo`, or run \
-                   .ci/setup) and rebuild, or use --backend traci"
-            .into()),
-        built => Ok(PathBuf::from(built)),
-    }
+    Err(match libdir {
+        None => "libsumo not found (include/libsumo/libsumo.h and libsumocpp.so in $SUMO_HOME or /usr): install SUMO \
+                 (`sudo apt-get install sumo`, or run .ci/setup) and rebuild dqgat, or use --backend traci"
+            .into(),
+        Some(dir) => format!(
+            "this dqgat has no libsumo shim for {}/libsumocpp.so (SUMO_HOME={}): rebuild dqgat with that \
+             SUMO_HOME set (`cargo build --release`), or use --backend traci",
+            dir.display(),
+            std::env::var("SUMO_HOME").unwrap_or_default()
+        ),
+    })
 }
 
-/// Whether the shim and the libsumo it was built against are on disk, without loading either
-/// (loading libsumocpp pulls in ~220 libraries; the workers do that): a check for plan time.
+/// The shim build.rs compiled against the libsumocpp in `libdir` (canonical).
+fn built_shim_for(libdir: &Path) -> Option<PathBuf> {
+    env!("DQGAT_LIBSUMO_SHIMS")
+        .split(';')
+        .filter_map(|pair| pair.split_once('='))
+        .find(|(lib, _)| Path::new(lib) == libdir)
+        .map(|(_, shim)| PathBuf::from(shim))
+}
+
+/// Whether the shim for the selected libsumo is on disk, without loading it (loading libsumocpp
+/// pulls in ~220 libraries; the workers do that): a check for plan time.
 pub fn check() -> Result<(), String> {
     let path = shim_path()?;
     if !path.is_file() {
@@ -105,14 +124,6 @@ pub fn check() -> Result<(), String> {
             None => "rebuild dqgat (`cargo build --release`)",
         };
         return Err(format!("the libsumo backend {} is missing: {fix}, or use --backend traci", path.display()));
-    }
-    let libdir = env!("DQGAT_LIBSUMO_LIBDIR");
-    let sumocpp = std::path::Path::new(libdir).join("libsumocpp.so");
-    if std::env::var_os("DQGAT_LIBSUMO_SHIM").is_none() && !libdir.is_empty() && !sumocpp.is_file() {
-        return Err(format!(
-            "libsumo ({}) is missing: install SUMO (`sudo apt-get install sumo`, or run .ci/setup), or use --backend traci",
-            sumocpp.display()
-        ));
     }
     Ok(())
 }

@@ -20,7 +20,8 @@ getters! { "lane", GET;
     edge_id: LANE_EDGE_ID => String;
     /// Outgoing connections with their right of way.
     links: LANE_LINKS => Vec<LaneLink>;
-    /// Vehicle classes allowed on the lane.
+    /// Vehicle classes allowed on the lane. Where every class is allowed, SUMO 1.15 returns an
+    /// empty list and SUMO 1.28 lists every class it knows.
     allowed: LANE_ALLOWED => Vec<String>;
     /// Vehicles on the lane in the last step.
     vehicle_ids: LAST_STEP_VEHICLE_ID_LIST => Vec<String>;

@@ -1,0 +1,131 @@
+//! Which SUMO dqgat runs. `$SUMO_HOME` takes precedence over `PATH` for `sumo`, `netconvert` and
+//! libsumo, as SUMO's own `sumolib.checkBinary` does: a user with PyPI's eclipse-sumo or a build
+//! of their own points SUMO_HOME at it and gets it everywhere, child processes included.
+//!
+//! Tested: Debian 12's SUMO 1.15 (TraCI API 20) and eclipse-sumo 1.28 from PyPI (API 22); see
+//! docs/SIMULATION.md for what differs between them.
+
+use super::error::TraciError;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+/// Where to find the SUMO binaries, as one line for the user.
+pub const INSTALL_HINT: &str = "install SUMO with `sudo apt-get install sumo sumo-tools` (or run .ci/setup), \
+     or set SUMO_HOME to a SUMO installation";
+
+/// The TraCI API levels dqgat supports without a warning: 20 (SUMO 1.15) to 22 (SUMO 1.20–1.28).
+pub const SUPPORTED_API: std::ops::RangeInclusive<i32> = 20..=22;
+
+/// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`.
+pub fn find_sumo_tool(name: &str) -> Result<PathBuf, TraciError> {
+    let home = std::env::var_os("SUMO_HOME").map(|h| PathBuf::from(h).join("bin").join(name));
+    let on_path = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).map(|d| d.join(name)).collect::<Vec<_>>())
+        .unwrap_or_default();
+    home.into_iter()
+        .chain(on_path)
+        .find(|p| is_executable(p))
+        .ok_or_else(|| TraciError::Start(format!("`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}")))
+}
+
+/// Debian installs binaries in /usr/bin and data in /usr/share/sumo; a SUMO build keeps `bin/` beside its data.
+pub fn default_sumo_home(binary: &Path) -> Option<PathBuf> {
+    let bin_dir = std::fs::canonicalize(binary).ok()?.parent()?.to_path_buf();
+    let prefix = bin_dir.parent()?;
+    [prefix.join("share/sumo"), prefix.to_path_buf()].into_iter().find(|h| h.join("data/xsd").is_dir())
+}
+
+/// Gives a child that runs SUMO code (`sumo`, `netconvert`, an env worker with libsumo) a SUMO_HOME:
+/// without one SUMO warns and cannot find its XML schemas. The user's SUMO_HOME is inherited as is.
+pub fn set_child_sumo_home(cmd: &mut Command, binary: &Path) {
+    if std::env::var_os("SUMO_HOME").is_none() {
+        if let Some(home) = default_sumo_home(binary) {
+            cmd.env("SUMO_HOME", home);
+        }
+    }
+}
+
+fn is_executable(p: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
+}
+
+/// The version a SUMO binary reports (`1.15.0`, `1.28.0`), asked once per binary and process.
+pub fn sumo_version(binary: &Path) -> Result<String, TraciError> {
+    static SEEN: Mutex<Option<HashMap<PathBuf, String>>> = Mutex::new(None);
+    if let Some(v) = SEEN.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert_with(HashMap::new).get(binary) {
+        return Ok(v.clone());
+    }
+    let mut cmd = Command::new(binary);
+    cmd.arg("--version");
+    set_child_sumo_home(&mut cmd, binary);
+    let out = cmd
+        .output()
+        .map_err(|e| TraciError::Start(format!("cannot run {} --version: {e}; {INSTALL_HINT}", binary.display())))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let version = parse_version(&text).ok_or_else(|| {
+        TraciError::Start(format!("{} --version printed no version: {}", binary.display(), text.trim()))
+    })?;
+    SEEN.lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .get_or_insert_with(HashMap::new)
+        .insert(binary.into(), version.clone());
+    Ok(version)
+}
+
+/// `Eclipse SUMO sumo Version 1.15.0` (1.15) and `Eclipse SUMO sumo 1.28.0` (1.28): the last word of the first line.
+fn parse_version(text: &str) -> Option<String> {
+    let first = text.lines().find(|l| l.contains("SUMO"))?;
+    let last = first.split_whitespace().last()?;
+    last.chars().next().is_some_and(|c| c.is_ascii_digit() || c == 'v').then(|| last.to_string())
+}
+
+/// The version of the SUMO that `sumo` resolves to now (`1.28.0`).
+pub fn current_sumo_version() -> Result<String, TraciError> {
+    sumo_version(&find_sumo_tool("sumo")?)
+}
+
+/// The SUMO that `sumo` resolves to now, as `SUMO 1.28.0 (/path/bin/sumo)`, for headers and `--version`.
+pub fn describe_sumo() -> Result<String, TraciError> {
+    let binary = find_sumo_tool("sumo")?;
+    Ok(format!("SUMO {} ({})", sumo_version(&binary)?, binary.display()))
+}
+
+/// The folder holding the `libsumocpp.so` the libsumo backend uses: `$SUMO_HOME`'s (`lib64/`, `lib/`)
+/// when it has one, else Debian's. Canonical, so it can be compared with the folder a shim was built for.
+pub fn libsumo_dir() -> Option<PathBuf> {
+    let mut roots = Vec::new();
+    if let Some(home) = std::env::var_os("SUMO_HOME") {
+        roots.push(PathBuf::from(home));
+    }
+    roots.push(PathBuf::from("/usr"));
+    roots.iter().find_map(|root| libsumo_dir_in(root))
+}
+
+/// `root`'s folder with libsumo's library, when `root` also has its headers (`include/libsumo/libsumo.h`).
+/// build.rs has the same search (it cannot use this crate).
+pub fn libsumo_dir_in(root: &Path) -> Option<PathBuf> {
+    if !root.join("include/libsumo/libsumo.h").is_file() {
+        return None;
+    }
+    let libs = ["lib64", "lib", "lib/x86_64-linux-gnu", "lib/aarch64-linux-gnu"];
+    let dir = libs.iter().map(|l| root.join(l)).find(|d| d.join("libsumocpp.so").is_file())?;
+    std::fs::canonicalize(dir).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn versions_of_debian_and_pypi_builds_parse() {
+        let debian = "Eclipse SUMO sumo Version 1.15.0\n Build features: Linux-5.10.0 x86_64 GNU 12.2.0 Release\n";
+        let pypi = "Eclipse SUMO sumo 1.28.0\n Build features: Linux-6.17.0-1022-azure x86_64 GNU 14.2.1\n";
+        assert_eq!(parse_version(debian).as_deref(), Some("1.15.0"));
+        assert_eq!(parse_version(pypi).as_deref(), Some("1.28.0"));
+        assert_eq!(parse_version("Eclipse SUMO sumo v1_20_0+1234-abcdef\n").as_deref(), Some("v1_20_0+1234-abcdef"));
+        assert_eq!(parse_version("usage: something else\n"), None);
+    }
+}
