@@ -38,8 +38,7 @@ enum Command {
     },
     /// List the scenario catalog: name, set, description, ego route length, densities.
     Scenarios {
-        /// Catalog directory (default: $DQGAT_CATALOG, else ./sumo-nets, else the source tree's).
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
         /// Print JSON instead of a table.
         #[arg(long)]
@@ -58,7 +57,7 @@ enum Command {
         /// Warm-up before measuring, s (default: the scenario's).
         #[arg(long)]
         warmup: Option<f64>,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
         /// Print JSON instead of tables.
         #[arg(long)]
@@ -77,7 +76,7 @@ enum Command {
         steps: usize,
         #[arg(long)]
         out: PathBuf,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
         /// Who drives: sumo (default), fsm-ttc, constant:V, random or dqgat.
         #[arg(long, default_value = "sumo")]
@@ -141,7 +140,7 @@ enum NetsCommand {
         /// Only check: fail if a committed net differs from what netconvert builds.
         #[arg(long)]
         check: bool,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
     },
     /// Draw every scenario's net (lanes, ego route, start, goal) as PNG.
@@ -151,7 +150,7 @@ enum NetsCommand {
         /// Draw the square of this half-size around the scenario's junction, m (0: the whole net).
         #[arg(long, default_value_t = 80.0)]
         window: f64,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
     },
 }
@@ -168,7 +167,7 @@ enum BenchCommand {
         vehicles: usize,
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
     },
     /// Steps/s of step + context subscription + setSpeed: dqgat vs SUMO's Python client vs SUMO alone.
@@ -181,7 +180,7 @@ enum BenchCommand {
         density: Density,
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
         #[command(flatten)]
         backend: BackendArg,
@@ -220,7 +219,7 @@ enum BenchCommand {
         /// Seconds per phase (collection only, then end to end).
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
-        #[arg(long)]
+        #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
         /// Override the config's env.backend.
         #[arg(long, value_enum)]

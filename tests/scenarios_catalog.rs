@@ -293,6 +293,18 @@ fn catalog_errors_name_the_file_and_the_problem() {
         rewrite(&r.join("sumo-nets/t-left/scenario.toml"), "junction = \"C\"", "junction = \"Q\"")
     });
     assert!(e.contains("junction `Q` is not in"), "{e}");
+    // An unregulated ring node the ego drives through, though the scenario's own junction is regulated.
+    let e = broken("unregulated-on-route", |r| {
+        rewrite(
+            &r.join("sumo-nets/roundabout/roundabout.net.xml"),
+            "<junction id=\"RE\" type=\"priority\"",
+            "<junction id=\"RE\" type=\"unregulated\"",
+        )
+    });
+    assert!(
+        e.contains("roundabout/scenario.toml") && e.contains("crosses junction `RE`") && e.contains("unregulated"),
+        "{e}"
+    );
     let cat = catalog();
     let e = cat.get("t-right").unwrap_err();
     assert!(matches!(e, ScenarioError::Unknown { .. }));

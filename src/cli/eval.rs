@@ -46,7 +46,7 @@ pub struct EvalArgs {
     /// Merge these result folders into one table and plot instead of running trials.
     #[arg(long, num_args = 1..)]
     pub compare: Vec<PathBuf>,
-    #[arg(long)]
+    #[arg(long, help = super::CATALOG_HELP)]
     pub catalog: Option<PathBuf>,
     /// Which SUMO the envs drive: traci (a `sumo` child per env) or libsumo (SUMO inside a
     /// worker process per env).

@@ -6,6 +6,11 @@ pub mod render;
 pub mod scenarios;
 pub mod train;
 
+/// `--catalog`'s help, the same on every command that reads scenarios.
+pub const CATALOG_HELP: &str =
+    "Scenario catalog directory: scenario folders with scenario.toml and nets, and their routes/ beside it \
+     (default: $DQGAT_CATALOG, else ./sumo-nets, else the source tree's)";
+
 /// The single-threaded async runtime every SUMO-driving command runs on.
 pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     use anyhow::Context;

@@ -66,31 +66,36 @@ pub fn list(dir: Option<PathBuf>, json: bool) -> Result<()> {
         return Ok(());
     }
     println!("{} scenarios in {}", rows.len(), cat.dir.display());
+    // Columns as wide as their longest entry: a user's scenario names can be long.
+    let width = |header: &str, cell: &dyn Fn(&ScenarioRow) -> usize| rows.iter().map(cell).chain([header.len()]).max();
+    let name_w = width("name", &|r| r.name.chars().count()).unwrap_or(4);
+    let display_w = width("display", &|r| r.display.chars().count()).unwrap_or(7);
+    let densities: Vec<String> = rows.iter().map(density_ranges).collect();
+    let dens_w = densities.iter().map(|d| d.chars().count()).chain([28]).max().unwrap_or(28);
     println!(
-        "{:<11} {:<11} {:<7} {:>8}  {:<34} description",
+        "{:<name_w$} {:<display_w$} {:<7} {:>8}  {:<dens_w$} description",
         "name", "display", "set", "route m", "vehicles/h per approach lane"
     );
-    for r in &rows {
-        let dens: Vec<String> = r
-            .densities
-            .iter()
-            .map(|d| {
-                let (lo, hi) =
-                    d.vph_per_lane.iter().fold((f64::MAX, 0.0f64), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
-                format!("{} {lo:.0}-{hi:.0}", d.density)
-            })
-            .collect();
+    for (r, dens) in rows.iter().zip(&densities) {
         println!(
-            "{:<11} {:<11} {:<7} {:>8.1}  {:<34} {}",
-            r.name,
-            r.display,
-            r.set,
-            r.ego_route_length_m,
-            dens.join(", "),
-            r.description
+            "{:<name_w$} {:<display_w$} {:<7} {:>8.1}  {:<dens_w$} {}",
+            r.name, r.display, r.set, r.ego_route_length_m, dens, r.description
         );
     }
     Ok(())
+}
+
+/// `regular 300-600, dense 560-1100`: each density's lowest and highest approach flow.
+fn density_ranges(r: &ScenarioRow) -> String {
+    let ranges: Vec<String> = r
+        .densities
+        .iter()
+        .map(|d| {
+            let (lo, hi) = d.vph_per_lane.iter().fold((f64::MAX, 0.0f64), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
+            format!("{} {lo:.0}-{hi:.0}", d.density)
+        })
+        .collect();
+    ranges.join(", ")
 }
 
 pub struct TrafficArgs {

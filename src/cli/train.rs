@@ -27,7 +27,7 @@ pub struct TrainArgs {
     /// Override the config's run.actors.
     #[arg(long)]
     pub actors: Option<usize>,
-    #[arg(long)]
+    #[arg(long, help = super::CATALOG_HELP)]
     pub catalog: Option<PathBuf>,
     /// Override the config's env.backend: traci (a `sumo` child per actor) or libsumo (SUMO inside
     /// a worker process per actor).

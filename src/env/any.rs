@@ -97,6 +97,14 @@ impl AnyEnv {
     }
 
     /// SUMO's process id (a worker's own under libsumo).
+    /// Background vehicles in collisions this episode, the ego not involved (`Env::background_collisions`).
+    pub fn background_collisions(&self) -> u32 {
+        match self {
+            AnyEnv::Local(e) => e.background_collisions(),
+            AnyEnv::Worker(e) => e.background_collisions(),
+        }
+    }
+
     pub fn sumo_pid(&self) -> Option<u32> {
         match self {
             AnyEnv::Local(e) => e.sumo_pid(),

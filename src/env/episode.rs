@@ -61,6 +61,9 @@ pub struct Env {
     running: bool,
     last: Option<Observation>,
     times: EnvTimes,
+    /// Background vehicles seen in collisions this episode, the ego not involved: SUMO's own
+    /// drivers collide now and then in dense traffic (docs/SCENARIOS.md); eval reports the trials.
+    background_colliders: std::collections::HashSet<String>,
 }
 
 impl Env {
@@ -81,6 +84,7 @@ impl Env {
             running: false,
             last: None,
             times: EnvTimes::default(),
+            background_colliders: Default::default(),
         }
     }
 
@@ -169,6 +173,7 @@ impl Env {
         client.subscribe(vehicles, EGO_ID, &EGO_VARS).await?;
         client.subscribe(c::CMD_GET_SIM_VARIABLE, "", &SIM_VARS).await?;
         self.started = client.time().await?;
+        self.background_colliders.clear();
         observer.reset();
         self.pid.reset();
         let subs = client.step().await?;
@@ -239,7 +244,10 @@ impl Env {
     async fn outcome(&mut self, subs: &[SubscriptionResponse], scene: &Scene) -> Result<Option<Outcome>, EnvError> {
         let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
         let ids = |var: u8| -> Vec<String> { sim.and_then(|v| v.get(var)).and_then(Result::ok).unwrap_or_default() };
-        if ids(c::VAR_COLLIDING_VEHICLES_IDS).iter().any(|id| id == EGO_ID) {
+        let colliding = ids(c::VAR_COLLIDING_VEHICLES_IDS);
+        if !colliding.iter().any(|id| id == EGO_ID) {
+            self.background_colliders.extend(colliding);
+        } else {
             let sim = self.sim.as_mut().ok_or(EnvError::NotRunning)?;
             let collisions = sim.collisions().await?;
             let col = collisions.into_iter().find(|c| c.collider == EGO_ID || c.victim == EGO_ID);
@@ -286,6 +294,11 @@ impl Env {
     /// Episode time so far, s.
     pub fn elapsed(&self) -> f64 {
         self.now - self.started
+    }
+
+    /// How many background vehicles were in collisions (the ego not among them) this episode.
+    pub fn background_collisions(&self) -> u32 {
+        self.background_colliders.len() as u32
     }
 
     /// Ends SUMO.

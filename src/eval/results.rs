@@ -34,6 +34,10 @@ pub struct TrialRecord {
     pub discounted_return: f64,
     /// The vehicle hit, or SUMO's reason for an error.
     pub detail: String,
+    /// Background vehicles in collisions among themselves during the counted episode (SUMO's own
+    /// drivers, the ego not involved; docs/SCENARIOS.md gives the rate).
+    #[serde(default)]
+    pub background_collisions: u32,
 }
 
 impl TrialRecord {
@@ -52,6 +56,7 @@ impl TrialRecord {
             steps: 0,
             discounted_return: 0.0,
             detail: String::new(),
+            background_collisions: 0,
         }
     }
 
@@ -98,6 +103,10 @@ pub struct CellSummary {
     /// outcome (what the objective's learner maximises). None in results older than the audit.
     #[serde(default)]
     pub return_mean: Option<f64>,
+    /// Trials whose counted episode saw background vehicles collide among themselves (None in
+    /// results older than this field).
+    #[serde(default)]
+    pub background_collision_trials: Option<u32>,
 }
 
 impl CellSummary {
@@ -125,6 +134,7 @@ impl CellSummary {
             completion_std_s,
             reward_mean: rs.iter().map(|r| r.reward).sum::<f64>() / n,
             return_mean: Some(rs.iter().map(|r| r.discounted_return).sum::<f64>() / n),
+            background_collision_trials: Some(rs.iter().filter(|r| r.background_collisions > 0).count() as u32),
         }
     }
 }
@@ -233,13 +243,13 @@ impl EvalResults {
 
     fn trials_csv(&self) -> String {
         let mut out = String::from(
-            "policy,scenario,density,trial,seed,attempts,recounted,not_inserted,outcome,completion_s,reward,steps,detail,discounted_return\n",
+            "policy,scenario,density,trial,seed,attempts,recounted,not_inserted,outcome,completion_s,reward,steps,detail,discounted_return,background_collisions\n",
         );
         for r in &self.records {
             let ct = r.completion_s.map_or(String::new(), |c| format!("{c:.1}"));
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{},{},{},{},{ct},{:.4},{},\"{}\",{:.4}",
+                "{},{},{},{},{},{},{},{},{},{ct},{:.4},{},\"{}\",{:.4},{}",
                 self.policy,
                 r.scenario,
                 r.density.name(),
@@ -252,7 +262,8 @@ impl EvalResults {
                 r.reward,
                 r.steps,
                 r.detail.replace('"', "'"),
-                r.discounted_return
+                r.discounted_return,
+                r.background_collisions
             );
         }
         out
@@ -265,13 +276,13 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<(), EvalError> {
 
 /// Every cell of every result set, one row each.
 pub fn cells_csv(sets: &[EvalResults]) -> String {
-    let mut out = String::from("policy,scenario,set,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean,return_mean\n");
+    let mut out = String::from("policy,scenario,set,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean,return_mean,background_collision_trials\n");
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.3}"));
     for r in sets {
         for c in &r.cells {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{}",
+                "{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{},{}",
                 r.policy,
                 c.scenario,
                 c.set,
@@ -287,7 +298,8 @@ pub fn cells_csv(sets: &[EvalResults]) -> String {
                 c.unstarted,
                 c.recounted,
                 c.reward_mean,
-                opt(c.return_mean)
+                opt(c.return_mean),
+                c.background_collision_trials.map_or(String::new(), |n| n.to_string())
             );
         }
     }
@@ -351,10 +363,10 @@ pub fn markdown(sets: &[EvalResults]) -> String {
     }
     let _ = writeln!(
         out,
-        "\n**Per cell**: C.T. mean ± std over successes; failures split by kind; recounted = timeouts rerun with a fresh seed; discounted return = mean over every trial of Σ γ^j R_j under the objective above.\n"
+        "\n**Per cell**: C.T. mean ± std over successes; failures split by kind; recounted = timeouts rerun with a fresh seed; discounted return = mean over every trial of Σ γ^j R_j under the objective above; bg. collisions = trials in which background vehicles collided among themselves (SUMO's drivers, not the ego).\n"
     );
-    let _ = writeln!(out, "| policy | scenario | traffic | trials | S.R. % | C.T. s | collisions | timeouts | errors | unstarted | recounted | mean reward | discounted return |");
-    let _ = writeln!(out, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(out, "| policy | scenario | traffic | trials | S.R. % | C.T. s | collisions | timeouts | errors | unstarted | recounted | mean reward | discounted return | bg. collisions |");
+    let _ = writeln!(out, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in sets {
         for c in &r.cells {
             let ct = match (c.completion_mean_s, c.completion_std_s) {
@@ -363,7 +375,7 @@ pub fn markdown(sets: &[EvalResults]) -> String {
             };
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {} | {:.2} | {ct} | {} | {} | {} | {} | {} | {:.2} | {} |",
+                "| {} | {} | {} | {} | {:.2} | {ct} | {} | {} | {} | {} | {} | {:.2} | {} | {} |",
                 r.policy,
                 c.display,
                 c.density.name(),
@@ -375,7 +387,8 @@ pub fn markdown(sets: &[EvalResults]) -> String {
                 c.unstarted,
                 c.recounted,
                 c.reward_mean,
-                c.return_mean.map_or("–".into(), |m| format!("{m:.2}"))
+                c.return_mean.map_or("–".into(), |m| format!("{m:.2}")),
+                c.background_collision_trials.map_or("–".into(), |n| n.to_string())
             );
         }
     }
@@ -468,13 +481,13 @@ mod tests {
         assert!((r.cells[1].return_mean.unwrap() - 0.75).abs() < 1e-12, "{:?}", r.cells[1]);
         assert_eq!(r.objective, Some(halving()));
         let csv = cells_csv(std::slice::from_ref(&r));
-        assert!(csv.lines().next().unwrap().ends_with(",reward_mean,return_mean"), "{csv}");
-        assert!(csv.lines().nth(1).unwrap().ends_with(",-7.458"), "{csv}");
+        assert!(csv.lines().next().unwrap().ends_with(",reward_mean,return_mean,background_collision_trials"), "{csv}");
+        assert!(csv.lines().nth(1).unwrap().ends_with(",-7.458,0"), "{csv}");
         let md = markdown(std::slice::from_ref(&r));
         assert!(md.contains("| mean reward | discounted return |") && md.contains("| -7.46 |"), "{md}");
         assert!(md.contains("discounted return under a test: γ 0.5 per decision of 1 × 0.1 s"), "{md}");
         let trials = r.trials_csv();
-        assert!(trials.lines().nth(1).unwrap().ends_with(",1.6250"), "{trials}");
+        assert!(trials.lines().nth(1).unwrap().ends_with(",1.6250,0"), "{trials}");
     }
 
     #[test]
@@ -486,12 +499,16 @@ mod tests {
         for key in ["cells", "records"] {
             for item in obj[key].as_array_mut().unwrap() {
                 let item = item.as_object_mut().unwrap();
-                item.remove("return_mean");
-                item.remove("discounted_return");
+                for field in
+                    ["return_mean", "discounted_return", "background_collision_trials", "background_collisions"]
+                {
+                    item.remove(field);
+                }
             }
         }
         let old: EvalResults = serde_json::from_value(json).unwrap();
         assert_eq!((old.objective.as_ref(), old.cells[0].return_mean), (None, None));
+        assert_eq!(old.cells[0].background_collision_trials, None);
         assert!(cells_csv(std::slice::from_ref(&old)).lines().nth(1).unwrap().ends_with(','));
         let md = markdown(&[old, results(&halving())]);
         assert!(md.contains("| 0.00 | – |") && md.contains("| -7.46 |"), "{md}");

@@ -185,6 +185,7 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
         };
         env_steps += steps as u64;
         record.finish(&outcome, env.elapsed(), reward, steps);
+        record.background_collisions = env.background_collisions();
         // Overwritten by a later attempt: only the episode that counts is scored.
         record.discounted_return = plan.objective.episode_return(&speeds, &outcome);
         if outcome == (Outcome::Timeout { jammed: true }) && attempt < plan.max_recounts {

@@ -93,12 +93,24 @@ fn run_netconvert(config: &Path, out: &Path) -> Result<(), ScenarioError> {
         message: format!("cannot run {}: {e}", binary.display()),
     })?;
     if !result.status.success() {
-        let stderr = String::from_utf8_lossy(&result.stderr);
-        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-        let error = lines.iter().find(|l| l.starts_with("Error")).or(lines.last()).unwrap_or(&"no error output");
-        return Err(ScenarioError::Netconvert { path: config.to_path_buf(), message: error.to_string() });
+        let message = first_error(&String::from_utf8_lossy(&result.stderr));
+        return Err(ScenarioError::Netconvert { path: config.to_path_buf(), message });
     }
     Ok(())
+}
+
+/// netconvert's first error with the lines that say where it is (` In file 'x.edg.xml'`,
+/// ` At line/column 4/109.`), as one line; else its last line.
+fn first_error(stderr: &str) -> String {
+    let lines: Vec<&str> = stderr.lines().collect();
+    let Some(at) = lines.iter().position(|l| l.starts_with("Error")) else {
+        return lines.iter().rev().find(|l| !l.trim().is_empty()).unwrap_or(&"no error output").to_string();
+    };
+    let context = lines[at + 1..].iter().take_while(|l| l.starts_with(' ') && !l.trim().is_empty());
+    std::iter::once(lines[at].trim())
+        .chain(context.map(|l| l.trim().trim_end_matches('.')))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The `value` of `<output-file …/>` in a netconvert configuration.
@@ -132,6 +144,18 @@ fn without_header(net: &str) -> &str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn netconvert_errors_keep_their_file_and_line() {
+        let stderr = "Warning: x\nError: attribute 'speed' is already specified for element 'edge'\n In file \
+                      't-junction.edg.xml'\n At line/column 4/109.\n\nError: No edges loaded.\nQuitting (on error).\n";
+        assert_eq!(
+            first_error(stderr),
+            "Error: attribute 'speed' is already specified for element 'edge', In file 't-junction.edg.xml', \
+             At line/column 4/109"
+        );
+        assert_eq!(first_error("Warning: a\nsomething else\n\n"), "something else");
+    }
 
     #[test]
     fn output_file_is_read_from_the_recipe() {

@@ -244,6 +244,7 @@ fn load_scenario(
         Some(_) => {}
         None => return Err(invalid(format!("junction `{}` is not in {}", raw.junction, net_file.display()))),
     }
+    check_route_junctions(&raw.ego.route, &net).map_err(invalid)?;
     if !(raw.time_limit_s > 0.0 && raw.warmup_s >= 0.0) {
         return Err(invalid("time_limit_s must be positive and warmup_s not negative".into()));
     }
@@ -263,6 +264,23 @@ fn load_scenario(
         warmup_s: raw.warmup_s,
         ego,
     })
+}
+
+/// Every junction the ego's route crosses must detect collisions, not only the scenario's own
+/// `junction`: SUMO reports none at an unregulated one (a roundabout's ring nodes, say), so an ego
+/// could drive through traffic there and the episode would count as a success.
+fn check_route_junctions(route: &[String], net: &Net) -> Result<(), String> {
+    for pair in route.windows(2) {
+        let Some(edge) = net.edges.get(&pair[0]) else { continue }; // check_route names unknown edges
+        if net.junctions.get(&edge.to).is_some_and(|j| j.kind == "unregulated") {
+            return Err(format!(
+                "the ego's route crosses junction `{}` (from `{}` to `{}`), which is unregulated: SUMO does not \
+                 detect collisions there; give its node a type such as \"priority\" and run `dqgat nets build`",
+                edge.to, pair[0], pair[1]
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Minimum distance of the ego's start before the stop line, m (the issue's task definition).

@@ -74,6 +74,11 @@ impl WorkerEnv {
         self.status.elapsed
     }
 
+    /// `Env::background_collisions` of the current episode.
+    pub fn background_collisions(&self) -> u32 {
+        self.status.background_collisions
+    }
+
     /// A new episode in the worker (a fresh worker if there is none).
     pub async fn reset(
         &mut self,

@@ -99,7 +99,12 @@ fn failure(error: WireError, env: Option<&Env>) -> Reply {
 /// Under libsumo SUMO is this process.
 fn status(env: &Env) -> Status {
     let own = (env.config.backend == Backend::Libsumo).then(std::process::id);
-    Status { elapsed: env.elapsed(), sumo_pid: env.sumo_pid().or(own), times: env.times().into() }
+    Status {
+        elapsed: env.elapsed(),
+        sumo_pid: env.sumo_pid().or(own),
+        times: env.times().into(),
+        background_collisions: env.background_collisions(),
+    }
 }
 
 fn send(out: &mut impl Write, reply: &Reply) -> Result<(), WorkerError> {

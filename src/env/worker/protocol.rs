@@ -93,6 +93,8 @@ pub struct Status {
     pub sumo_pid: Option<u32>,
     /// The hosted env's times since the worker started.
     pub times: WireTimes,
+    /// `Env::background_collisions` of the current episode.
+    pub background_collisions: u32,
 }
 
 /// Why a frame could not be read or a message decoded.
