@@ -4,7 +4,7 @@
 mod common;
 
 use common::{config, start, sumo_children};
-use dqgat::traci::{simulation, Client, Fatal, SumoConfig, TraciError};
+use dqgat::traci::{simulation, Client, Fatal, SumoConfig, SumoProcess, TraciError};
 use std::time::{Duration, Instant};
 
 #[tokio::test]
@@ -98,4 +98,21 @@ async fn dropping_a_client_kills_and_reaps_sumo() {
     drop(client);
     assert!(!sumo_children().contains(&pid), "reaped, not a zombie");
     assert!(!std::path::Path::new(&format!("/proc/{pid}")).exists());
+}
+
+#[tokio::test]
+async fn a_program_that_connects_to_sumo_before_us_is_refused_and_sumo_stopped() {
+    let cfg = config(1, false);
+    let process = SumoProcess::start(&cfg).expect("SUMO must start (run .ci/setup to install it)");
+    let (pid, port) = (process.pid(), process.port());
+    // The intruder takes SUMO's only client slot between its listen and our connect.
+    let intruder = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+    let t = Instant::now();
+    let err = Client::attach(process, &cfg).await.err().expect("the intruder's SUMO is refused");
+    assert!(t.elapsed() < Duration::from_secs(5), "refused at once, not at the start timeout: {:?}", t.elapsed());
+    let text = err.to_string();
+    assert!(text.contains("another program connected") && text.contains(&port.to_string()), "{text}");
+    assert!(!text.contains('\n'), "one line: {text}");
+    assert!(!sumo_children().contains(&pid), "SUMO was stopped");
+    drop(intruder);
 }

@@ -28,13 +28,19 @@ pub struct Client {
 impl Client {
     /// Starts SUMO as configured and connects to it.
     pub async fn start(config: &SumoConfig) -> Result<Client, TraciError> {
-        let mut process = SumoProcess::start(config)?;
+        Self::attach(SumoProcess::start(config)?, config).await
+    }
+
+    /// Connects to a SUMO this process started and checks that the connection SUMO accepted is
+    /// this one ([`SumoProcess::check_peer`]).
+    pub async fn attach(mut process: SumoProcess, config: &SumoConfig) -> Result<Client, TraciError> {
         let addr = SocketAddr::from(([127, 0, 0, 1], process.port()));
         let deadline = Instant::now() + config.start_timeout;
         let stream = loop {
             match TcpStream::connect(addr).await {
                 Ok(s) => break s,
                 Err(e) => {
+                    process.check_no_peer()?;
                     if let Some(report) = process.exit_report() {
                         return Err(TraciError::Start(format!("SUMO exited before accepting a connection: {report}")));
                     }
@@ -45,6 +51,8 @@ impl Client {
                 }
             }
         };
+        let ours = stream.local_addr().map_err(|e| TraciError::Start(format!("socket setup: {e}")))?;
+        process.check_peer(ours, deadline)?;
         Self::handshake(stream, Some(process), config.command_timeout).await
     }
 

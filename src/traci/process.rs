@@ -11,7 +11,7 @@ use super::error::TraciError;
 use super::install::{find_sumo_tool, set_child_sumo_home, INSTALL_HINT};
 use std::collections::HashSet;
 use std::io::Read;
-use std::net::TcpListener;
+use std::net::{SocketAddr, TcpListener};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Condvar, Mutex};
@@ -279,20 +279,118 @@ pub(crate) fn detach_and_tie_to_parent(cmd: &mut Command) {
     }
 }
 
+impl SumoProcess {
+    /// Waits until SUMO has accepted its one TraCI connection and checks that the peer is
+    /// `ours` (our socket's local address). SUMO 1.15 listens on every interface and TraCI has no
+    /// authentication: a program that connects between SUMO's listen and ours takes the only
+    /// client slot and can drive the simulation (`load` with output options writes files). Such a
+    /// SUMO is refused here, and killed when the caller drops it. Without `/proc` nothing is checked.
+    pub fn check_peer(&mut self, ours: SocketAddr, deadline: Instant) -> Result<(), TraciError> {
+        loop {
+            let Some(peers) = accepted_peers(self.pid(), self.port()) else { return Ok(()) };
+            if peers.iter().any(|p| *p == proc_net_addr(ours)) {
+                return Ok(());
+            }
+            self.refuse_intruders(&peers)?;
+            // SUMO listens before it loads its inputs: bad arguments end it here.
+            if let Some(report) = self.exit_report_now() {
+                return Err(TraciError::Start(format!("SUMO exited during startup: {report}")));
+            }
+            if Instant::now() > deadline {
+                return Err(TraciError::Start(format!(
+                    "SUMO did not accept dqgat's connection on port {} within the start timeout",
+                    self.port()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Before our connect has gone through: an error if SUMO has accepted anyone (SUMO stops
+    /// listening once its one client is in, so our connect is then refused).
+    pub fn check_no_peer(&self) -> Result<(), TraciError> {
+        self.refuse_intruders(&accepted_peers(self.pid(), self.port()).unwrap_or_default())
+    }
+
+    fn refuse_intruders(&self, foreign: &[String]) -> Result<(), TraciError> {
+        if foreign.is_empty() {
+            return Ok(());
+        }
+        Err(TraciError::Start(format!(
+            "another program connected to SUMO's TraCI port {} before dqgat did (from {}, as /proc/net/tcp \
+             writes it): SUMO was stopped; TraCI has no authentication, so keep the port unreachable (a \
+             firewall) or use --backend libsumo",
+            self.port(),
+            foreign.join(", ")
+        )))
+    }
+
+    /// As `exit_report`, without waiting.
+    fn exit_report_now(&mut self) -> Option<String> {
+        match self.child.try_wait() {
+            Ok(Some(status)) => Some(format!("SUMO {status}: {}", last_lines(&self.stderr_after_exit()))),
+            _ => None,
+        }
+    }
+}
+
+/// An address as /proc/net/tcp writes it: `0100007F:1F90` (IPv4, little-endian hex).
+fn proc_net_addr(addr: SocketAddr) -> String {
+    match addr {
+        SocketAddr::V4(a) => format!("{:08X}:{:04X}", u32::from_le_bytes(a.ip().octets()), a.port()),
+        SocketAddr::V6(a) => {
+            let words: String = a
+                .ip()
+                .octets()
+                .chunks(4)
+                .map(|w| format!("{:08X}", u32::from_le_bytes([w[0], w[1], w[2], w[3]])))
+                .collect();
+            format!("{words}:{:04X}", a.port())
+        }
+    }
+}
+
+/// Remote ends (in /proc's notation, IPv4-mapped IPv6 written as IPv4) of process `pid`'s
+/// ESTABLISHED TCP sockets whose local port is `port`: SUMO's accepted TraCI connections.
+fn accepted_peers(pid: u32, port: u16) -> Option<Vec<String>> {
+    let own: HashSet<String> = socket_inodes(pid)?;
+    let want = format!(":{port:04X}");
+    let mut peers = Vec::new();
+    for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
+        let Ok(text) = std::fs::read_to_string(table) else { continue };
+        for line in text.lines().skip(1) {
+            let cols: Vec<&str> = line.split_whitespace().collect();
+            if cols.len() > 9 && cols[1].ends_with(&want) && cols[3] == "01" && own.contains(cols[9]) {
+                // ::ffff:a.b.c.d is 0000000000000000FFFF0000 followed by the IPv4 word.
+                peers.push(cols[2].strip_prefix("0000000000000000FFFF0000").unwrap_or(cols[2]).to_string());
+            }
+        }
+    }
+    Some(peers)
+}
+
+/// The inodes of process `pid`'s sockets; `None` if `/proc` cannot tell.
+fn socket_inodes(pid: u32) -> Option<HashSet<String>> {
+    let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?;
+    Some(
+        fds.flatten()
+            .filter_map(|fd| {
+                let target = std::fs::read_link(fd.path()).ok()?;
+                let target = target.to_string_lossy();
+                Some(target.strip_prefix("socket:[")?.strip_suffix(']')?.to_string())
+            })
+            .collect(),
+    )
+}
+
 /// Whether process `pid` holds the listening TCP socket on `port`; `None` if `/proc` cannot tell.
 fn listener_owned_by(pid: u32, port: u16) -> Option<bool> {
     let inodes = listening_inodes(port)?;
     if inodes.is_empty() {
         return Some(false);
     }
-    let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?;
-    let owned = fds.flatten().any(|fd| {
-        let target = std::fs::read_link(fd.path()).unwrap_or_default();
-        let target = target.to_string_lossy();
-        let inode = target.strip_prefix("socket:[").and_then(|s| s.strip_suffix(']'));
-        inode.is_some_and(|i| inodes.iter().any(|x| x == i))
-    });
-    Some(owned)
+    let own = socket_inodes(pid)?;
+    Some(inodes.iter().any(|i| own.contains(i)))
 }
 
 /// Inodes of sockets in state LISTEN (0A) on `port`, from /proc/net/tcp and tcp6.
@@ -329,6 +427,23 @@ mod tests {
         let leases: Vec<PortLease> = (0..32).map(|_| PortLease::acquire().unwrap()).collect();
         let ports: HashSet<u16> = leases.iter().map(|l| l.0).collect();
         assert_eq!(ports.len(), 32);
+    }
+
+    #[test]
+    fn addresses_are_written_as_proc_net_tcp_does() {
+        let v4: SocketAddr = "127.0.0.1:8080".parse().unwrap();
+        assert_eq!(proc_net_addr(v4), "0100007F:1F90");
+    }
+
+    #[test]
+    fn accepted_connections_are_seen_with_their_peer() {
+        let l = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = l.local_addr().unwrap().port();
+        assert_eq!(accepted_peers(std::process::id(), port), Some(vec![]));
+        let client = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+        let _accepted = l.accept().unwrap();
+        let peers = accepted_peers(std::process::id(), port).unwrap();
+        assert_eq!(peers, [proc_net_addr(client.local_addr().unwrap())]);
     }
 
     #[test]
