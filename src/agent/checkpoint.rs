@@ -2,8 +2,8 @@
 //! PyTorch's `safetensors` package; names like `q.graph.gat1.proj.weight`), Adam's state
 //! (`optimizer.safetensors`: `exp_avg.<var>`, `exp_avg_sq.<var>`, `step.<var>`) and
 //! `checkpoint.json` beside them: format version, the resolved network and learner configs, the
-//! training counters and every tensor's shape. Each file is written to a temporary name and
-//! renamed into place, the manifest last, so a crash mid-save leaves the previous checkpoint
+//! training counters and every tensor's shape. Each file is written atomically and durably
+//! ([`crate::atomic`]), the manifest last, so a crash mid-save leaves the previous checkpoint
 //! loadable. Loading restores everything a gradient step depends on, so a resumed run continues
 //! bit for bit (tested). Version-1 checkpoints (no optimizer state) load with fresh moments.
 
@@ -66,15 +66,11 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
         .map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
     for (vs, name) in [(learner.online_vars(), ONLINE), (learner.target_vars(), TARGET)] {
-        let tmp = temporary(dir, name);
         let mut tensors = vs.variables().into_iter().collect::<Vec<_>>();
         tensors.sort_by(|a, b| a.0.cmp(&b.0));
-        write_row_major(&tensors, &tmp)?;
-        rename(&tmp, &dir.join(name))?;
+        write_tensors(&tensors, &dir.join(name))?;
     }
-    let tmp = temporary(dir, OPTIMIZER);
-    write_row_major(&learner.optimizer().state(), &tmp)?;
-    rename(&tmp, &dir.join(OPTIMIZER))?;
+    write_tensors(&learner.optimizer().state(), &dir.join(OPTIMIZER))?;
     let manifest = Manifest {
         format: FORMAT.into(),
         version: VERSION,
@@ -86,17 +82,17 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
         optimizer: Some(OPTIMIZER.into()),
     };
     let text = serde_json::to_string_pretty(&manifest).expect("the manifest serialises");
-    let tmp = dir.join(format!("{MANIFEST}.tmp"));
-    std::fs::write(&tmp, text).map_err(|e| AgentError::io(format!("cannot write {}", tmp.display()), e))?;
-    rename(&tmp, &dir.join(MANIFEST))
+    let path = dir.join(MANIFEST);
+    crate::atomic::write(&path, text.as_bytes())
+        .map_err(|e| AgentError::io(format!("cannot write {}", path.display()), e))
 }
 
-fn temporary(dir: &Path, name: &str) -> std::path::PathBuf {
-    dir.join(format!("{}.tmp.safetensors", name.trim_end_matches(".safetensors")))
-}
-
-fn rename(from: &Path, to: &Path) -> Result<(), AgentError> {
-    std::fs::rename(from, to).map_err(|e| AgentError::io(format!("cannot move {} into place", to.display()), e))
+/// One safetensors file, written atomically and durably ([`crate::atomic`]).
+fn write_tensors(tensors: &[(String, Tensor)], path: &Path) -> Result<(), AgentError> {
+    crate::atomic::write_via(path, |tmp| write_row_major(tensors, tmp)).map_err(|e| match e {
+        crate::atomic::ViaError::Fill(e) => e,
+        crate::atomic::ViaError::Io(e) => AgentError::io(format!("cannot move {} into place", path.display()), e),
+    })
 }
 
 /// Reads and checks `dir/checkpoint.json`.

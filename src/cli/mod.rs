@@ -12,7 +12,7 @@ pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the async runtime")
 }
 
-/// Temp file + rename, so a crash never leaves a half-written file.
+/// Written atomically and durably ([`dqgat::atomic`]), so a crash never leaves a half-written file.
 pub fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     use anyhow::Context;
     dqgat::atomic::write(path, text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))

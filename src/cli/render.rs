@@ -154,9 +154,10 @@ fn contact_sheet(frames: &[RgbImage]) -> RgbImage {
     sheet
 }
 
-/// PNG written to a temporary file and renamed into place.
+/// PNG written atomically ([`dqgat::atomic`]).
 fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
-    let tmp = path.with_extension("tmp.png");
-    img.save(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
+    dqgat::atomic::write_via(path, |tmp| img.save(tmp)).map_err(|e| match e {
+        dqgat::atomic::ViaError::Fill(e) => anyhow::anyhow!("cannot write {}: {e}", path.display()),
+        dqgat::atomic::ViaError::Io(e) => anyhow::anyhow!("cannot move {} into place: {e}", path.display()),
+    })
 }

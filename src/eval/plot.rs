@@ -44,15 +44,25 @@ pub fn draw(sets: &[EvalResults], dir: &Path) -> Result<(), EvalError> {
     let png = dir.join("sr_ct.png");
     ensure_font().map_err(|reason| EvalError::Plot { path: svg.clone(), reason })?;
     let size = (1100, 480);
-    {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
-        panels(&root, sets).map_err(|e| EvalError::Plot { path: svg.clone(), reason: e.to_string() })?;
-        root.present().map_err(|e| EvalError::Plot { path: svg.clone(), reason: e.to_string() })?;
-    }
-    let root = BitMapBackend::new(&png, size).into_drawing_area();
-    panels(&root, sets).map_err(|e| EvalError::Plot { path: png.clone(), reason: e.to_string() })?;
-    root.present().map_err(|e| EvalError::Plot { path: png.clone(), reason: e.to_string() })?;
-    Ok(())
+    // Each drawn to a temporary file that replaces the old plot only when complete.
+    written(&svg, |tmp| {
+        let root = SVGBackend::new(tmp, size).into_drawing_area();
+        panels(&root, sets).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())
+    })?;
+    written(&png, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        panels(&root, sets).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())
+    })
+}
+
+/// `path` drawn by `draw` atomically ([`crate::atomic`]).
+fn written(path: &Path, draw: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), EvalError> {
+    crate::atomic::write_via(path, draw).map_err(|e| match e {
+        crate::atomic::ViaError::Fill(reason) => EvalError::Plot { path: path.to_path_buf(), reason },
+        crate::atomic::ViaError::Io(source) => EvalError::Io { path: path.to_path_buf(), source },
+    })
 }
 
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;

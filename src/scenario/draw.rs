@@ -81,13 +81,15 @@ fn lane_quads(shape: &[Point], width: f64) -> Vec<[Point; 4]> {
         .collect()
 }
 
-/// Draws `scenario`'s net to a PNG at `out` (written to a temporary file, then renamed): the whole
+/// Draws `scenario`'s net to a PNG at `out` (written atomically, [`crate::atomic`]): the whole
 /// net, or with `window` the square of that half-size (m) around the scenario's junction.
 pub fn draw_scenario(scenario: &Scenario, out: &Path, window: Option<f64>) -> Result<(), ScenarioError> {
-    let tmp = out.with_extension("tmp.png");
-    draw(scenario, &tmp, window)
-        .map_err(|m| ScenarioError::Invalid { path: out.to_path_buf(), message: format!("cannot draw: {m}") })?;
-    std::fs::rename(&tmp, out).map_err(|e| ScenarioError::io(out, e))
+    crate::atomic::write_via(out, |tmp| draw(scenario, tmp, window)).map_err(|e| match e {
+        crate::atomic::ViaError::Fill(m) => {
+            ScenarioError::Invalid { path: out.to_path_buf(), message: format!("cannot draw: {m}") }
+        }
+        crate::atomic::ViaError::Io(e) => ScenarioError::io(out, e),
+    })
 }
 
 fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), String> {

@@ -79,7 +79,9 @@ impl EpisodeFiles {
         std::fs::create_dir_all(out).map_err(|e| ScenarioError::io(out, e))?;
         let name = self.routes.file_name().unwrap_or_default().to_string_lossy().into_owned();
         let routes = out.join(&name);
-        std::fs::copy(&self.routes, &routes).map_err(|e| ScenarioError::io(&routes, e))?;
+        // Exported for the user to open later: written atomically like every file that outlives a run.
+        let xml = std::fs::read(&self.routes).map_err(|e| ScenarioError::io(&self.routes, e))?;
+        crate::atomic::write(&routes, &xml).map_err(|e| ScenarioError::io(&routes, e))?;
         let args = scenario.sumo_args_with_routes(&routes, seed, opts);
         let mut xml = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<configuration>\n");
         for pair in args.chunks(2) {
@@ -89,7 +91,7 @@ impl EpisodeFiles {
         }
         xml.push_str("</configuration>\n");
         let cfg = out.join(name.replace(".rou.xml", ".sumocfg"));
-        std::fs::write(&cfg, xml).map_err(|e| ScenarioError::io(&cfg, e))?;
+        crate::atomic::write(&cfg, xml.as_bytes()).map_err(|e| ScenarioError::io(&cfg, e))?;
         Ok(cfg)
     }
 }

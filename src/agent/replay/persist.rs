@@ -1,7 +1,7 @@
 //! Saving and loading the replay memory for resume. Layout (little-endian): magic, version, the
 //! config as JSON, counters, the largest priority, then per slot its push number, action,
 //! reward, done flag and bootstrap steps, priority, s (codec record) and s′ (codec record or a slot reference), then
-//! the per-stream last slots. Written to a temporary file and renamed into place.
+//! the per-stream last slots. Written atomically and durably ([`crate::atomic`]).
 
 use super::codec::read_u32;
 use super::{Next, ObservationCodec, PrioritizedReplay, ReplayConfig, Slot};
@@ -30,15 +30,12 @@ fn invalid(msg: impl Into<String>) -> io::Error {
 
 impl<C: ObservationCodec> PrioritizedReplay<C> {
     pub fn save(&self, path: &Path) -> Result<(), AgentError> {
-        let tmp = path.with_extension("tmp");
-        let write = || -> io::Result<()> {
-            let mut out = BufWriter::new(std::fs::File::create(&tmp)?);
+        crate::atomic::write_with(path, |file| {
+            let mut out = BufWriter::new(file);
             self.write_to(&mut out)?;
-            out.into_inner().map_err(|e| e.into_error())?.sync_all()
-        };
-        write().map_err(|e| AgentError::io(format!("cannot write replay {}", tmp.display()), e))?;
-        std::fs::rename(&tmp, path)
-            .map_err(|e| AgentError::io(format!("cannot move replay into {}", path.display()), e))
+            out.flush()
+        })
+        .map_err(|e| AgentError::io(format!("cannot write replay {}", path.display()), e))
     }
 
     fn write_to(&self, out: &mut dyn Write) -> io::Result<()> {
