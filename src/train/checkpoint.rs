@@ -3,10 +3,11 @@
 //! [`crate::agent::checkpoint`]), the replay memory (`replay.bin`), `train.json` (env steps,
 //! episodes, every actor's RNG position, fault counters) and the resolved `config.toml`.
 //!
-//! A checkpoint is written into a hidden temporary folder, renamed into place, and only then named
-//! in `OUT/checkpoints/latest` (itself replaced atomically). A kill at any moment, even mid-write,
-//! leaves `latest` naming a complete checkpoint; leftovers of an interrupted write are removed by
-//! the next save.
+//! A checkpoint is written into a hidden temporary folder, flushed to disk and renamed into place
+//! under a name no other checkpoint has, and only then named in `OUT/checkpoints/latest` (itself
+//! replaced atomically, [`crate::atomic`]); the checkpoints it supersedes are removed last. A kill
+//! at any moment, even mid-write or while the same step is saved again, leaves `latest` naming a
+//! complete checkpoint; leftovers of an interrupted write are removed by the next save.
 
 use super::actor::ActorState;
 use super::TrainError;
@@ -79,50 +80,93 @@ pub fn save(
     keep: usize,
     write_payload: impl FnOnce(&Path) -> Result<(), TrainError>,
 ) -> Result<PathBuf, TrainError> {
+    save_stopping(out, state, config_toml, keep, write_payload, |_| Ok(()))
+}
+
+/// The moments of a save between which a kill can land; `save_stopping`'s `at` can end a save
+/// there, leaving exactly what a kill would (nothing is cleaned up on an error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// The new checkpoint is complete in its temporary folder.
+    Filled,
+    /// It is in place under its final name; `latest` still names the previous one.
+    Placed,
+    /// `latest` names it; superseded and surplus checkpoints are still there.
+    Named,
+}
+
+fn save_stopping(
+    out: &Path,
+    state: &TrainState,
+    config_toml: &str,
+    keep: usize,
+    write_payload: impl FnOnce(&Path) -> Result<(), TrainError>,
+    mut at: impl FnMut(Stage) -> Result<(), TrainError>,
+) -> Result<PathBuf, TrainError> {
     let root = out.join(FOLDER);
     std::fs::create_dir_all(&root).map_err(io(format!("cannot create {}", root.display())))?;
     remove_leftovers(&root);
-    let name = format!("step-{:012}", state.env_steps);
-    let tmp = root.join(format!(".tmp-{name}"));
-    std::fs::create_dir_all(&tmp).map_err(io(format!("cannot create {}", tmp.display())))?;
+    let name = fresh_name(&root, state.env_steps);
+    let dir = root.join(&name);
+    let tmp = crate::atomic::temp_path(&dir);
+    std::fs::create_dir(&tmp).map_err(io(format!("cannot create {}", tmp.display())))?;
     write_payload(&tmp)?;
     let text = serde_json::to_string_pretty(state).expect("the training state serialises");
-    std::fs::write(tmp.join(STATE), text).map_err(io(format!("cannot write {}", tmp.join(STATE).display())))?;
-    std::fs::write(tmp.join(CONFIG), config_toml)
-        .map_err(io(format!("cannot write {}", tmp.join(CONFIG).display())))?;
-    let dir = root.join(&name);
-    if dir.exists() {
-        // The same step saved twice (a stop right after a periodic save): replace it.
-        std::fs::remove_dir_all(&dir).map_err(io(format!("cannot replace {}", dir.display())))?;
+    for (file, bytes) in [(STATE, text.as_bytes()), (CONFIG, config_toml.as_bytes())] {
+        let path = tmp.join(file);
+        crate::atomic::write(&path, bytes).map_err(io(format!("cannot write {}", path.display())))?;
     }
-    std::fs::rename(&tmp, &dir).map_err(io(format!("cannot move the checkpoint into {}", dir.display())))?;
+    at(Stage::Filled)?;
+    crate::atomic::publish_dir(&tmp, &dir).map_err(io(format!("cannot move the checkpoint into {}", dir.display())))?;
+    at(Stage::Placed)?;
     crate::atomic::write(&root.join(LATEST), name.as_bytes())
         .map_err(io(format!("cannot write {}", root.join(LATEST).display())))?;
+    at(Stage::Named)?;
     prune(&root, &name, keep);
     Ok(dir)
 }
 
-/// Temporary folders of writes that were interrupted.
+/// `step-<env steps>`, or when a folder of that step exists already (a stop right after a
+/// periodic save writes the same step again) `step-<env steps>.<k>`: a new checkpoint never
+/// replaces the folder `latest` names, which is removed only once `latest` names the new one. (The
+/// old way, removing the folder first and renaming the new one into its place, lost the latest
+/// checkpoint to a kill in between.)
+fn fresh_name(root: &Path, env_steps: u64) -> String {
+    let step = format!("step-{env_steps:012}");
+    (0u32..)
+        .map(|k| if k == 0 { step.clone() } else { format!("{step}.{k}") })
+        .find(|name| !root.join(name).exists())
+        .expect("some revision of the step is free")
+}
+
+/// The step a checkpoint folder's name stands for (`step-…300.1` → `step-…300`).
+fn step_of(name: &str) -> &str {
+    name.split_once('.').map_or(name, |(step, _)| step)
+}
+
+/// Temporary folders and files of writes that were interrupted.
 fn remove_leftovers(root: &Path) {
     for entry in std::fs::read_dir(root).into_iter().flatten().flatten() {
-        if entry.file_name().to_string_lossy().starts_with(".tmp-") {
-            let _ = std::fs::remove_dir_all(entry.path());
+        if entry.file_name().to_string_lossy().starts_with(crate::atomic::TEMP_PREFIX) {
+            let path = entry.path();
+            let _ = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
         }
     }
 }
 
-/// Keeps the newest `keep` checkpoints (always `latest`).
+/// Removes the checkpoints `latest` superseded (its own step saved before) and all but the newest
+/// `keep` (always `latest`).
 fn prune(root: &Path, latest: &str, keep: usize) {
-    let mut steps: Vec<String> = std::fs::read_dir(root)
+    let (superseded, mut older): (Vec<String>, Vec<String>) = std::fs::read_dir(root)
         .into_iter()
         .flatten()
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|n| n.starts_with("step-") && n != latest)
-        .collect();
-    steps.sort();
-    let excess = (steps.len() + 1).saturating_sub(keep.max(1));
-    for name in steps.into_iter().take(excess) {
+        .partition(|n| step_of(n) == step_of(latest));
+    older.sort();
+    let excess = (older.len() + 1).saturating_sub(keep.max(1));
+    for name in superseded.into_iter().chain(older.into_iter().take(excess)) {
         let _ = std::fs::remove_dir_all(root.join(name));
     }
 }
@@ -201,6 +245,63 @@ mod tests {
         save_step(out.path(), 300);
         let leftovers = std::fs::read_dir(out.path().join(FOLDER)).unwrap().flatten();
         assert!(leftovers.into_iter().all(|e| !e.file_name().to_string_lossy().starts_with(".tmp")));
+    }
+
+    fn folder_names(out: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(out.join(FOLDER))
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// What broke: saving a step a second time (a stop right after a periodic save) removed the
+    /// folder `latest` named before the new one was renamed into its place, so a kill in between
+    /// left `latest` naming nothing. Each save is stopped at every moment a kill can land, which
+    /// leaves the folder as the kill would (a save cleans nothing up on an error).
+    #[test]
+    fn a_kill_while_the_same_step_is_saved_again_leaves_latest_loadable() {
+        for stop in [Stage::Filled, Stage::Placed, Stage::Named] {
+            let out = tempfile::tempdir().unwrap();
+            save_step(out.path(), 100);
+            let second = TrainState { env_steps: 100, episodes: 7, ..TrainState::new(2) };
+            let killed = save_stopping(
+                out.path(),
+                &second,
+                "",
+                2,
+                |dir| std::fs::write(dir.join("payload"), "second").map_err(io("payload".into())),
+                |stage| if stage == stop { Err(TrainError::Actor("killed".into())) } else { Ok(()) },
+            );
+            assert!(killed.is_err(), "{stop:?}");
+            let dir = resolve(out.path()).unwrap_or_else(|e| panic!("{stop:?}: {e}"));
+            let state = read_state(&dir).unwrap();
+            let payload = std::fs::read_to_string(dir.join("payload")).unwrap();
+            // Until `latest` is rewritten the first save is the latest checkpoint; then the second.
+            let expected = if stop == Stage::Named { (7, "second") } else { (0, "100") };
+            assert_eq!((state.episodes, payload.as_str()), expected, "{stop:?}");
+            // The next save of that step cleans up: its own folder is the only one left.
+            let again = save_step(out.path(), 100);
+            assert_eq!(resolve(out.path()).unwrap(), again);
+            let name = again.file_name().unwrap().to_string_lossy().into_owned();
+            assert_eq!(folder_names(out.path()), [LATEST.to_string(), name], "{stop:?}");
+        }
+    }
+
+    #[test]
+    fn a_step_saved_again_replaces_the_first_and_keeps_older_steps() {
+        let out = tempfile::tempdir().unwrap();
+        save_step(out.path(), 100);
+        save_step(out.path(), 200);
+        let again = save_step(out.path(), 200);
+        assert!(again.ends_with("step-000000000200.1"), "{}", again.display());
+        assert_eq!(folder_names(out.path()), ["latest", "step-000000000100", "step-000000000200.1"]);
+        // A third save of the step takes the first free name again.
+        let third = save_step(out.path(), 200);
+        assert_eq!(folder_names(out.path()), ["latest", "step-000000000100", "step-000000000200"]);
+        assert_eq!(resolve(out.path()).unwrap(), third);
     }
 
     #[test]
