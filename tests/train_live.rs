@@ -255,11 +255,16 @@ fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
 fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
     let tmp = tempfile::tempdir().unwrap();
     type Edits<'a> = &'a [(&'a str, &'a str, &'a str)];
-    let cases: [(Edits, &str); 4] = [
+    // Out-of-range values used to pass the check, print the start line and fail in the learner
+    // with exit 1 and a Debug dump of the section; now they are refused like unknown keys.
+    let cases: [(Edits, &str); 7] = [
         (&[("run", "actorz", "2")], "actorz"),
         (&[("learner", "batch_size", "\"big\"")], "batch_size"),
         (&[("run", "base_seed", "1000000000")], "run.base_seed"),
         (&[("run", "scenarios", "[\"no-such-junction\"]")], "no-such-junction"),
+        (&[("learner", "gamma", "1.5")], "key `learner.gamma`: must be in [0, 1], got 1.5"),
+        (&[("learner", "batch_size", "0")], "key `learner.batch_size`: must be ≥ 1, got 0"),
+        (&[("replay", "alpha", "-0.1")], "key `replay.alpha`: must be in [0, 1], got -0.1"),
     ];
     for (edits, key) in cases {
         let config = config_with(tmp.path(), edits);
@@ -268,7 +273,8 @@ fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
         let err = String::from_utf8_lossy(&o.stderr).to_string();
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(key) && err.trim().lines().count() == 1, "{key}: {err}");
-        assert!(!tmp.path().join("never").join("checkpoints").exists());
+        assert!(!err.contains("dqgat train:") && !err.contains("D3qnConfig {"), "nothing started: {err}");
+        assert!(!tmp.path().join("never").exists());
     }
     let o = run(dqgat().args(["train", "--config", "configs/no-such.toml"]));
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));

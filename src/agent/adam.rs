@@ -7,7 +7,7 @@
 //!
 //! State tensors are named `exp_avg.<var>`, `exp_avg_sq.<var>` and `step.<var>` (an int64 scalar).
 
-use crate::agent::AgentError;
+use crate::agent::{positive, require, AgentError, OutOfRange};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use tch::{nn, Kind, Tensor};
@@ -28,9 +28,15 @@ impl Default for AdamConfig {
 }
 
 impl AdamConfig {
+    /// The first setting outside its range (keys relative to the learner's section).
+    pub fn check(&self) -> Result<(), OutOfRange> {
+        require((0.0..1.0).contains(&self.beta1), "adam.beta1", "in [0, 1)", self.beta1)?;
+        require((0.0..1.0).contains(&self.beta2), "adam.beta2", "in [0, 1)", self.beta2)?;
+        require(positive(self.eps), "adam.eps", "> 0", self.eps)
+    }
+
     pub fn validate(&self) -> Result<(), AgentError> {
-        let ok = (0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2) && self.eps > 0.0;
-        ok.then_some(()).ok_or_else(|| AgentError::Config(format!("adam: need β₁, β₂ in [0, 1) and ε > 0: {self:?}")))
+        self.check().map_err(|e| AgentError::Config(format!("learner: {e}")))
     }
 }
 

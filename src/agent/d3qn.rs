@@ -9,7 +9,7 @@ use crate::agent::adam::{Adam, AdamConfig};
 use crate::agent::nets::bev_encoder::convert_to_channels_last;
 use crate::agent::nets::{Mode, Observation, QNet, QNetConfig};
 use crate::agent::replay::{ObservationCodec, PrioritizedReplay, SampledBatch};
-use crate::agent::AgentError;
+use crate::agent::{positive, require, unit, AgentError, OutOfRange};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -58,6 +58,26 @@ impl Default for D3qnConfig {
             seed: 0,
             adam: AdamConfig::default(),
         }
+    }
+}
+
+impl D3qnConfig {
+    /// The first setting outside its range (keys relative to the `[learner]` section).
+    pub fn check(&self) -> Result<(), OutOfRange> {
+        require(unit(self.gamma), "gamma", "in [0, 1]", self.gamma)?;
+        require(positive(self.learning_rate), "learning_rate", "> 0", self.learning_rate)?;
+        require(self.batch_size >= 1, "batch_size", "≥ 1", self.batch_size)?;
+        require(self.target_sync_every >= 1, "target_sync_every", "≥ 1", self.target_sync_every)?;
+        if let Some(tau) = self.target_tau {
+            require(tau > 0.0 && tau <= 1.0, "target_tau", "in (0, 1]", tau)?;
+        }
+        if let Some(norm) = self.max_grad_norm {
+            require(positive(norm), "max_grad_norm", "> 0", norm)?;
+        }
+        if let Some(delta) = self.huber_delta {
+            require(positive(delta), "huber_delta", "> 0", delta)?;
+        }
+        self.adam.check()
     }
 }
 
@@ -125,10 +145,7 @@ pub fn margin_loss(q: &Tensor, actions: &Tensor, m: &MarginLoss) -> Tensor {
 
 impl D3qn {
     pub fn new(net: &QNetConfig, cfg: D3qnConfig, device: Device) -> Result<D3qn, AgentError> {
-        let lr_ok = cfg.learning_rate.is_finite() && cfg.learning_rate > 0.0;
-        if !(0.0..=1.0).contains(&cfg.gamma) || cfg.batch_size == 0 || cfg.target_sync_every == 0 || !lr_ok {
-            return Err(AgentError::Config(format!("learner: need γ in [0, 1], lr > 0, batch ≥ 1, T ≥ 1: {cfg:?}")));
-        }
+        cfg.check().map_err(|e| AgentError::Config(format!("learner: {e}")))?;
         // tch's generator is process-global: hold a lock from seeding to the last initialisation so
         // learners built concurrently (threads, parallel tests) still get their seed's weights.
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());

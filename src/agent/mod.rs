@@ -47,6 +47,46 @@ pub enum AgentError {
     Torch(#[from] tch::TchError),
 }
 
+/// A setting outside its allowed range: its key within its config section (`gamma`,
+/// `adam.beta1`), what is allowed and the value given. Checked when a config is loaded, so that a
+/// bad value is a one-line error naming the key before anything starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutOfRange {
+    pub key: &'static str,
+    pub allowed: &'static str,
+    pub got: String,
+}
+
+impl std::fmt::Display for OutOfRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "`{}` must be {}, got {}", self.key, self.allowed, self.got)
+    }
+}
+
+/// `Err` naming `key` unless `ok`.
+pub(crate) fn require(
+    ok: bool,
+    key: &'static str,
+    allowed: &'static str,
+    got: impl std::fmt::Display,
+) -> Result<(), OutOfRange> {
+    if ok {
+        Ok(())
+    } else {
+        Err(OutOfRange { key, allowed, got: got.to_string() })
+    }
+}
+
+/// In [0, 1] (NaN is not).
+pub(crate) fn unit(x: f64) -> bool {
+    (0.0..=1.0).contains(&x)
+}
+
+/// Finite and > 0 (NaN is not).
+pub(crate) fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
 /// The first line of a (libtorch) message, without the backtrace that follows it.
 pub fn first_line(message: &str) -> &str {
     message.lines().next().unwrap_or("").trim_end()

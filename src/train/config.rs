@@ -5,6 +5,7 @@
 use crate::agent::d3qn::D3qnConfig;
 use crate::agent::nets::{QNetConfig, Variant};
 use crate::agent::replay::ReplayConfig;
+use crate::agent::OutOfRange;
 use crate::env::{EnvConfig, RewardConfig};
 use crate::scenario::Density;
 use serde::{Deserialize, Serialize};
@@ -287,64 +288,83 @@ impl TrainConfig {
         })
     }
 
+    /// Checks every value's range: the first one outside is a one-line error naming its key and
+    /// what it allows, before anything starts.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let fail = |key: &str, why: &str| Err(ConfigError(format!("key `{key}`: {why}")));
-        let r = &self.run;
-        if r.actors == 0 || r.actors > 64 {
-            return fail("run.actors", "must be 1 to 64");
+        fn keyed(section: &'static str) -> impl Fn(OutOfRange) -> ConfigError {
+            move |e| ConfigError(format!("key `{section}.{}`: must be {}, got {}", e.key, e.allowed, e.got))
         }
+        let r = &self.run;
+        check(r.actors >= 1 && r.actors <= 64, "run.actors", "1 to 64", r.actors)?;
         if let Err(e) = crate::env::seeds::check_training(r.base_seed, r.actors as u64 * SEED_STRIDE) {
             return Err(ConfigError(format!("key `run.base_seed`: {e}")));
         }
         if r.densities.is_empty() {
-            return fail("run.densities", "needs at least one of \"regular\", \"dense\"");
+            return Err(ConfigError("key `run.densities`: needs at least one of \"regular\", \"dense\"".into()));
         }
         // Written to also refuse NaN.
-        if !(r.episode_time_limit_s >= 0.0 && r.wall_s >= 0.0) {
-            return fail("run.episode_time_limit_s / run.wall_s", "must be ≥ 0");
-        }
-        if r.inference_threads == 0 {
-            return fail("run.inference_threads", "must be ≥ 1");
-        }
-        if r.checkpoint_every == 0 || r.log_every == 0 || r.keep_checkpoints == 0 {
-            return fail("run.checkpoint_every / log_every / keep_checkpoints", "must be ≥ 1");
-        }
+        check(r.wall_s >= 0.0, "run.wall_s", "≥ 0 (0: no limit)", r.wall_s)?;
+        let limit = r.episode_time_limit_s;
+        check(limit >= 0.0 && limit.is_finite(), "run.episode_time_limit_s", "≥ 0 (0: the scenario's own)", limit)?;
+        check(r.checkpoint_every >= 1, "run.checkpoint_every", "≥ 1", r.checkpoint_every)?;
+        check(r.keep_checkpoints >= 1, "run.keep_checkpoints", "≥ 1", r.keep_checkpoints)?;
+        check(r.log_every >= 1, "run.log_every", "≥ 1", r.log_every)?;
+        check(r.inference_threads >= 1, "run.inference_threads", "≥ 1", r.inference_threads)?;
+        self.learner.check().map_err(keyed("learner"))?;
+        self.replay.check().map_err(keyed("replay"))?;
         let s = &self.schedule;
-        if s.per_env_steps == 0 || s.publish_every == 0 {
-            return fail("schedule.per_env_steps / publish_every", "must be ≥ 1");
-        }
-        if s.warmup < self.learner.batch_size {
-            return fail("schedule.warmup", "must be at least learner.batch_size");
+        check(s.per_env_steps >= 1, "schedule.per_env_steps", "≥ 1", s.per_env_steps)?;
+        check(s.publish_every >= 1, "schedule.publish_every", "≥ 1", s.publish_every)?;
+        let batch = self.learner.batch_size;
+        if s.warmup < batch {
+            return Err(ConfigError(format!(
+                "key `schedule.warmup`: must be at least learner.batch_size ({batch}), got {}",
+                s.warmup
+            )));
         }
         if s.warmup > self.replay.capacity {
-            return fail("schedule.warmup", "must not exceed replay.capacity");
+            return Err(ConfigError(format!(
+                "key `schedule.warmup`: must not exceed replay.capacity ({}), got {}",
+                self.replay.capacity, s.warmup
+            )));
         }
         let m = &self.mdp;
-        if m.decision_steps == 0 || m.decision_steps > 100 {
-            return fail("mdp.decision_steps", "must be 1 to 100");
-        }
-        if m.n_step == 0 || m.n_step > crate::agent::replay::MAX_BOOTSTRAP_STEPS as u32 {
-            return fail("mdp.n_step", "must be 1 to 127");
-        }
-        if self.learner.target_tau.is_some_and(|t| !(t > 0.0 && t <= 1.0)) {
-            return fail("learner.target_tau", "must be in (0, 1]");
-        }
+        check((1..=100).contains(&m.decision_steps), "mdp.decision_steps", "1 to 100", m.decision_steps)?;
+        let max_n = crate::agent::replay::MAX_BOOTSTRAP_STEPS as u32;
+        check(m.n_step >= 1 && m.n_step <= max_n, "mdp.n_step", "1 to 127", m.n_step)?;
         let d = &self.demos;
-        if !(0.0..=1.0).contains(&d.batch_fraction) || !(d.margin >= 0.0 && d.weight >= 0.0) {
-            return fail("demos.batch_fraction / margin / weight", "need a fraction in [0, 1] and margin, weight ≥ 0");
+        check((0.0..=1.0).contains(&d.batch_fraction), "demos.batch_fraction", "in [0, 1]", d.batch_fraction)?;
+        check(d.margin >= 0.0 && d.margin.is_finite(), "demos.margin", "≥ 0", d.margin)?;
+        check(d.weight >= 0.0 && d.weight.is_finite(), "demos.weight", "≥ 0", d.weight)?;
+        let w = &self.reward;
+        for (key, value) in [
+            ("reward.collision", w.collision),
+            ("reward.per_kmh", w.per_kmh),
+            ("reward.success", w.success),
+            ("reward.per_second", w.per_second),
+        ] {
+            check(value.is_finite(), key, "a finite number", value)?;
         }
         let e = &self.explore;
-        if !(0.0..=1.0).contains(&e.epsilon_start) || !(0.0..=1.0).contains(&e.epsilon_end) {
-            return fail("explore.epsilon_start / epsilon_end", "must be in [0, 1]");
-        }
+        check((0.0..=1.0).contains(&e.epsilon_start), "explore.epsilon_start", "in [0, 1]", e.epsilon_start)?;
+        check((0.0..=1.0).contains(&e.epsilon_end), "explore.epsilon_end", "in [0, 1]", e.epsilon_end)?;
         if !self.net().bev_spec.is_binary() {
-            return fail(
-                "network.variant",
-                "dense-bev trains with a non-binary BEV the bit-plane replay cannot store yet",
-            );
+            return Err(ConfigError(
+                "key `network.variant`: dense-bev trains with a non-binary BEV the bit-plane replay cannot store yet"
+                    .into(),
+            ));
         }
         self.net().validate().map_err(|e| ConfigError(format!("network: {e}")))?;
         Ok(())
+    }
+}
+
+/// `Err` naming `key`, what it allows and the value, unless `ok`.
+fn check(ok: bool, key: &str, allowed: &str, got: impl std::fmt::Display) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError(format!("key `{key}`: must be {allowed}, got {got}")))
     }
 }
 
@@ -404,6 +424,37 @@ mod tests {
         }
         let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
         assert_eq!(cpu.graph_config_radius(), Some(100.0));
+    }
+
+    /// What broke: `learner.gamma = 1.5` or `batch_size = 0` passed the config check and failed
+    /// later in the learner with a Debug dump of the whole section.
+    #[test]
+    fn out_of_range_values_are_one_line_naming_the_key_and_its_range() {
+        for (text, message) in [
+            ("[learner]\ngamma = 1.5\n", "key `learner.gamma`: must be in [0, 1], got 1.5"),
+            ("[learner]\nbatch_size = 0\n", "key `learner.batch_size`: must be ≥ 1, got 0"),
+            ("[learner]\nlearning_rate = -1e-4\n", "key `learner.learning_rate`: must be > 0, got -0.0001"),
+            ("[learner]\ntarget_sync_every = 0\n", "key `learner.target_sync_every`: must be ≥ 1, got 0"),
+            ("[learner]\nmax_grad_norm = 0.0\n", "key `learner.max_grad_norm`: must be > 0, got 0"),
+            ("[learner.adam]\nbeta2 = 1.0\n", "key `learner.adam.beta2`: must be in [0, 1), got 1"),
+            ("[replay]\ncapacity = 0\n", "key `replay.capacity`: must be ≥ 1, got 0"),
+            ("[replay]\nalpha = nan\n", "key `replay.alpha`: must be in [0, 1], got NaN"),
+            ("[replay]\nepsilon = 0.0\n", "key `replay.epsilon`: must be > 0, got 0"),
+            ("[run]\nkeep_checkpoints = 0\n", "key `run.keep_checkpoints`: must be ≥ 1, got 0"),
+            ("[run]\nwall_s = -1.0\n", "key `run.wall_s`: must be ≥ 0 (0: no limit), got -1"),
+            ("[schedule]\npublish_every = 0\n", "key `schedule.publish_every`: must be ≥ 1, got 0"),
+            ("[demos]\nmargin = -0.5\n", "key `demos.margin`: must be ≥ 0, got -0.5"),
+            ("[explore]\nepsilon_end = 2.0\n", "key `explore.epsilon_end`: must be in [0, 1], got 2"),
+            ("[reward]\ncollision = inf\n", "key `reward.collision`: must be a finite number, got inf"),
+        ] {
+            let err = TrainConfig::parse(text).unwrap_err().0;
+            assert_eq!(err, message, "{text}");
+        }
+        let err = TrainConfig::parse("[learner]\nbatch_size = 20000\n").unwrap_err().0;
+        assert_eq!(err, "key `schedule.warmup`: must be at least learner.batch_size (20000), got 10000");
+        // The learner refuses the same values by key when built without a config file.
+        let cfg = D3qnConfig { gamma: 1.5, ..D3qnConfig::default() };
+        assert_eq!(cfg.check().unwrap_err().to_string(), "`gamma` must be in [0, 1], got 1.5");
     }
 
     #[test]

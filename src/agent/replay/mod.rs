@@ -8,7 +8,7 @@ pub mod codec;
 mod persist;
 pub mod sum_tree;
 
-use crate::agent::{AgentError, Observation};
+use crate::agent::{positive, require, unit, AgentError, Observation, OutOfRange};
 pub use codec::{BevLayout, BitplaneCodec, CompressedObservation, HostObservation, ObservationCodec, ObservationShape};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -42,14 +42,16 @@ impl ReplayConfig {
         self.beta0 + (1.0 - self.beta0) * progress
     }
 
+    /// The first setting outside its range (keys relative to the `[replay]` section).
+    pub fn check(&self) -> Result<(), OutOfRange> {
+        require(self.capacity >= 1, "capacity", "≥ 1", self.capacity)?;
+        require(unit(self.alpha), "alpha", "in [0, 1]", self.alpha)?;
+        require(unit(self.beta0), "beta0", "in [0, 1]", self.beta0)?;
+        require(positive(self.epsilon), "epsilon", "> 0", self.epsilon)
+    }
+
     fn validate(&self) -> Result<(), AgentError> {
-        let ok = self.capacity > 0
-            && (0.0..=1.0).contains(&self.alpha)
-            && (0.0..=1.0).contains(&self.beta0)
-            && self.epsilon > 0.0;
-        ok.then_some(()).ok_or_else(|| {
-            AgentError::Config(format!("replay: need capacity ≥ 1, α and β₀ in [0, 1], ε > 0: {self:?}"))
-        })
+        self.check().map_err(|e| AgentError::Config(format!("replay: {e}")))
     }
 }
 
