@@ -365,6 +365,21 @@ fn exit_code(e: &anyhow::Error) -> i32 {
     }
 }
 
+/// The error and its causes joined on one line, as `{:#}` does, but each only once: many errors
+/// quote their source in their own message (`cannot read DIR: <os error>`) and also expose it as
+/// their cause, which `{:#}` would print a second time.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
 fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
@@ -427,7 +442,7 @@ fn main() {
         Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", one_line(&e));
         std::process::exit(exit_code(&e));
     }
 }

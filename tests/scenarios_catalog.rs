@@ -316,9 +316,12 @@ fn cli_input_errors_are_one_line_with_exit_code_2() {
         err.contains("t-left/scenario.toml") && err.contains("training") && err.trim().lines().count() == 1,
         "{err}"
     );
+    // What broke: the OS error was printed twice, once in the message and once as its cause.
     let out = run(&["scenarios", "--catalog", "/no/such/dir"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read /no/such/dir"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot read /no/such/dir") && err.trim().lines().count() == 1, "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "the OS error once: {err}");
     let out = run(&["scenarios", "--json"]);
     assert!(out.status.success());
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
