@@ -102,10 +102,14 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
             bail!(EvalError::Input(format!("--model {}: no such folder (a dqgat checkpoint folder)", model.display())));
         }
     }
-    // A training run's folder stands for its latest checkpoint.
-    let model = a.model.as_deref().map(|m| match m.join("checkpoint.json").is_file() {
-        true => m.to_path_buf(),
-        false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
+    // A training run's folder stands for its latest checkpoint; absolute, so that the results
+    // say which folder ran.
+    let model = a.model.as_deref().map(|m| {
+        let dir = match m.join("checkpoint.json").is_file() {
+            true => m.to_path_buf(),
+            false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
+        };
+        std::fs::canonicalize(&dir).unwrap_or(dir)
     });
     let policy = PolicySpec::parse(name, model, fsm)?.with_precision(a.precision)?;
     if a.precision == Precision::Bf16 && !Precision::bf16_is_native() {
@@ -157,6 +161,10 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
              pick a base in that range, or pass --tuning to tune on training seeds",
             plan.seed_base, range.start, range.end
         )));
+    }
+    if let PolicySpec::Dqgat { model, .. } = &plan.policy {
+        let how = if a.model.is_some() { "--model" } else { "the default; --model DIR for another" };
+        eprintln!("model: {} ({how})", model.display());
     }
     if let Some(note) = note {
         eprintln!("note: {note}");

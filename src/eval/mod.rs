@@ -71,7 +71,11 @@ impl PolicySpec {
             "sumo" => PolicySpec::Sumo,
             "random" => PolicySpec::Random,
             "dqgat" => {
-                PolicySpec::Dqgat { model: model.clone().unwrap_or_else(default_model), precision: Precision::Fp32 }
+                let model = match &model {
+                    Some(m) => m.clone(),
+                    None => default_model()?,
+                };
+                PolicySpec::Dqgat { model, precision: Precision::Fp32 }
             }
             other => match other.strip_prefix("constant:").map(str::parse::<f64>) {
                 Some(Ok(v)) => PolicySpec::Constant(v),
@@ -125,13 +129,46 @@ impl PolicySpec {
     }
 }
 
-/// The model `--policy dqgat` uses without `--model`: the one shipped in `models/`.
-pub fn default_model() -> PathBuf {
-    let local = PathBuf::from("models/dqgat-cpu");
-    if local.exists() {
-        return local;
+/// The folder of the model shipped in `models/`, the default of `--policy dqgat`.
+pub const DEFAULT_MODEL: &str = "models/dqgat-cpu";
+
+/// The model `--policy dqgat` uses without `--model`: the first of [`default_model_candidates`]
+/// that exists, as an absolute path (so results say which one ran); else an input error naming
+/// every path tried and the fix.
+pub fn default_model() -> Result<PathBuf, EvalError> {
+    let exe = std::env::current_exe().ok();
+    let cargo = std::env::var_os("CARGO_MANIFEST_DIR").map(PathBuf::from);
+    let tried = default_model_candidates(exe.as_deref(), cargo.as_deref());
+    match tried.iter().find(|p| p.is_dir()) {
+        Some(found) => Ok(std::fs::canonicalize(found).unwrap_or_else(|_| found.clone())),
+        None => {
+            let cwd = std::env::current_dir().unwrap_or_default();
+            let list: Vec<String> = tried.iter().map(|p| cwd.join(p).display().to_string()).collect();
+            Err(EvalError::Input(format!(
+                "no default model: none of {} exists; pass --model DIR (a checkpoint folder or a training run's --out)",
+                list.join(", ")
+            )))
+        }
     }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/dqgat-cpu")
+}
+
+/// Where the default model may be, in order: `./models/dqgat-cpu` (a checkout, the working
+/// directory), then the data installed with the binary `exe` (`<prefix>/bin/dqgat` beside
+/// `<prefix>/share/dqgat/models/…`, or an unpacked folder holding `dqgat` and `models/`), then
+/// the checkout of `cargo`, the `CARGO_MANIFEST_DIR` that `cargo run` and `cargo test` set in the
+/// environment of what they run. That last one is read at run time, not compiled in (`env!`): a
+/// binary copied or installed elsewhere then never evaluates its builder's checkout unasked,
+/// while `cargo run` from a subfolder of the checkout still finds the checkout's model.
+pub fn default_model_candidates(exe: Option<&Path>, cargo: Option<&Path>) -> Vec<PathBuf> {
+    let mut v = vec![PathBuf::from(DEFAULT_MODEL)];
+    if let Some(bin) = exe.and_then(Path::parent) {
+        v.push(bin.join("../share/dqgat").join(DEFAULT_MODEL));
+        v.push(bin.join(DEFAULT_MODEL));
+    }
+    if let Some(root) = cargo {
+        v.push(root.join(DEFAULT_MODEL));
+    }
+    v
 }
 
 /// A validated evaluation: everything resolved before any SUMO or tensor work.
@@ -280,9 +317,26 @@ mod tests {
         let (o, ..) = audit_objective(&dqgat, Some(&config("paper.toml"))).unwrap();
         assert_eq!(o, Objective::default(), "--objective wins over the model's own");
 
-        let shipped = PolicySpec::Dqgat { model: default_model(), precision: Precision::Fp32 };
+        let shipped = PolicySpec::Dqgat { model: default_model().unwrap(), precision: Precision::Fp32 };
         let (_, from, note) = audit_objective(&shipped, None).unwrap();
         assert!(from.ends_with("config.toml") && note.is_none(), "{from}");
+    }
+
+    #[test]
+    fn the_default_model_is_looked_for_here_then_beside_the_binary_then_in_cargos_checkout() {
+        let exe = Path::new("/opt/dqgat/bin/dqgat");
+        let tried = default_model_candidates(Some(exe), Some(Path::new("/src/dqgat")));
+        let expected = [
+            "models/dqgat-cpu",
+            "/opt/dqgat/bin/../share/dqgat/models/dqgat-cpu",
+            "/opt/dqgat/bin/models/dqgat-cpu",
+            "/src/dqgat/models/dqgat-cpu",
+        ];
+        assert_eq!(tried, expected.map(PathBuf::from));
+        // A binary run by itself (no cargo) never looks into the checkout it was built from.
+        let alone = default_model_candidates(Some(exe), None);
+        assert!(alone.iter().all(|p| !p.starts_with(env!("CARGO_MANIFEST_DIR"))), "{alone:?}");
+        assert_eq!(alone.len(), 3);
     }
 
     #[test]
