@@ -136,7 +136,18 @@ pub fn load_into(dir: &Path, learner: &mut D3qn) -> Result<TrainingCounters, Age
     restore(dir, &m, learner)
 }
 
+/// The files a learner resumes from that `dir` lacks: none in a checkpoint written by training;
+/// the target network (and the optimizer state its manifest names) in a model shipped for
+/// evaluation, which keeps only the online network.
+pub fn missing_for_training(dir: &Path, m: &Manifest) -> Vec<String> {
+    std::iter::once(TARGET.to_string()).chain(m.optimizer.clone()).filter(|f| !dir.join(f).is_file()).collect()
+}
+
 fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCounters, AgentError> {
+    let missing = missing_for_training(dir, m);
+    if !missing.is_empty() {
+        return Err(AgentError::InferenceOnly { path: dir.display().to_string(), missing: missing.join(", ") });
+    }
     let device = learner.online_vars().device();
     let online = read_weights(&dir.join(ONLINE), learner.online_vars(), device)?;
     let target = read_weights(&dir.join(TARGET), learner.target_vars(), device)?;

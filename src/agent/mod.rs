@@ -34,6 +34,14 @@ pub enum AgentError {
          online.safetensors and target.safetensors"
     )]
     MissingCheckpoint { path: String },
+    /// A folder with only the online network (a model shipped for evaluation, such as
+    /// `models/dqgat-cpu`): it drives, but there is nothing to continue training from.
+    #[error(
+        "{path} is an inference-only model (it lacks {missing}): evaluate it with \
+         `dqgat eval --policy dqgat --model {path}`; to continue training, resume from a training \
+         run's --out folder or one of its checkpoints"
+    )]
+    InferenceOnly { path: String, missing: String },
     #[error("checkpoint {path} is corrupt: {reason}; retrain or pass a valid file")]
     CorruptCheckpoint { path: String, reason: String },
     #[error("checkpoint {path} does not fit this network: {reason}")]

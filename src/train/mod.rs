@@ -53,7 +53,8 @@ impl TrainError {
                 crate::agent::AgentError::MissingCheckpoint { .. }
                 | crate::agent::AgentError::CorruptCheckpoint { .. }
                 | crate::agent::AgentError::ArchitectureMismatch { .. }
-                | crate::agent::AgentError::CorruptReplay { .. }))
+                | crate::agent::AgentError::CorruptReplay { .. }
+                | crate::agent::AgentError::InferenceOnly { .. }))
     }
 }
 

@@ -61,6 +61,14 @@ impl TrainPlan {
                 let dir = checkpoint::resolve(path)?;
                 let state = checkpoint::read_state(&dir)?;
                 let manifest = crate::agent::checkpoint::read_manifest(&dir)?;
+                // A model shipped for evaluation keeps only the online network: say so now, not
+                // after the start line when the learner's files turn out to be missing.
+                let mut missing = crate::agent::checkpoint::missing_for_training(&dir, &manifest);
+                missing.extend([checkpoint::REPLAY.to_string()].into_iter().filter(|f| !dir.join(f).is_file()));
+                if !missing.is_empty() {
+                    let path = dir.display().to_string();
+                    return Err(crate::agent::AgentError::InferenceOnly { path, missing: missing.join(", ") }.into());
+                }
                 if manifest.network != cfg.net() {
                     return Err(TrainError::Resume {
                         path: dir.display().to_string(),

@@ -1,0 +1,147 @@
+//! Every model shipped in `models/` on live SUMO: it loads as a policy and drives a few evaluation
+//! trials through `dqgat eval` (the README's main command runs the default one) with sensible
+//! results; `--policy dqgat` says which model it used; a shipped model is inference-only, so
+//! `--resume` from it is a one-line error before anything starts.
+
+use dqgat::eval::EvalResults;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every folder in `models/`.
+fn shipped() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(repo().join("models")).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+    v.sort();
+    assert!(!v.is_empty(), "models/ ships at least the default model");
+    v
+}
+
+fn dqgat(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dqgat")).args(args).current_dir(cwd).output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const OUTCOMES: [&str; 3] = ["success", "collision", "timeout"];
+
+#[test]
+fn every_shipped_model_drives_evaluation_trials_with_sensible_results() {
+    let tmp = tempfile::tempdir().unwrap();
+    for model in shipped() {
+        let name = model.file_name().unwrap().to_string_lossy().into_owned();
+        let out = tmp.path().join(&name);
+        let o = dqgat(
+            &[
+                "eval",
+                "--policy",
+                "dqgat",
+                "--model",
+                model.to_str().unwrap(),
+                "--scenarios",
+                "int-cross,t-merge",
+                "--traffic",
+                "regular",
+                "--trials",
+                "2",
+                "--jobs",
+                "2",
+                "--quiet",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &repo(),
+        );
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let canonical = std::fs::canonicalize(&model).unwrap();
+        assert!(stderr(&o).contains(&format!("model: {} (--model)", canonical.display())), "{}", stderr(&o));
+        let r = EvalResults::read(&out).unwrap();
+        assert_eq!((r.policy.as_str(), r.records.len(), r.cells.len()), ("dqgat", 4, 2), "{name}");
+        assert_eq!(r.policy_config["model"], canonical.display().to_string(), "{name}: results name the model");
+        for t in &r.records {
+            assert!(OUTCOMES.contains(&t.outcome.as_str()), "{name}: no errors, every ego inserted: {t:?}");
+            assert!(t.steps > 0 && t.reward.is_finite() && t.discounted_return.is_finite(), "{name}: {t:?}");
+        }
+        // A trained model reaches the goal in regular traffic (the default one: 94 % of the
+        // training cells' trials); these seeds are fixed, so this does not flake.
+        let successes: u32 = r.cells.iter().map(|c| c.successes).sum();
+        assert!(successes >= 2, "{name}: {successes} of 4 trials succeeded: {:?}", r.records);
+        for c in &r.cells {
+            let ct = c.completion_mean_s;
+            assert!(ct.is_none_or(|s| s > 5.0 && s <= 60.0), "{name}: completion time {ct:?} in {}", c.scenario);
+        }
+        // Scored by its own training objective, which ships beside it.
+        assert!(r.objective_from.ends_with("config.toml"), "{name}: {}", r.objective_from);
+    }
+}
+
+#[test]
+fn the_default_model_is_found_from_the_checkout_and_named_and_missing_one_says_what_was_tried() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("default");
+    let args = ["eval", "--policy", "dqgat", "--scenarios", "t-merge", "--traffic", "regular", "--trials", "1"];
+    let o = dqgat(&[&args[..], &["--quiet", "--out", out.to_str().unwrap()]].concat(), &repo());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let default = std::fs::canonicalize(repo().join("models/dqgat-cpu")).unwrap();
+    assert!(stderr(&o).contains(&format!("model: {} (the default", default.display())), "{}", stderr(&o));
+    assert_eq!(EvalResults::read(&out).unwrap().policy_config["model"], default.display().to_string());
+
+    // A binary run from elsewhere and not by cargo: no checkout to fall back to (the old default
+    // was the builder's checkout, compiled in). Nothing starts; one line naming the paths tried.
+    let o = Command::new(env!("CARGO_BIN_EXE_dqgat"))
+        .args(args)
+        .current_dir(tmp.path())
+        .env_remove("CARGO_MANIFEST_DIR")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    let exe_dir = Path::new(env!("CARGO_BIN_EXE_dqgat")).parent().unwrap();
+    for tried in ["models/dqgat-cpu".into(), exe_dir.join("../share/dqgat/models/dqgat-cpu")] {
+        assert!(err.contains(&tried.display().to_string()), "names {}: {err}", tried.display());
+    }
+    assert!(err.contains("--model DIR") && !err.contains(&repo().join("models").display().to_string()), "{err}");
+}
+
+#[test]
+fn a_shipped_model_is_inference_only_and_resuming_it_is_a_one_line_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    for model in shipped() {
+        let name = model.file_name().unwrap().to_string_lossy().into_owned();
+        // Its manifest lists no file that is not shipped.
+        let manifest = dqgat::agent::checkpoint::read_manifest(&model).unwrap();
+        if let Some(file) = &manifest.optimizer {
+            assert!(model.join(file).is_file(), "{name}: the manifest names {file}, which is not shipped");
+        }
+        // It loads as a policy; as a learner it is refused by name.
+        dqgat::agent::policy::QPolicy::load(&model).unwrap();
+        let e = dqgat::agent::checkpoint::load(&model, tch::Device::Cpu).err().expect("inference-only");
+        assert!(matches!(e, dqgat::agent::AgentError::InferenceOnly { .. }), "{name}: {e}");
+        let run = tmp.path().join(&name);
+        let config = model.join("config.toml");
+        let o = dqgat(
+            &[
+                "train",
+                "--quiet",
+                "--config",
+                config.to_str().unwrap(),
+                "--resume",
+                model.to_str().unwrap(),
+                "--out",
+                run.to_str().unwrap(),
+            ],
+            &repo(),
+        );
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{name}: one line: {err}");
+        assert!(err.contains("inference-only") && err.contains("target.safetensors"), "{name}: {err}");
+        assert!(!err.contains("dqgat train:") && !run.exists(), "{name}: nothing started: {err}");
+    }
+}
