@@ -151,11 +151,14 @@ async fn pipeline_is_one_round_trip_in_order() {
     assert!((replies.take(time).unwrap() - 0.1).abs() < 1e-9);
     assert!((client.exec(simulation::time()).await.unwrap() - 0.2).abs() < 1e-9);
     assert!((client.exec(vehicle::speed("probe")).await.unwrap() - 2.0).abs() < 1e-9, "the setter acted on the step");
-    // Two steps in one message are refused before anything is sent (SUMO would answer only one).
+    // Two steps in one message are refused before anything is sent (SUMO would answer only one):
+    // the caller's mistake, not SUMO refusing, and the connection stays usable.
     p.clear();
     let _ = p.push(simulation::step());
     let _ = p.push(simulation::step());
-    assert!(matches!(client.run(&mut p).await, Err(TraciError::Command { .. })));
+    let misuse = client.run(&mut p).await.err().expect("two steps are refused");
+    assert!(matches!(misuse, TraciError::Misuse { .. }) && misuse.is_misuse() && !misuse.is_fatal(), "{misuse}");
+    assert!(misuse.to_string().contains("at most one simulation step"), "{misuse}");
 
     // A refused command in the middle: SUMO reports it; what follows is reported too.
     p.clear();

@@ -112,13 +112,7 @@ impl Client {
     /// fails the whole batch; SUMO refusing a command shows up when its slot is taken. The pipeline
     /// is left as it was so a loop can `clear` and refill it without reallocating.
     pub async fn run(&mut self, pipeline: &mut Pipeline) -> Result<Replies, TraciError> {
-        if pipeline.step_count() > 1 {
-            return Err(TraciError::Command {
-                command: pipeline.describe(),
-                message: "at most one simulation step per pipeline (SUMO answers only one per message)".into(),
-                not_implemented: false,
-            });
-        }
+        pipeline.check()?;
         let reply = match self.conn.exchange(pipeline.bytes()).await {
             Ok(reply) => reply,
             Err(reason) => {

@@ -1,5 +1,14 @@
-//! The client's errors, in two tiers: a refused command leaves the connection usable; a fatal error
-//! (SUMO gone, hung past the deadline, protocol broken) means this connection is finished.
+//! The client's errors, in two tiers ([`TraciError::is_fatal`]):
+//!
+//! - **the connection is usable**: [`TraciError::Command`] (SUMO executed the command and refused
+//!   it), [`TraciError::Type`] (SUMO answered in another type than the command promises; the
+//!   message itself was well formed) and [`TraciError::Misuse`] (the caller asked for what TraCI
+//!   cannot do, so nothing was sent: a programming error, not SUMO's doing);
+//! - **fatal**, this connection is finished or never existed: [`TraciError::Fatal`] (SUMO gone,
+//!   hung past the deadline, protocol broken) and [`TraciError::Start`] (SUMO could not be found,
+//!   started or connected to).
+//!
+//! Callers that restart SUMO on a fatal error and carry on after a refusal need only `is_fatal`.
 
 use super::codec::DecodeError;
 use super::value::TypeMismatch;
@@ -13,6 +22,10 @@ pub enum TraciError {
     /// SUMO's answer had another type than the command promises. Still connected.
     #[error("{command}: unexpected reply: {mismatch}")]
     Type { command: String, mismatch: TypeMismatch },
+    /// A request TraCI cannot express (two simulation steps in one pipeline): a bug in the
+    /// caller, refused before anything was sent. Still connected; retrying it cannot help.
+    #[error("{command}: {message} (a programming error: nothing was sent)")]
+    Misuse { command: String, message: String },
     /// The connection is unusable from here on.
     #[error("{command}: {reason}")]
     Fatal { command: String, reason: Fatal },
@@ -44,9 +57,15 @@ fn exit_note(exit: &Option<String>) -> String {
 }
 
 impl TraciError {
-    /// True when the connection cannot be used any more.
+    /// True when the connection cannot be used any more (`Fatal`, `Start`).
     pub fn is_fatal(&self) -> bool {
         matches!(self, TraciError::Fatal { .. } | TraciError::Start(_))
+    }
+
+    /// True for the caller's own mistake ([`TraciError::Misuse`]): neither SUMO's refusal nor a
+    /// broken connection.
+    pub fn is_misuse(&self) -> bool {
+        matches!(self, TraciError::Misuse { .. })
     }
 
     pub(crate) fn fatal(command: impl Into<String>, reason: Fatal) -> Self {

@@ -6,8 +6,9 @@
 //! - [`domains`]: one nearly declarative module per TraCI domain;
 //! - [`process`]: starting, watching and reaping `sumo`.
 //!
-//! Errors come in two tiers ([`TraciError::is_fatal`]): SUMO refusing a command leaves the connection
-//! usable; a lost, hung or garbled connection is fatal.
+//! Errors come in two tiers ([`TraciError::is_fatal`], see [`error`]): SUMO refusing a command, a
+//! reply of the wrong type and the caller's own misuse leave the connection usable; a lost, hung
+//! or garbled connection, or a SUMO that never started, is fatal.
 
 pub mod client;
 pub mod codec;

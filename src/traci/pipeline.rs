@@ -52,9 +52,21 @@ impl Pipeline {
         Slot { index: self.commands.len() - 1, _request: PhantomData }
     }
 
-    /// SUMO answers only one step per message; more is a caller error reported by `Client::run`.
+    /// SUMO answers only one step per message (it runs the others' commands first, then one step).
     pub(crate) fn step_count(&self) -> usize {
         self.commands.iter().filter(|(_, e)| *e == Expect::Step).count()
+    }
+
+    /// Refuses, before anything is sent, a pipeline SUMO cannot answer: more than one step. That
+    /// is the caller's mistake, not SUMO's, hence [`TraciError::Misuse`].
+    pub(crate) fn check(&self) -> Result<(), TraciError> {
+        if self.step_count() > 1 {
+            return Err(TraciError::Misuse {
+                command: self.describe(),
+                message: "at most one simulation step per pipeline (SUMO answers only one per message)".into(),
+            });
+        }
+        Ok(())
     }
 
     pub fn len(&self) -> usize {

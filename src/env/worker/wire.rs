@@ -96,6 +96,10 @@ pub enum WireTraci {
         command: String,
         message: String,
     },
+    Misuse {
+        command: String,
+        message: String,
+    },
     Fatal {
         command: String,
         reason: WireFatal,
@@ -168,6 +172,9 @@ impl From<&TraciError> for WireTraci {
             TraciError::Type { command, mismatch } => {
                 WireTraci::Type { command: command.clone(), message: mismatch.to_string() }
             }
+            TraciError::Misuse { command, message } => {
+                WireTraci::Misuse { command: command.clone(), message: message.clone() }
+            }
             TraciError::Fatal { command, reason } => {
                 WireTraci::Fatal { command: command.clone(), reason: reason.into() }
             }
@@ -186,6 +193,7 @@ impl From<WireTraci> for TraciError {
             WireTraci::Type { command, message } => {
                 TraciError::Command { command, message: format!("unexpected reply: {message}"), not_implemented: false }
             }
+            WireTraci::Misuse { command, message } => TraciError::Misuse { command, message },
             WireTraci::Fatal { command, reason } => TraciError::Fatal { command, reason: reason.into() },
             WireTraci::Start(m) => TraciError::Start(m),
         }
@@ -285,6 +293,10 @@ mod tests {
             EnvError::Traci(TraciError::Type {
                 command: command("simulation.time"),
                 mismatch: TypeMismatch { expected: "double", found: "string".into() },
+            }),
+            EnvError::Traci(TraciError::Misuse {
+                command: command("simulation.step; simulation.step"),
+                message: "at most one simulation step per pipeline".into(),
             }),
             EnvError::Traci(TraciError::Fatal {
                 command: command("simulation.step"),
