@@ -8,6 +8,7 @@ pub mod agent;
 pub mod atomic;
 pub mod bench;
 pub mod bundled;
+pub mod data;
 pub mod demo;
 pub mod env;
 pub mod eval;

@@ -206,9 +206,17 @@ fn eval_writes_the_table_files_and_plot_and_compares_folders() {
         assert!(svg.contains("completion time") && svg.contains(policy), "the plot names its axes and the policy");
         let csv = std::fs::read_to_string(tmp.path().join(policy).join("trials.csv")).unwrap();
         assert_eq!(csv.lines().count(), 5);
-        assert!(csv.starts_with("policy,") && csv.lines().next().unwrap().ends_with(",discounted_return"));
+        assert!(
+            csv.starts_with("policy,")
+                && csv.lines().next().unwrap().ends_with(",discounted_return,background_collisions")
+        );
         let cells = std::fs::read_to_string(tmp.path().join(policy).join("results.csv")).unwrap();
-        assert!(cells.lines().next().unwrap().ends_with(",reward_mean,return_mean"), "{cells}");
+        assert!(
+            cells.lines().next().unwrap().ends_with(",reward_mean,return_mean,background_collision_trials"),
+            "{cells}"
+        );
+        assert!(r.cells.iter().all(|c| c.background_collision_trials.is_some()), "counted in every cell");
+        assert!(!r.sumo_version.is_empty(), "results name their SUMO");
     }
     let (code, stdout, stderr) =
         dqgat(&["eval", "--compare", &dir("fsm-ttc"), &dir("constant:40"), "--out", &dir("both")]);

@@ -136,9 +136,7 @@ pub const DEFAULT_MODEL: &str = "models/dqgat-cpu";
 /// that exists, as an absolute path (so results say which one ran); else an input error naming
 /// every path tried and the fix.
 pub fn default_model() -> Result<PathBuf, EvalError> {
-    let exe = std::env::current_exe().ok();
-    let cargo = std::env::var_os("CARGO_MANIFEST_DIR").map(PathBuf::from);
-    let tried = default_model_candidates(exe.as_deref(), cargo.as_deref());
+    let tried = crate::data::candidates_here(DEFAULT_MODEL);
     match tried.iter().find(|p| p.is_dir()) {
         Some(found) => Ok(std::fs::canonicalize(found).unwrap_or_else(|_| found.clone())),
         None => {
@@ -152,23 +150,9 @@ pub fn default_model() -> Result<PathBuf, EvalError> {
     }
 }
 
-/// Where the default model may be, in order: `./models/dqgat-cpu` (a checkout, the working
-/// directory), then the data installed with the binary `exe` (`<prefix>/bin/dqgat` beside
-/// `<prefix>/share/dqgat/models/…`, or an unpacked folder holding `dqgat` and `models/`), then
-/// the checkout of `cargo`, the `CARGO_MANIFEST_DIR` that `cargo run` and `cargo test` set in the
-/// environment of what they run. That last one is read at run time, not compiled in (`env!`): a
-/// binary copied or installed elsewhere then never evaluates its builder's checkout unasked,
-/// while `cargo run` from a subfolder of the checkout still finds the checkout's model.
+/// Where the default model may be, in order ([`crate::data::candidates`]).
 pub fn default_model_candidates(exe: Option<&Path>, cargo: Option<&Path>) -> Vec<PathBuf> {
-    let mut v = vec![PathBuf::from(DEFAULT_MODEL)];
-    if let Some(bin) = exe.and_then(Path::parent) {
-        v.push(bin.join("../share/dqgat").join(DEFAULT_MODEL));
-        v.push(bin.join(DEFAULT_MODEL));
-    }
-    if let Some(root) = cargo {
-        v.push(root.join(DEFAULT_MODEL));
-    }
-    v
+    crate::data::candidates(DEFAULT_MODEL, exe, cargo)
 }
 
 /// A validated evaluation: everything resolved before any SUMO or tensor work.

@@ -72,7 +72,7 @@ pub fn build_one(config: &Path, check: bool) -> Result<NetBuild, ScenarioError> 
         (true, _) => NetStatus::UpToDate,
         (false, true) => NetStatus::Stale,
         (false, false) => {
-            std::fs::rename(&fresh, &net).map_err(|e| ScenarioError::io(&net, e))?;
+            crate::atomic::write(&net, built.as_bytes()).map_err(|e| ScenarioError::io(&net, e))?;
             NetStatus::Rebuilt
         }
     };

@@ -64,15 +64,13 @@ impl ScenarioError {
     }
 }
 
-/// The catalog directory: `$DQGAT_CATALOG`, else `sumo-nets` in the current directory, else the
-/// one in the source tree this binary was built from.
+/// The catalog directory: `$DQGAT_CATALOG`, else the first `sumo-nets` of
+/// [`crate::data::candidates`] (the working directory, the data installed with the binary, the
+/// checkout of `cargo run`), else `./sumo-nets` (whose absence the loader then reports).
 pub fn default_catalog_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("DQGAT_CATALOG") {
         return PathBuf::from(dir);
     }
-    let here = PathBuf::from("sumo-nets");
-    if here.is_dir() {
-        return here;
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")
+    let tried = crate::data::candidates_here("sumo-nets");
+    tried.iter().find(|d| d.is_dir()).cloned().unwrap_or_else(|| PathBuf::from("sumo-nets"))
 }
