@@ -79,6 +79,13 @@ fn run_folder_of(resume: &std::path::Path) -> PathBuf {
 
 pub fn train(a: TrainArgs) -> Result<()> {
     let plan = plan(&a)?;
+    if plan.cfg.learner.bf16 && !dqgat::agent::policy::Precision::bf16_is_native() {
+        // Measured on a Xeon without them: 1.43 s against 0.82 s per CPU-net step (docs/BENCHMARKS.md).
+        tracing::warn!(
+            "learner.bf16 = true: this CPU has no AVX-512-BF16/AMX, so the bf16 learner runs about 1.7x slower than \
+             fp32 here; set `learner.bf16 = false` in the config"
+        );
+    }
     install_signal_handlers(&plan.signal)?;
     let cfg = &plan.cfg;
     eprintln!(
