@@ -176,8 +176,10 @@ async fn pipeline_is_one_round_trip_in_order() {
     let after = p.push(simulation::time());
     let mut replies = client.run(&mut p).await.unwrap();
     assert!(matches!(replies.take(bad), Err(TraciError::Command { .. })));
-    let after = replies.take(after);
-    assert!(after.is_ok() || matches!(after, Err(TraciError::Command { .. })), "{after:?}");
+    // SUMO answers every command of a message, each with its own status: the refusal does not
+    // swallow the commands after it (the same on 1.15 and 1.28).
+    let time = replies.take(after).expect("the command after a refused one is answered");
+    assert!((time - 0.2).abs() < 1e-9, "{time}");
     assert!(client.exec(simulation::time()).await.is_ok());
     client.close().await.unwrap();
 }
