@@ -11,24 +11,25 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "src/traci/libsumo_dir.rs"]
+mod libsumo_dir;
+
 fn main() {
     if let Ok(dir) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
     }
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=src/traci/libsumo_dir.rs");
     build_libsumo_shim();
 }
 
 /// Every SUMO with libsumo (headers and `libsumocpp.so`) to build a shim for, `$SUMO_HOME` first:
 /// `(include dir, canonical lib dir)`. Besides SUMO_HOME and Debian's /usr, the SUMOs that .ci/setup
 /// unpacks into `.deps/eclipse-sumo-*` get one, so a test run can switch SUMO_HOME without a rebuild.
-/// The search matches `traci::install::libsumo_dir_in`, which picks the shim at run time.
+/// The search is `traci::install::libsumo_dir`'s (one file, included below), which picks the shim
+/// at run time.
 fn find_libsumos() -> Vec<(PathBuf, PathBuf)> {
-    let mut roots = Vec::new();
-    if let Some(home) = std::env::var_os("SUMO_HOME") {
-        roots.push(PathBuf::from(home));
-    }
-    roots.push(PathBuf::from("/usr"));
+    let mut roots = libsumo_dir::sumo_roots();
     let deps = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it")).join(".deps");
     if deps.is_dir() {
         println!("cargo:rerun-if-changed={}", deps.display());
@@ -44,17 +45,9 @@ fn find_libsumos() -> Vec<(PathBuf, PathBuf)> {
     }
     let mut found: Vec<(PathBuf, PathBuf)> = Vec::new();
     for root in roots {
-        let include = root.join("include");
-        if !include.join("libsumo/libsumo.h").is_file() {
-            continue;
-        }
-        let libs = ["lib64", "lib", "lib/x86_64-linux-gnu", "lib/aarch64-linux-gnu"];
-        let Some(lib) = libs.iter().map(|l| root.join(l)).find(|d| d.join("libsumocpp.so").is_file()) else {
-            continue;
-        };
-        let lib = std::fs::canonicalize(&lib).unwrap_or(lib);
+        let Some(lib) = libsumo_dir::libsumo_lib_dir(&root) else { continue };
         if !found.iter().any(|(_, l)| *l == lib) {
-            found.push((include, lib));
+            found.push((root.join("include"), lib));
         }
     }
     found

@@ -185,13 +185,15 @@ impl TraciBench {
         let script = net.dir().join("traci_python.py");
         std::fs::write(&script, PYTHON_LOOP)?;
         let sumo = crate::traci::find_sumo_tool("sumo")?;
-        let home = std::env::var_os("SUMO_HOME").map(std::path::PathBuf::from);
-        let home = home.or_else(|| crate::traci::default_sumo_home(&sumo)).unwrap_or_default();
-        let out = std::process::Command::new("/usr/bin/python3")
-            .arg(&script)
-            .arg(serde_json::to_string(&self.sumo_args(net)).expect("strings serialise"))
-            .args([self.warmup_s.to_string(), self.steps.to_string(), self.radius.to_string()])
-            .env("SUMO_HOME", home)
+        let mut cmd = std::process::Command::new("/usr/bin/python3");
+        cmd.arg(&script).arg(serde_json::to_string(&self.sumo_args(net)).expect("strings serialise")).args([
+            self.warmup_s.to_string(),
+            self.steps.to_string(),
+            self.radius.to_string(),
+        ]);
+        // The script finds SUMO's Python client under SUMO_HOME/tools.
+        crate::traci::install::set_child_sumo_home(&mut cmd, &sumo);
+        let out = cmd
             .output()
             .map_err(|e| BenchError::Python(format!("cannot run /usr/bin/python3: {e} (run .ci/setup)")))?;
         if !out.status.success() {

@@ -96,23 +96,7 @@ pub fn describe_sumo() -> Result<String, TraciError> {
 /// The folder holding the `libsumocpp.so` the libsumo backend uses: `$SUMO_HOME`'s (`lib64/`, `lib/`)
 /// when it has one, else Debian's. Canonical, so it can be compared with the folder a shim was built for.
 pub fn libsumo_dir() -> Option<PathBuf> {
-    let mut roots = Vec::new();
-    if let Some(home) = std::env::var_os("SUMO_HOME") {
-        roots.push(PathBuf::from(home));
-    }
-    roots.push(PathBuf::from("/usr"));
-    roots.iter().find_map(|root| libsumo_dir_in(root))
-}
-
-/// `root`'s folder with libsumo's library, when `root` also has its headers (`include/libsumo/libsumo.h`).
-/// build.rs has the same search (it cannot use this crate).
-pub fn libsumo_dir_in(root: &Path) -> Option<PathBuf> {
-    if !root.join("include/libsumo/libsumo.h").is_file() {
-        return None;
-    }
-    let libs = ["lib64", "lib", "lib/x86_64-linux-gnu", "lib/aarch64-linux-gnu"];
-    let dir = libs.iter().map(|l| root.join(l)).find(|d| d.join("libsumocpp.so").is_file())?;
-    std::fs::canonicalize(dir).ok()
+    super::libsumo_dir::sumo_roots().iter().find_map(|root| super::libsumo_dir::libsumo_lib_dir(root))
 }
 
 #[cfg(test)]

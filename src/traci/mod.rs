@@ -17,6 +17,7 @@ pub mod constants;
 pub mod domains;
 pub mod error;
 pub mod install;
+mod libsumo_dir;
 pub mod pipeline;
 pub mod process;
 pub mod request;

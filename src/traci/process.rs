@@ -215,7 +215,12 @@ impl SumoProcess {
     /// fatal-error messages. (A dying process closes its sockets before it can be reaped, so a lost
     /// connection is seen slightly before the exit.)
     pub fn exit_report(&mut self) -> Option<String> {
-        let deadline = Instant::now() + Duration::from_millis(300);
+        self.exit_report_within(Duration::from_millis(300))
+    }
+
+    /// As [`SumoProcess::exit_report`], waiting at most `wait` for the exit.
+    fn exit_report_within(&mut self, wait: Duration) -> Option<String> {
+        let deadline = Instant::now() + wait;
         loop {
             match self.child.try_wait() {
                 Ok(Some(status)) => return Some(format!("SUMO {status}: {}", last_lines(&self.stderr_after_exit()))),
@@ -293,7 +298,7 @@ impl SumoProcess {
             }
             self.refuse_intruders(&peers)?;
             // SUMO listens before it loads its inputs: bad arguments end it here.
-            if let Some(report) = self.exit_report_now() {
+            if let Some(report) = self.exit_report_within(Duration::ZERO) {
                 return Err(TraciError::Start(format!("SUMO exited during startup: {report}")));
             }
             if Instant::now() > deadline {
@@ -324,14 +329,6 @@ impl SumoProcess {
             foreign.join(", ")
         )))
     }
-
-    /// As `exit_report`, without waiting.
-    fn exit_report_now(&mut self) -> Option<String> {
-        match self.child.try_wait() {
-            Ok(Some(status)) => Some(format!("SUMO {status}: {}", last_lines(&self.stderr_after_exit()))),
-            _ => None,
-        }
-    }
 }
 
 /// An address as /proc/net/tcp writes it: `0100007F:1F90` (IPv4, little-endian hex).
@@ -354,19 +351,13 @@ fn proc_net_addr(addr: SocketAddr) -> String {
 /// ESTABLISHED TCP sockets whose local port is `port`: SUMO's accepted TraCI connections.
 fn accepted_peers(pid: u32, port: u16) -> Option<Vec<String>> {
     let own: HashSet<String> = socket_inodes(pid)?;
-    let want = format!(":{port:04X}");
-    let mut peers = Vec::new();
-    for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
-        let Ok(text) = std::fs::read_to_string(table) else { continue };
-        for line in text.lines().skip(1) {
-            let cols: Vec<&str> = line.split_whitespace().collect();
-            if cols.len() > 9 && cols[1].ends_with(&want) && cols[3] == "01" && own.contains(cols[9]) {
-                // ::ffff:a.b.c.d is 0000000000000000FFFF0000 followed by the IPv4 word.
-                peers.push(cols[2].strip_prefix("0000000000000000FFFF0000").unwrap_or(cols[2]).to_string());
-            }
-        }
-    }
-    Some(peers)
+    let established = tcp_sockets_on(port)?.into_iter().filter(|s| s.state == "01" && own.contains(&s.inode));
+    // ::ffff:a.b.c.d is 0000000000000000FFFF0000 followed by the IPv4 word.
+    Some(
+        established
+            .map(|s| s.remote.strip_prefix("0000000000000000FFFF0000").map(str::to_string).unwrap_or(s.remote))
+            .collect(),
+    )
 }
 
 /// The inodes of process `pid`'s sockets; `None` if `/proc` cannot tell.
@@ -393,8 +384,22 @@ fn listener_owned_by(pid: u32, port: u16) -> Option<bool> {
     Some(inodes.iter().any(|i| own.contains(i)))
 }
 
-/// Inodes of sockets in state LISTEN (0A) on `port`, from /proc/net/tcp and tcp6.
+/// Inodes of sockets in state LISTEN (0A) on `port`.
 fn listening_inodes(port: u16) -> Option<Vec<String>> {
+    Some(tcp_sockets_on(port)?.into_iter().filter(|s| s.state == "0A").map(|s| s.inode).collect())
+}
+
+/// A row of /proc/net/tcp{,6}, in its own notation.
+struct TcpSocket {
+    remote: String,
+    /// `0A` listening, `01` established.
+    state: String,
+    inode: String,
+}
+
+/// The TCP sockets whose local port is `port`, from /proc/net/tcp and tcp6; `None` if neither
+/// table can be read.
+fn tcp_sockets_on(port: u16) -> Option<Vec<TcpSocket>> {
     let want = format!(":{port:04X}");
     let mut found = None;
     for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
@@ -404,8 +409,8 @@ fn listening_inodes(port: u16) -> Option<Vec<String>> {
         let list = found.get_or_insert_with(Vec::new);
         for line in text.lines().skip(1) {
             let cols: Vec<&str> = line.split_whitespace().collect();
-            if cols.len() > 9 && cols[1].ends_with(&want) && cols[3] == "0A" {
-                list.push(cols[9].to_string());
+            if cols.len() > 9 && cols[1].ends_with(&want) {
+                list.push(TcpSocket { remote: cols[2].into(), state: cols[3].into(), inode: cols[9].into() });
             }
         }
     }
