@@ -204,7 +204,7 @@ fn a_resumed_run_continues_bit_for_bit() {
 
 mod policy {
     use super::*;
-    use dqgat::agent::nets::{bev_config_for, graph_config_for, Observation};
+    use dqgat::agent::nets::{bev_config_for, graph_config_for, NetInput};
     use dqgat::agent::policy::{model_observation_config, QPolicy};
     use dqgat::env::Policy;
     use dqgat::obs::{Bev, GraphBuilder, Scene, VehicleState};
@@ -257,7 +257,7 @@ mod policy {
             assert_eq!(QPolicy::load(&dir).unwrap().act(&obs), action, "the same from a fresh load");
             // The fused inference network gives the learner's own evaluation-mode Q-values.
             let q = policy.q_values(&obs).unwrap();
-            let input = Observation::from_env(&[&obs], learner.net_config()).unwrap();
+            let input = NetInput::from_env(&[&obs], learner.net_config()).unwrap();
             let want = tch::no_grad(|| learner.online().q_values(&input, Mode::EVAL)).unwrap();
             let want = Vec::<f32>::try_from(want.squeeze_dim(0)).unwrap();
             for (a, b) in q.iter().zip(&want) {

@@ -4,7 +4,7 @@
 use dqgat::agent::nets::bev_encoder::BevEncoderConfig;
 use dqgat::agent::nets::gat::GatConfig;
 use dqgat::agent::nets::node_encoder::NodeEncoderConfig;
-use dqgat::agent::nets::{Attention, Mode, Observation, QNet, QNetConfig, Variant};
+use dqgat::agent::nets::{Attention, Mode, NetInput, QNet, QNetConfig, Variant};
 use tch::{nn, Device, Kind, Tensor};
 
 const VARIANTS: [Variant; 4] = [Variant::DqGat, Variant::GcnUniform, Variant::GcnDistance, Variant::DenseBev];
@@ -31,12 +31,12 @@ fn build(cfg: &QNetConfig, seed: i64) -> (nn::VarStore, QNet) {
 }
 
 /// Random observations with `real[b]` real nodes in sample b (node 0, the ego, always real).
-fn random_obs(cfg: &QNetConfig, real: &[i64]) -> Observation {
+fn random_obs(cfg: &QNetConfig, real: &[i64]) -> NetInput {
     let (bev, [n, f]) = cfg.input_shapes();
     let b = real.len() as i64;
     let mask =
         Tensor::arange(n, (Kind::Int64, Device::Cpu)).unsqueeze(0).lt_tensor(&Tensor::from_slice(real).unsqueeze(1));
-    Observation {
+    NetInput {
         bev: Tensor::rand([b, bev[0], bev[1], bev[2]], (Kind::Float, Device::Cpu)).gt(0.7).to_kind(Kind::Uint8),
         nodes: Tensor::randn([b, n, f], (Kind::Float, Device::Cpu)) * 5.0,
         mask,
@@ -74,7 +74,7 @@ fn the_paper_sized_networks_take_the_paper_sized_observation() {
     for variant in [Variant::DqGat, Variant::DenseBev] {
         let cfg = QNetConfig::paper(variant);
         let (vs, net) = build(&cfg, 2);
-        let obs = cfg.zero_observation(1);
+        let obs = cfg.zero_input(1);
         assert_eq!(obs.bev.size()[1..], [cfg.bev_spec.channel_count(), 200, 280]);
         assert_eq!(net.q_values(&obs, Mode::EVAL).unwrap().size(), [1, 5]);
         let params = dqgat::agent::nets::parameter_count(&vs);
@@ -109,7 +109,7 @@ fn padded_nodes_do_not_change_the_output() {
         let obs = random_obs(&cfg, &[3, 1, 4]);
         let padded = obs.mask.logical_not().unsqueeze(-1);
         let garbage = Tensor::randn(obs.nodes.size(), (Kind::Float, Device::Cpu)) * 100.0;
-        let other = Observation { nodes: obs.nodes.where_self(&padded.logical_not(), &garbage), ..clone(&obs) };
+        let other = NetInput { nodes: obs.nodes.where_self(&padded.logical_not(), &garbage), ..clone(&obs) };
         let a = net.q_values(&obs, Mode::EVAL).unwrap();
         let b = net.q_values(&other, Mode::EVAL).unwrap();
         assert!(max_diff(&a, &b) < 1e-5, "{variant:?}: {}", max_diff(&a, &b));
@@ -123,7 +123,7 @@ fn permuting_the_other_vehicles_does_not_change_the_output() {
         let (_vs, net) = build(&cfg, 5);
         let obs = random_obs(&cfg, &[6, 4]);
         let order = Tensor::from_slice(&[0i64, 4, 2, 5, 1, 3]); // the ego stays first
-        let permuted = Observation {
+        let permuted = NetInput {
             bev: obs.bev.shallow_clone(),
             nodes: obs.nodes.index_select(1, &order),
             mask: obs.mask.index_select(1, &order),
@@ -159,10 +159,10 @@ fn a_wrong_observation_shape_is_an_error_not_a_panic() {
     assert!(err.contains("nodes [B, N, 10]"), "{err}");
     let dense = QNetConfig::paper(Variant::DenseBev);
     let (_vs, net) = build(&dense, 8);
-    let err = net.q_values(&QNetConfig::paper(Variant::DqGat).zero_observation(1), Mode::EVAL).unwrap_err().to_string();
+    let err = net.q_values(&QNetConfig::paper(Variant::DqGat).zero_input(1), Mode::EVAL).unwrap_err().to_string();
     assert!(err.contains("[B, 5, H, W]"), "{err}");
 }
 
-fn clone(o: &Observation) -> Observation {
-    Observation { bev: o.bev.copy(), nodes: o.nodes.copy(), mask: o.mask.copy() }
+fn clone(o: &NetInput) -> NetInput {
+    NetInput { bev: o.bev.copy(), nodes: o.nodes.copy(), mask: o.mask.copy() }
 }

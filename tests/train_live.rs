@@ -236,7 +236,7 @@ fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     let (learner, counters) = dqgat::agent::checkpoint::load(&dir, tch::Device::Cpu).unwrap();
     assert_eq!((counters.env_steps, learner.grad_steps()), (state.env_steps, state.grad_steps));
-    let shape = dqgat::agent::replay::ObservationShape::of_net(learner.net_config());
+    let shape = dqgat::agent::replay::InputShape::of_net(learner.net_config());
     let codec = dqgat::agent::replay::BitplaneCodec::new(shape).unwrap();
     let replay = dqgat::agent::replay::PrioritizedReplay::load(&dir.join("replay.bin"), codec).unwrap();
     assert!(!replay.is_empty());

@@ -7,7 +7,7 @@
 
 use crate::agent::adam::{Adam, AdamConfig};
 use crate::agent::nets::bev_encoder::convert_to_channels_last;
-use crate::agent::nets::{Mode, Observation, QNet, QNetConfig};
+use crate::agent::nets::{Mode, NetInput, QNet, QNetConfig};
 use crate::agent::replay::{ObservationCodec, PrioritizedReplay, SampledBatch};
 use crate::agent::{positive, require, unit, AgentError, OutOfRange};
 use rand::SeedableRng;
@@ -231,7 +231,7 @@ impl D3qn {
     }
 
     /// Greedy actions for a batch (with `Mode::EXPLORE` the noisy layers explore).
-    pub fn act(&self, obs: &Observation, mode: Mode) -> Result<Vec<i64>, AgentError> {
+    pub fn act(&self, obs: &NetInput, mode: Mode) -> Result<Vec<i64>, AgentError> {
         let q = tch::no_grad(|| self.online.q_values(obs, mode))?;
         Ok(Vec::<i64>::try_from(q.argmax(-1, false))?)
     }

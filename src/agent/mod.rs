@@ -3,7 +3,7 @@
 //! ([`checkpoint`]), its optimizer ([`adam`]) and a policy that drives with a trained network
 //! ([`policy`]). Nothing here needs SUMO: observations arrive as tensors in the observation
 //! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`), converted from the
-//! environment's by [`nets::Observation::from_env`].
+//! environment's by [`nets::NetInput::from_env`].
 
 pub mod adam;
 pub mod autocast;
@@ -13,7 +13,7 @@ pub mod nets;
 pub mod policy;
 pub mod replay;
 
-pub use nets::{Mode, Observation};
+pub use nets::{Mode, NetInput};
 
 /// Why the learning core failed. Every variant names the problem and, where there is one, the fix.
 #[derive(Debug, thiserror::Error)]

@@ -2,11 +2,11 @@
 //! checkpoint folder's online network, acts greedily — argmax_a Q(s, a) in evaluation mode (batch
 //! norm running statistics, noisy layers at their mean weights), without autograd, through the
 //! fused inference copy of the network ([`InferenceNet`]) — and converts each environment
-//! observation with [`Observation::from_env`].
+//! observation with [`NetInput::from_env`].
 
 use crate::agent::checkpoint;
 use crate::agent::nets::{
-    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, Observation, QNet, QNetConfig,
+    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, NetInput, QNet, QNetConfig,
 };
 use crate::agent::AgentError;
 use crate::obs::{BevConfig, GraphConfig};
@@ -127,7 +127,7 @@ impl QPolicy {
 
     /// Q(s, ·) for one environment observation.
     pub fn q_values(&self, obs: &crate::obs::Observation) -> Result<Vec<f32>, AgentError> {
-        let input = Observation::from_env(&[obs], self.net.config())?;
+        let input = NetInput::from_env(&[obs], self.net.config())?;
         Ok(Vec::<f32>::try_from(self.net.q_values(&input)?.squeeze_dim(0))?)
     }
 

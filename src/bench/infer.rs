@@ -14,7 +14,7 @@ use crate::agent::nets::bev_encoder::{channels_last, convert_to_channels_last};
 use crate::agent::nets::flops::forward_macs;
 use crate::agent::nets::inference::FusedBevEncoder;
 use crate::agent::nets::{
-    parameter_count, unpack_bev, InferenceLayout, InferenceNet, InferenceOptions, Mode, Observation, QNet, QNetConfig,
+    parameter_count, unpack_bev, InferenceLayout, InferenceNet, InferenceOptions, Mode, NetInput, QNet, QNetConfig,
     Variant,
 };
 use crate::agent::replay::ObservationCodec;
@@ -159,17 +159,17 @@ pub fn bench_nets() -> [(&'static str, QNetConfig); 2] {
 }
 
 /// `batch` synthetic observations (32 node slots, a 3-plane BEV of `cfg`'s size) as float tensors.
-pub fn synthetic_batch(cfg: &QNetConfig, batch: i64, seed: u64) -> Observation {
+pub fn synthetic_batch(cfg: &QNetConfig, batch: i64, seed: u64) -> NetInput {
     let codec = synthetic::codec_for(cfg).expect("the synthetic shape is valid");
     let frame = |i: i64| synthetic::frame_for(cfg, &mut Episode::new(seed + i as u64));
     let stored: Vec<_> = (0..batch).map(|i| codec.encode(&frame(i)).expect("valid")).collect();
     let obs = codec.decode_batch(&stored.iter().collect::<Vec<_>>());
     let (planes, _) = cfg.input_shapes();
     let bev = unpack_bev(&obs.bev, [3, planes[1], planes[2]], Kind::Float).expect("the codec packs this shape");
-    Observation { bev, ..obs }
+    NetInput { bev, ..obs }
 }
 
-fn prepared(obs: &Observation, execution: Execution) -> Observation {
+fn prepared(obs: &NetInput, execution: Execution) -> NetInput {
     match execution {
         Execution::Autograd | Execution::NoGrad => obs.to_device(Device::Cpu),
         // The inference copy converts and lays out its input itself.
@@ -179,8 +179,8 @@ fn prepared(obs: &Observation, execution: Execution) -> Observation {
         | Execution::Bf16FusedMkldnn
         | Execution::FusedOneDnn
         | Execution::Bf16FusedOneDnn => obs.to_device(Device::Cpu),
-        Execution::ChannelsLast => Observation { bev: channels_last(&obs.bev), ..obs.to_device(Device::Cpu) },
-        Execution::Bf16ChannelsLast => Observation {
+        Execution::ChannelsLast => NetInput { bev: channels_last(&obs.bev), ..obs.to_device(Device::Cpu) },
+        Execution::Bf16ChannelsLast => NetInput {
             bev: channels_last(&obs.bev.to_kind(Kind::BFloat16)),
             nodes: obs.nodes.to_kind(Kind::BFloat16),
             mask: obs.mask.shallow_clone(),

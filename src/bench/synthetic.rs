@@ -4,7 +4,7 @@
 //! rotated vehicle boxes) and 32 node slots of 10 features. Consecutive steps of an episode move
 //! the vehicles a little, as real frames do.
 
-use crate::agent::replay::HostObservation;
+use crate::agent::replay::HostInput;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -49,14 +49,14 @@ impl Episode {
     }
 
     /// The current frame, then one simulation step (0.1 s) forward.
-    pub fn next_frame(&mut self) -> HostObservation {
+    pub fn next_frame(&mut self) -> HostInput {
         let mut bev = vec![0u8; 3 * PLANE];
         self.draw_map(&mut bev[..PLANE]);
         self.draw_route(&mut bev[PLANE..2 * PLANE]);
         for v in &self.vehicles {
             draw_box(&mut bev[2 * PLANE..], v.row, v.col, v.heading, 18.0, 7.0);
         }
-        let obs = HostObservation { bev, nodes: self.node_features(), mask: self.mask() };
+        let obs = HostInput { bev, nodes: self.node_features(), mask: self.mask() };
         for v in &mut self.vehicles {
             v.row += v.speed * v.heading.sin();
             v.col += v.speed * v.heading.cos();
@@ -117,7 +117,7 @@ impl Episode {
 
 /// The same scene at `k`× coarser resolution: a pixel is set where any of its k × k fine pixels
 /// is (what a rasterizer drawing at the coarse resolution would mark, up to edge effects).
-pub fn downsample(obs: &HostObservation, k: usize) -> HostObservation {
+pub fn downsample(obs: &HostInput, k: usize) -> HostInput {
     if k == 1 {
         return obs.clone();
     }
@@ -131,7 +131,7 @@ pub fn downsample(obs: &HostObservation, k: usize) -> HostObservation {
             }
         }
     }
-    HostObservation { bev, nodes: obs.nodes.clone(), mask: obs.mask.clone() }
+    HostInput { bev, nodes: obs.nodes.clone(), mask: obs.mask.clone() }
 }
 
 /// Fills a `length × width` px box centred at (row, col), rotated by `heading`.
@@ -156,7 +156,7 @@ fn draw_box(plane: &mut [u8], row: f64, col: f64, heading: f64, length: f64, wid
 pub fn codec_for(
     cfg: &crate::agent::nets::QNetConfig,
 ) -> Result<crate::agent::replay::BitplaneCodec, crate::agent::AgentError> {
-    crate::agent::replay::BitplaneCodec::new(crate::agent::replay::ObservationShape {
+    crate::agent::replay::BitplaneCodec::new(crate::agent::replay::InputShape {
         channels: 3,
         height: cfg.bev_spec.height as usize,
         width: cfg.bev_spec.width as usize,
@@ -166,7 +166,7 @@ pub fn codec_for(
 }
 
 /// The episode's next frame at `cfg`'s resolution (200 × 280 or a whole fraction of it).
-pub fn frame_for(cfg: &crate::agent::nets::QNetConfig, episode: &mut Episode) -> HostObservation {
+pub fn frame_for(cfg: &crate::agent::nets::QNetConfig, episode: &mut Episode) -> HostInput {
     let k = (HEIGHT as i64 / cfg.bev_spec.height.max(1)).max(1) as usize;
     downsample(&episode.next_frame(), k)
 }

@@ -72,7 +72,7 @@ impl TrainBench {
             FusedBevEncoder::new(net.bev_encoder(), InferenceOptions::fp32_for(&cfg, self.config.run.actors as i64))
         })?;
         let time = |batch: i64| -> Result<f64, train::TrainError> {
-            let obs = cfg.zero_observation(batch);
+            let obs = cfg.zero_input(batch);
             let mut times = Vec::new();
             for i in 0..25 {
                 let t0 = Instant::now();

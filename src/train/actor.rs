@@ -7,7 +7,7 @@
 use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
 use crate::agent::nets::QNetConfig;
-use crate::agent::replay::{BitplaneCodec, HostObservation, ObservationCodec};
+use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec};
 use crate::env::{AnyEnv, EnvConfig, EnvError, Outcome};
 use crate::scenario::{Density, Scenario};
 use rand::{Rng, SeedableRng};
@@ -199,12 +199,9 @@ impl Actor {
         }
     }
 
-    fn encode(
-        &mut self,
-        obs: &crate::obs::Observation,
-    ) -> Result<Arc<crate::agent::replay::CompressedObservation>, EnvError> {
+    fn encode(&mut self, obs: &crate::obs::Observation) -> Result<Arc<crate::agent::replay::PackedInput>, EnvError> {
         let t0 = Instant::now();
-        let host = HostObservation::from_env(obs, &self.plan.net).map_err(|e| EnvError::Policy(e.to_string()))?;
+        let host = HostInput::from_env(obs, &self.plan.net).map_err(|e| EnvError::Policy(e.to_string()))?;
         let stored = self.plan.codec.encode(&host).map_err(|e| EnvError::Policy(e.to_string()))?;
         self.times.encode_s += t0.elapsed().as_secs_f64();
         Ok(Arc::new(stored))
@@ -288,7 +285,7 @@ impl Actor {
     }
 
     /// The inference service's action for `obs`, or with probability ε a uniformly random one.
-    fn explore(&mut self, obs: Arc<crate::agent::replay::CompressedObservation>) -> Result<i64, EnvError> {
+    fn explore(&mut self, obs: Arc<crate::agent::replay::PackedInput>) -> Result<i64, EnvError> {
         let t0 = Instant::now();
         let mut action = self.infer.act(obs).map_err(EnvError::Policy)?;
         self.times.infer_s += t0.elapsed().as_secs_f64();

@@ -6,7 +6,7 @@
 
 use crate::agent::nets::inference::FusedBevEncoder;
 use crate::agent::nets::{InferenceOptions, Mode, QNet, QNetConfig};
-use crate::agent::replay::{BitplaneCodec, CompressedObservation, ObservationCodec};
+use crate::agent::replay::{BitplaneCodec, ObservationCodec, PackedInput};
 use crate::agent::AgentError;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender};
 use std::sync::Arc;
@@ -19,7 +19,7 @@ pub type Weights = Vec<(String, Tensor)>;
 
 /// One actor's question: the greedy-with-noise action for `obs`.
 struct Request {
-    obs: Arc<CompressedObservation>,
+    obs: Arc<PackedInput>,
     reply: SyncSender<Result<i64, String>>,
 }
 
@@ -46,7 +46,7 @@ pub struct InferenceClient {
 
 impl InferenceClient {
     /// Blocks until the service has answered (an error if the service is gone or failed).
-    pub fn act(&self, obs: Arc<CompressedObservation>) -> Result<i64, String> {
+    pub fn act(&self, obs: Arc<PackedInput>) -> Result<i64, String> {
         let (reply, answer) = mpsc::sync_channel(1);
         self.tx.send(Message::Act(Request { obs, reply })).map_err(|_| "the inference service stopped".to_string())?;
         answer.recv().map_err(|_| "the inference service stopped".to_string())?
@@ -208,7 +208,7 @@ fn forward(
     batch: &[Request],
     mode: Mode,
 ) -> Result<Vec<i64>, AgentError> {
-    let items: Vec<&CompressedObservation> = batch.iter().map(|r| r.obs.as_ref()).collect();
+    let items: Vec<&PackedInput> = batch.iter().map(|r| r.obs.as_ref()).collect();
     let obs = codec.decode_batch(&items);
     let q = tch::no_grad(|| match fused {
         Some(bev) => {
@@ -225,7 +225,7 @@ fn forward(
 mod tests {
     use super::*;
     use crate::agent::nets::Variant;
-    use crate::agent::replay::{HostObservation, ObservationShape};
+    use crate::agent::replay::{HostInput, InputShape};
     use rand::{Rng, SeedableRng};
 
     fn small() -> QNetConfig {
@@ -237,12 +237,12 @@ mod tests {
     }
 
     fn codec(cfg: &QNetConfig) -> BitplaneCodec {
-        BitplaneCodec::new(ObservationShape::of_net(cfg)).unwrap()
+        BitplaneCodec::new(InputShape::of_net(cfg)).unwrap()
     }
 
-    fn random_obs(codec: &BitplaneCodec, rng: &mut impl Rng) -> CompressedObservation {
+    fn random_obs(codec: &BitplaneCodec, rng: &mut impl Rng) -> PackedInput {
         let s = codec.shape();
-        let host = HostObservation {
+        let host = HostInput {
             bev: (0..s.pixels()).map(|_| rng.gen_bool(0.3) as u8).collect(),
             nodes: (0..s.nodes * s.features).map(|_| rng.gen_range(-1.0..1.0)).collect(),
             mask: (0..s.nodes).map(|k| k == 0 || rng.gen_bool(0.5)).collect(),
@@ -259,7 +259,7 @@ mod tests {
         let net = QNet::new(&(vs.root() / "q"), &cfg).unwrap();
         let service = InferenceService::start(&cfg, codec.clone(), snapshot(&vs), 1, 6, 1, Mode::EVAL).unwrap();
         // Each actor's observations and their Q-values, computed one at a time up front.
-        let work: Vec<Vec<(CompressedObservation, Vec<f32>)>> = (0..6u64)
+        let work: Vec<Vec<(PackedInput, Vec<f32>)>> = (0..6u64)
             .map(|actor| {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(actor);
                 (0..20)

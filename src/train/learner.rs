@@ -275,9 +275,8 @@ impl Learner {
         match m {
             ToLearner::Step { actor, obs, action, reward, next, done, steps, env_steps, demo } => {
                 let t0 = Instant::now();
-                let unwrap = |a: Arc<crate::agent::replay::CompressedObservation>| {
-                    Arc::try_unwrap(a).unwrap_or_else(|a| (*a).clone())
-                };
+                let unwrap =
+                    |a: Arc<crate::agent::replay::PackedInput>| Arc::try_unwrap(a).unwrap_or_else(|a| (*a).clone());
                 let (obs, next) = (unwrap(obs), unwrap(next));
                 match self.demos.as_mut().filter(|_| demo) {
                     Some(demos) => demos.push_stored_n(actor, obs, action, reward, next, done, steps),

@@ -18,7 +18,7 @@ pub mod scalars;
 pub use config::TrainConfig;
 pub use run::{train, TrainPlan, TrainSummary};
 
-use crate::agent::replay::CompressedObservation;
+use crate::agent::replay::PackedInput;
 use actor::{ActorState, EpisodeRecord};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -63,10 +63,10 @@ pub enum ToLearner {
     /// A transition (n-step over decisions, see [`nstep`]).
     Step {
         actor: u32,
-        obs: Arc<CompressedObservation>,
+        obs: Arc<PackedInput>,
         action: i64,
         reward: f32,
-        next: Arc<CompressedObservation>,
+        next: Arc<PackedInput>,
         done: bool,
         /// Decisions from s to s′ (the bootstrap's power of γ).
         steps: u8,

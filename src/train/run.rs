@@ -8,7 +8,7 @@ use super::inference::{snapshot, InferenceService, InferenceStats};
 use super::learner::{Learner, LearnerTimes, StopReason};
 use super::{Shared, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
-use crate::agent::replay::{BitplaneCodec, ObservationShape, PrioritizedReplay};
+use crate::agent::replay::{BitplaneCodec, InputShape, PrioritizedReplay};
 use crate::scenario::{Catalog, Scenario, ScenarioSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -133,7 +133,7 @@ pub struct TrainSummary {
 }
 
 fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
-    Ok(BitplaneCodec::new(ObservationShape::of_net(&cfg.net()))?)
+    Ok(BitplaneCodec::new(InputShape::of_net(&cfg.net()))?)
 }
 
 /// The learner, the replay and the counters: fresh, or from the resume checkpoint.

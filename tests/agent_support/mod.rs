@@ -7,7 +7,7 @@ use dqgat::agent::nets::bev_encoder::BevEncoderConfig;
 use dqgat::agent::nets::gat::GatConfig;
 use dqgat::agent::nets::node_encoder::NodeEncoderConfig;
 use dqgat::agent::nets::{QNetConfig, Variant};
-use dqgat::agent::replay::{BitplaneCodec, HostObservation, ObservationShape};
+use dqgat::agent::replay::{BitplaneCodec, HostInput, InputShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -49,8 +49,7 @@ pub fn small_learner() -> D3qnConfig {
 }
 
 pub fn codec() -> BitplaneCodec {
-    BitplaneCodec::new(ObservationShape { channels: 3, height: SIDE, width: SIDE, nodes: NODES, features: FEATURES })
-        .unwrap()
+    BitplaneCodec::new(InputShape { channels: 3, height: SIDE, width: SIDE, nodes: NODES, features: FEATURES }).unwrap()
 }
 
 /// The chain: states 0..5; action 0 ("go") moves one state right (reward 1 and the end past the
@@ -87,7 +86,7 @@ pub fn optimal_q(gamma: f64) -> Vec<[f64; 2]> {
 
 /// An observation of state `s`: a blank BEV, the ego at the origin, the state written into one
 /// vehicle node at a random slot, the other slots padding filled with garbage.
-pub fn observe(s: usize, rng: &mut ChaCha8Rng) -> HostObservation {
+pub fn observe(s: usize, rng: &mut ChaCha8Rng) -> HostInput {
     let mut nodes = vec![0f32; NODES * FEATURES];
     let mut mask = vec![false; NODES];
     mask[0] = true;
@@ -100,7 +99,7 @@ pub fn observe(s: usize, rng: &mut ChaCha8Rng) -> HostObservation {
     marker.iter_mut().for_each(|v| *v = 0.0);
     marker[0] = (s as f32 - 2.0) / 2.0;
     marker[1] = 1.0;
-    HostObservation { bev: vec![0; 3 * SIDE * SIDE], nodes, mask }
+    HostInput { bev: vec![0; 3 * SIDE * SIDE], nodes, mask }
 }
 
 pub fn rng(seed: u64) -> ChaCha8Rng {

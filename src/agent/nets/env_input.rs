@@ -10,8 +10,8 @@
 //! `occupancy` → `others`, `velocity-x`/`velocity-y` → `others-speed-x`/`others-speed-y`.
 
 use super::bev_spec::{BevChannel, BevSpec};
-use super::{Observation, QNetConfig};
-use crate::agent::replay::HostObservation;
+use super::{NetInput, QNetConfig};
+use crate::agent::replay::HostInput;
 use crate::agent::AgentError;
 use crate::obs::bev::SPEED_SCALE_MPS;
 use crate::obs::graph::FEATURES;
@@ -168,12 +168,12 @@ fn speed_value(byte: u8) -> f32 {
     }
 }
 
-impl Observation {
+impl NetInput {
     /// A batch of the environment's observations as `cfg`'s input: binary BEVs as u8 `[B, C, H, W]`
     /// (the network converts them), DenseBEV's velocity planes decoded to [−1, 1] in f32,
     /// normalised node features `[B, N, 10]` and the mask `[B, N]`. Refuses observations whose BEV
     /// shape or graph does not fit the network, with the fix in the message.
-    pub fn from_env(batch: &[&crate::obs::Observation], cfg: &QNetConfig) -> Result<Observation, AgentError> {
+    pub fn from_env(batch: &[&crate::obs::Observation], cfg: &QNetConfig) -> Result<NetInput, AgentError> {
         if batch.is_empty() {
             return Err(AgentError::Shape("an empty batch of observations".into()));
         }
@@ -209,7 +209,7 @@ impl Observation {
             }
             Tensor::from_slice(&data).view(dims)
         };
-        Ok(Observation {
+        Ok(NetInput {
             bev,
             nodes: Tensor::from_slice(&nodes).view([b as i64, n, f]),
             mask: Tensor::from_slice(&mask).view([b as i64, n]),
@@ -217,9 +217,9 @@ impl Observation {
     }
 }
 
-impl HostObservation {
+impl HostInput {
     /// One environment observation in the form the bit-plane replay stores (binary BEVs only).
-    pub fn from_env(obs: &crate::obs::Observation, cfg: &QNetConfig) -> Result<HostObservation, AgentError> {
+    pub fn from_env(obs: &crate::obs::Observation, cfg: &QNetConfig) -> Result<HostInput, AgentError> {
         check_bev(&obs.bev, cfg)?;
         if !cfg.bev_spec.is_binary() || obs.bev.data.iter().any(|&p| p > 1) {
             return Err(AgentError::Shape("the bit-plane replay stores binary BEVs only (pixels 0 or 1)".into()));
@@ -228,7 +228,7 @@ impl HostObservation {
         let mut nodes = vec![0f32; n * FEATURES];
         let mut mask = vec![false; n];
         graph_rows(&obs.graph, cfg, &mut nodes, &mut mask)?;
-        Ok(HostObservation { bev: obs.bev.data.clone(), nodes, mask })
+        Ok(HostInput { bev: obs.bev.data.clone(), nodes, mask })
     }
 }
 
@@ -282,7 +282,7 @@ mod tests {
     fn an_env_observation_becomes_the_networks_input() {
         let cfg = QNetConfig::cpu(Variant::DqGat);
         let obs = observation(&cfg, |i| (i % 7 == 0) as u8);
-        let input = Observation::from_env(&[&obs, &obs], &cfg).unwrap();
+        let input = NetInput::from_env(&[&obs, &obs], &cfg).unwrap();
         assert_eq!(input.bev.size(), [2, 3, 100, 140]);
         assert_eq!(input.bev.kind(), Kind::Uint8);
         let flat = Vec::<u8>::try_from(input.bev.get(1).flatten(0, -1)).unwrap();
@@ -293,7 +293,7 @@ mod tests {
         assert!(mask[..3].iter().all(|&m| m));
         let row1 = Vec::<f32>::try_from(input.nodes.get(0).get(1)).unwrap();
         assert_eq!(row1, obs.graph.normalised()[1].to_vec());
-        let host = HostObservation::from_env(&obs, &cfg).unwrap();
+        let host = HostInput::from_env(&obs, &cfg).unwrap();
         assert_eq!((host.bev.len(), host.nodes.len(), host.mask), (3 * 100 * 140, 320, mask));
     }
 
@@ -311,23 +311,23 @@ mod tests {
             i if i < 3 * plane => (i % 2) as u8,
             _ => 0,
         });
-        let input = Observation::from_env(&[&obs], &cfg).unwrap();
+        let input = NetInput::from_env(&[&obs], &cfg).unwrap();
         assert_eq!(input.bev.kind(), Kind::Float);
         let vx = Vec::<f32>::try_from(input.bev.get(0).get(3).flatten(0, -1)).unwrap();
         assert_eq!(&vx[..4], &[0.0, 0.0, 1.0, -1.0]);
         assert_eq!(input.bev.get(0).get(0).get(0).get(1).double_value(&[]), 1.0);
 
         let wrong = observation(&QNetConfig::cpu(Variant::DqGat), |_| 0);
-        let err = Observation::from_env(&[&wrong], &cfg).unwrap_err().to_string();
+        let err = NetInput::from_env(&[&wrong], &cfg).unwrap_err().to_string();
         assert!(err.contains("3×100×140") && err.contains("5×10×14") && err.contains("bev_config_for"), "{err}");
         let cpu = QNetConfig::cpu(Variant::DqGat);
         let mut not_binary = observation(&cpu, |_| 0);
         not_binary.bev.data[5] = 7;
-        assert!(Observation::from_env(&[&not_binary], &cpu).unwrap_err().to_string().contains("0 and 1"));
+        assert!(NetInput::from_env(&[&not_binary], &cpu).unwrap_err().to_string().contains("0 and 1"));
         let mut small_graph = cpu.clone();
         small_graph.max_nodes = 2;
-        let err = Observation::from_env(&[&observation(&cpu, |_| 0)], &small_graph).unwrap_err().to_string();
+        let err = NetInput::from_env(&[&observation(&cpu, |_| 0)], &small_graph).unwrap_err().to_string();
         assert!(err.contains("3 real nodes") && err.contains("at most 2"), "{err}");
-        assert!(Observation::from_env(&[], &cpu).is_err());
+        assert!(NetInput::from_env(&[], &cpu).is_err());
     }
 }

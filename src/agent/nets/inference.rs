@@ -12,7 +12,7 @@
 use super::bev_encoder::{channels_last, BevEncoder, FoldedConv};
 use super::flops::bev_encoder_macs;
 use super::onednn::{self, PostOp};
-use super::{Mode, Observation, QNet, QNetConfig, QOutput};
+use super::{Mode, NetInput, QNet, QNetConfig, QOutput};
 use crate::agent::AgentError;
 use std::cell::OnceCell;
 use tch::{nn, Kind, Tensor};
@@ -233,7 +233,7 @@ impl InferenceNet {
     }
 
     /// Q-values (f32) and attention, as [`QNet::forward`] with [`Mode::EVAL`].
-    pub fn forward(&self, obs: &Observation) -> Result<QOutput, AgentError> {
+    pub fn forward(&self, obs: &NetInput) -> Result<QOutput, AgentError> {
         tch::no_grad(|| {
             let z = self.bev.forward(&self.net.float_bev(&obs.bev)?)?;
             let out = self.net.forward_from_bev_features(&z, obs, Mode::EVAL)?;
@@ -241,7 +241,7 @@ impl InferenceNet {
         })
     }
 
-    pub fn q_values(&self, obs: &Observation) -> Result<Tensor, AgentError> {
+    pub fn q_values(&self, obs: &NetInput) -> Result<Tensor, AgentError> {
         Ok(self.forward(obs)?.q)
     }
 }
@@ -274,8 +274,8 @@ mod tests {
                 }
             }
             for _ in 0..3 {
-                let obs = cfg.zero_observation(4);
-                let obs = Observation { bev: Tensor::rand_like(&obs.bev).gt(0.6).to_kind(Kind::Uint8), ..obs };
+                let obs = cfg.zero_input(4);
+                let obs = NetInput { bev: Tensor::rand_like(&obs.bev).gt(0.6).to_kind(Kind::Uint8), ..obs };
                 let _ = net.forward(&obs, Mode::TRAIN).unwrap();
             }
         });
@@ -285,8 +285,8 @@ mod tests {
     #[test]
     fn the_fused_network_equals_the_unfused_one_in_every_layout() {
         let cfg = small();
-        let obs = cfg.zero_observation(3);
-        let obs = Observation {
+        let obs = cfg.zero_input(3);
+        let obs = NetInput {
             bev: Tensor::rand_like(&obs.bev).gt(0.5).to_kind(Kind::Uint8),
             nodes: Tensor::randn_like(&obs.nodes),
             mask: obs.mask.ones_like(),

@@ -53,9 +53,11 @@ impl Mode {
     }
 }
 
-/// A batch of observations in the observation issue's format.
+/// A batch of the network's inputs (one name per meaning: [`crate::obs::Observation`] is what the env
+/// observes, `NetInput` the tensors the network takes, [`crate::agent::replay::HostInput`] one input on the host,
+/// [`crate::agent::replay::PackedInput`] one input as the replay stores it).
 #[derive(Debug)]
-pub struct Observation {
+pub struct NetInput {
     /// `[B, C, H, W]`; binary planes as `u8` or `f32` (converted to `f32` on entry). Or bit-packed,
     /// what the bit-plane replay hands the learner: a 2-d `u8` tensor `[B, C·H·W/8]`, byte k holding
     /// pixels 8k..8k+7 of the flattened planes, least significant bit first ([`unpack_bev`]).
@@ -66,12 +68,12 @@ pub struct Observation {
     pub mask: Tensor,
 }
 
-impl Observation {
+impl NetInput {
     /// Zeros of the given shape with only the ego node real: a shape probe for tests and benches.
-    pub fn zeros(batch: i64, bev: [i64; 3], nodes: i64, features: i64) -> Observation {
+    pub fn zeros(batch: i64, bev: [i64; 3], nodes: i64, features: i64) -> NetInput {
         let mask = Tensor::zeros([batch, nodes], (Kind::Bool, Device::Cpu));
         let _ = mask.narrow(1, 0, 1).fill_(1);
-        Observation {
+        NetInput {
             bev: Tensor::zeros([batch, bev[0], bev[1], bev[2]], (Kind::Float, Device::Cpu)),
             nodes: Tensor::zeros([batch, nodes, features], (Kind::Float, Device::Cpu)),
             mask,
@@ -83,16 +85,16 @@ impl Observation {
     }
 
     /// The rows `index` (an int64 tensor) of every field.
-    pub fn select(&self, index: &Tensor) -> Observation {
-        Observation {
+    pub fn select(&self, index: &Tensor) -> NetInput {
+        NetInput {
             bev: self.bev.index_select(0, index),
             nodes: self.nodes.index_select(0, index),
             mask: self.mask.index_select(0, index),
         }
     }
 
-    pub fn to_device(&self, device: Device) -> Observation {
-        Observation {
+    pub fn to_device(&self, device: Device) -> NetInput {
+        NetInput {
             bev: self.bev.to_device(device),
             nodes: self.nodes.to_device(device),
             mask: self.mask.to_device(device),

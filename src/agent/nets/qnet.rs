@@ -9,7 +9,7 @@ use super::gat::{Gat, GatConfig};
 use super::gcn::{Adjacency, Gcn, GcnConfig};
 use super::node_encoder::{NodeEncoder, NodeEncoderConfig};
 use super::noisy_linear::NoiseSource;
-use super::{Mode, Observation};
+use super::{Mode, NetInput};
 use crate::agent::AgentError;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
@@ -163,9 +163,9 @@ impl QNetConfig {
     }
 
     /// A zero observation batch of this network's shape.
-    pub fn zero_observation(&self, batch: i64) -> Observation {
+    pub fn zero_input(&self, batch: i64) -> NetInput {
         let (bev, nodes) = self.input_shapes();
-        Observation::zeros(batch, bev, nodes[0], nodes[1])
+        NetInput::zeros(batch, bev, nodes[0], nodes[1])
     }
 }
 
@@ -244,13 +244,13 @@ impl QNet {
     }
 
     /// Q-values and attention.
-    pub fn forward(&self, obs: &Observation, mode: Mode) -> Result<QOutput, AgentError> {
+    pub fn forward(&self, obs: &NetInput, mode: Mode) -> Result<QOutput, AgentError> {
         let z = self.encode_bev(&obs.bev, mode)?;
         self.forward_from_bev_features(&z, obs, mode)
     }
 
     /// Q-values only.
-    pub fn q_values(&self, obs: &Observation, mode: Mode) -> Result<Tensor, AgentError> {
+    pub fn q_values(&self, obs: &NetInput, mode: Mode) -> Result<Tensor, AgentError> {
         Ok(self.forward(obs, mode)?.q)
     }
 
@@ -284,7 +284,7 @@ impl QNet {
 
     /// The rest of the network given z: lets a target network reuse the online encoder's z
     /// (the paper's Q and Q̂ share the CNN encoder, Sec. III-B).
-    pub fn forward_from_bev_features(&self, z: &Tensor, obs: &Observation, mode: Mode) -> Result<QOutput, AgentError> {
+    pub fn forward_from_bev_features(&self, z: &Tensor, obs: &NetInput, mode: Mode) -> Result<QOutput, AgentError> {
         let (graph_out, attention) = match (&self.graph, &self.nodes) {
             (Graph::None, _) | (_, None) => (z.shallow_clone(), None),
             (graph, Some(node_encoder)) => {
@@ -310,7 +310,7 @@ impl QNet {
         Ok(QOutput { q: self.head.forward(&graph_out, mode.noise_kind()).q, attention })
     }
 
-    fn check_nodes(&self, obs: &Observation) -> Result<(), AgentError> {
+    fn check_nodes(&self, obs: &NetInput) -> Result<(), AgentError> {
         let (ns, ms) = (obs.nodes.size(), obs.mask.size());
         let b = obs.bev.size()[0];
         if ns.len() != 3 || ns[2] != self.cfg.nodes.features || ns[0] != b || ms != [ns[0], ns[1]] {

@@ -4,7 +4,7 @@
 //! lz4-compressed; a codec that keeps a compact scene (ego pose, route id, vehicle boxes) and
 //! re-renders the BEV at sample time plugs in the same way (the observation issue's renderer).
 
-use crate::agent::{AgentError, Observation};
+use crate::agent::{AgentError, NetInput};
 use std::io::{self, Read, Write};
 use tch::{Device, Kind, Tensor};
 
@@ -17,16 +17,16 @@ pub trait ObservationCodec: Send + Sync {
 
     fn encode(&self, obs: &Self::Input) -> Result<Self::Stored, AgentError>;
     /// One batch of observations, in `items` order.
-    fn decode_batch(&self, items: &[&Self::Stored]) -> Observation;
+    fn decode_batch(&self, items: &[&Self::Stored]) -> NetInput;
     /// Heap bytes held by one stored observation (for the memory figures).
     fn stored_bytes(&self, item: &Self::Stored) -> usize;
     fn write(&self, item: &Self::Stored, out: &mut dyn Write) -> io::Result<()>;
     fn read(&self, input: &mut dyn Read) -> io::Result<Self::Stored>;
 }
 
-/// An observation on the host, as the environment produces it.
+/// One network input on the host: an env observation's BEV bytes and graph rows in the network's slots.
 #[derive(Debug, Clone, PartialEq)]
-pub struct HostObservation {
+pub struct HostInput {
     /// `C·H·W` pixels, row-major per plane, each 0 or 1.
     pub bev: Vec<u8>,
     /// `N·F` node features.
@@ -37,7 +37,7 @@ pub struct HostObservation {
 
 /// Shape of the observations a [`BitplaneCodec`] stores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ObservationShape {
+pub struct InputShape {
     pub channels: usize,
     pub height: usize,
     pub width: usize,
@@ -46,11 +46,11 @@ pub struct ObservationShape {
     pub features: usize,
 }
 
-impl ObservationShape {
+impl InputShape {
     /// The input shape of a network: its BEV planes and node slots.
-    pub fn of_net(cfg: &crate::agent::nets::QNetConfig) -> ObservationShape {
+    pub fn of_net(cfg: &crate::agent::nets::QNetConfig) -> InputShape {
         let (planes, [nodes, features]) = cfg.input_shapes();
-        ObservationShape {
+        InputShape {
             channels: planes[0] as usize,
             height: planes[1] as usize,
             width: planes[2] as usize,
@@ -67,7 +67,7 @@ impl ObservationShape {
 /// A binary BEV bit-packed then lz4-compressed (the map plane is large uniform areas, the route
 /// and vehicle planes mostly empty, so runs compress well); only real nodes' features kept.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CompressedObservation {
+pub struct PackedInput {
     bev: Box<[u8]>,
     mask: u64,
     nodes: Box<[f32]>,
@@ -87,14 +87,14 @@ pub enum BevLayout {
 
 #[derive(Debug, Clone)]
 pub struct BitplaneCodec {
-    shape: ObservationShape,
+    shape: InputShape,
     layout: BevLayout,
     /// Byte b → the 8 pixels it packs, as one little-endian word: unpacking is one store per byte.
     unpack: Box<[u64; 256]>,
 }
 
 impl BitplaneCodec {
-    pub fn new(shape: ObservationShape) -> Result<BitplaneCodec, AgentError> {
+    pub fn new(shape: InputShape) -> Result<BitplaneCodec, AgentError> {
         if shape.nodes == 0 || shape.nodes > 64 || shape.pixels() % 8 != 0 {
             return Err(AgentError::Config(format!(
                 "bit-plane replay needs 1..=64 nodes and C·H·W divisible by 8, got {shape:?}"
@@ -112,7 +112,7 @@ impl BitplaneCodec {
         BitplaneCodec { layout, ..self }
     }
 
-    pub fn shape(&self) -> ObservationShape {
+    pub fn shape(&self) -> InputShape {
         self.shape
     }
 
@@ -130,7 +130,7 @@ impl BitplaneCodec {
         }
     }
 
-    fn decode_bev(&self, items: &[&CompressedObservation]) -> Tensor {
+    fn decode_bev(&self, items: &[&PackedInput]) -> Tensor {
         let s = self.shape;
         let per_item = match self.layout {
             BevLayout::Packed => self.packed_len(),
@@ -165,10 +165,10 @@ impl BitplaneCodec {
 }
 
 impl ObservationCodec for BitplaneCodec {
-    type Input = HostObservation;
-    type Stored = CompressedObservation;
+    type Input = HostInput;
+    type Stored = PackedInput;
 
-    fn encode(&self, obs: &HostObservation) -> Result<CompressedObservation, AgentError> {
+    fn encode(&self, obs: &HostInput) -> Result<PackedInput, AgentError> {
         let s = self.shape;
         if obs.bev.len() != s.pixels() || obs.nodes.len() != s.nodes * s.features || obs.mask.len() != s.nodes {
             return Err(AgentError::Shape(format!(
@@ -187,14 +187,14 @@ impl ObservationCodec for BitplaneCodec {
         }
         let mask = obs.mask.iter().enumerate().fold(0u64, |m, (i, &real)| m | ((real as u64) << i));
         let nodes = obs.nodes.chunks_exact(s.features).zip(&obs.mask).filter(|(_, &real)| real).flat_map(|(f, _)| f);
-        Ok(CompressedObservation {
+        Ok(PackedInput {
             bev: lz4_flex::block::compress(&packed).into_boxed_slice(),
             mask,
             nodes: nodes.copied().collect(),
         })
     }
 
-    fn decode_batch(&self, items: &[&CompressedObservation]) -> Observation {
+    fn decode_batch(&self, items: &[&PackedInput]) -> NetInput {
         let (n, f) = (self.shape.nodes, self.shape.features);
         let mut nodes = vec![0f32; items.len() * n * f];
         let mut mask = vec![false; items.len() * n];
@@ -206,18 +206,18 @@ impl ObservationCodec for BitplaneCodec {
             }
         }
         let b = items.len() as i64;
-        Observation {
+        NetInput {
             bev: self.decode_bev(items),
             nodes: Tensor::from_slice(&nodes).view([b, n as i64, f as i64]),
             mask: Tensor::from_slice(&mask).view([b, n as i64]),
         }
     }
 
-    fn stored_bytes(&self, item: &CompressedObservation) -> usize {
-        item.bev.len() + item.nodes.len() * 4 + std::mem::size_of::<CompressedObservation>()
+    fn stored_bytes(&self, item: &PackedInput) -> usize {
+        item.bev.len() + item.nodes.len() * 4 + std::mem::size_of::<PackedInput>()
     }
 
-    fn write(&self, item: &CompressedObservation, out: &mut dyn Write) -> io::Result<()> {
+    fn write(&self, item: &PackedInput, out: &mut dyn Write) -> io::Result<()> {
         out.write_all(&(item.bev.len() as u32).to_le_bytes())?;
         out.write_all(&item.bev)?;
         out.write_all(&item.mask.to_le_bytes())?;
@@ -225,7 +225,7 @@ impl ObservationCodec for BitplaneCodec {
         item.nodes.iter().try_for_each(|v| out.write_all(&v.to_le_bytes()))
     }
 
-    fn read(&self, input: &mut dyn Read) -> io::Result<CompressedObservation> {
+    fn read(&self, input: &mut dyn Read) -> io::Result<PackedInput> {
         let bev_len = read_u32(input)? as usize;
         if bev_len > lz4_flex::block::get_maximum_output_size(self.packed_len()) {
             return Err(io::Error::new(io::ErrorKind::InvalidData, format!("BEV record of {bev_len} bytes")));
@@ -246,7 +246,7 @@ impl ObservationCodec for BitplaneCodec {
         if lz4_flex::block::decompress_into(&bev, &mut check).ok() != Some(check.len()) {
             return Err(io::Error::new(io::ErrorKind::InvalidData, "BEV record does not decompress"));
         }
-        Ok(CompressedObservation { bev: bev.into_boxed_slice(), mask, nodes })
+        Ok(PackedInput { bev: bev.into_boxed_slice(), mask, nodes })
     }
 }
 
@@ -260,13 +260,13 @@ pub(crate) fn read_u32(input: &mut dyn Read) -> io::Result<u32> {
 mod tests {
     use super::*;
 
-    fn shape() -> ObservationShape {
-        ObservationShape { channels: 3, height: 8, width: 16, nodes: 5, features: 3 }
+    fn shape() -> InputShape {
+        InputShape { channels: 3, height: 8, width: 16, nodes: 5, features: 3 }
     }
 
-    fn sample(seed: u8) -> HostObservation {
+    fn sample(seed: u8) -> HostInput {
         let s = shape();
-        HostObservation {
+        HostInput {
             bev: (0..s.pixels()).map(|i| ((i * 7 + seed as usize) % 5 == 0) as u8).collect(),
             nodes: (0..s.nodes * s.features).map(|i| i as f32 * 0.5 + seed as f32).collect(),
             mask: vec![true, false, true, true, false],
@@ -319,6 +319,6 @@ mod tests {
         bytes[6] ^= 0xff;
         bytes[7] ^= 0xff;
         assert!(codec.read(&mut bytes.as_slice()).is_err() || codec.read(&mut bytes.as_slice()).unwrap() != stored);
-        assert!(codec.encode(&HostObservation { bev: vec![2; shape().pixels()], ..sample(0) }).is_err());
+        assert!(codec.encode(&HostInput { bev: vec![2; shape().pixels()], ..sample(0) }).is_err());
     }
 }

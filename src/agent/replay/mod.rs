@@ -8,8 +8,8 @@ pub mod codec;
 mod persist;
 pub mod sum_tree;
 
-use crate::agent::{positive, require, unit, AgentError, Observation, OutOfRange};
-pub use codec::{BevLayout, BitplaneCodec, CompressedObservation, HostObservation, ObservationCodec, ObservationShape};
+use crate::agent::{positive, require, unit, AgentError, NetInput, OutOfRange};
+pub use codec::{BevLayout, BitplaneCodec, HostInput, InputShape, ObservationCodec, PackedInput};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -100,10 +100,10 @@ pub struct SampledBatch {
     pub indices: Vec<usize>,
     /// Importance weights `[B]`, max 1.
     pub weights: Tensor,
-    pub obs: Observation,
+    pub obs: NetInput,
     pub actions: Tensor,
     pub rewards: Tensor,
-    pub next_obs: Observation,
+    pub next_obs: NetInput,
     /// 1.0 where s′ is terminal, `[B]`.
     pub dones: Tensor,
     /// Decisions from s to s′ `[B]` (f32): the bootstrap is discounted by γ^steps.
@@ -114,7 +114,7 @@ impl SampledBatch {
     /// `self` then `other`, as one batch (`indices` keep each replay's own slots).
     pub fn cat(&self, other: &SampledBatch) -> SampledBatch {
         let both = |a: &Tensor, b: &Tensor| Tensor::cat(&[a, b], 0);
-        let obs = |a: &Observation, b: &Observation| Observation {
+        let obs = |a: &NetInput, b: &NetInput| NetInput {
             bev: both(&a.bev, &b.bev),
             nodes: both(&a.nodes, &b.nodes),
             mask: both(&a.mask, &b.mask),

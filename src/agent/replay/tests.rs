@@ -2,14 +2,14 @@ use super::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-fn shape() -> ObservationShape {
-    ObservationShape { channels: 2, height: 4, width: 8, nodes: 3, features: 2 }
+fn shape() -> InputShape {
+    InputShape { channels: 2, height: 4, width: 8, nodes: 3, features: 2 }
 }
 
-/// Observation number `t`: distinct per t, with a varying number of real nodes.
-fn obs(t: usize) -> HostObservation {
+/// NetInput number `t`: distinct per t, with a varying number of real nodes.
+fn obs(t: usize) -> HostInput {
     let s = shape();
-    HostObservation {
+    HostInput {
         bev: (0..s.pixels()).map(|i| ((i + t) % 3 == 0) as u8).collect(),
         nodes: (0..s.nodes * s.features).map(|i| (t * 10 + i) as f32).collect(),
         mask: vec![true, t % 2 == 0, true],
@@ -37,7 +37,7 @@ fn push_episode(r: &mut PrioritizedReplay<BitplaneCodec>, stream: u32, from: usi
 }
 
 /// Row `row`'s pixels (the codec hands the BEV over bit-packed).
-fn bev_of(o: &Observation, row: i64) -> Vec<u8> {
+fn bev_of(o: &NetInput, row: i64) -> Vec<u8> {
     let s = shape();
     let planes = [s.channels as i64, s.height as i64, s.width as i64];
     let bev = crate::agent::nets::unpack_bev(&o.bev, planes, tch::Kind::Uint8).unwrap();
