@@ -45,7 +45,8 @@ fn trained(net: &QNetConfig) -> D3qn {
 }
 
 fn save(dir: &Path, learner: &D3qn) {
-    checkpoint::save(dir, learner, TrainingCounters { env_steps: 640, episodes: 7, ..Default::default() }).unwrap();
+    let counters = TrainingCounters { env_steps: 640, episodes: 7, ..Default::default() };
+    checkpoint::save(dir, learner, &small_observation(), counters).unwrap();
 }
 
 #[test]
@@ -204,8 +205,8 @@ fn a_resumed_run_continues_bit_for_bit() {
 
 mod policy {
     use super::*;
-    use dqgat::agent::nets::{bev_config_for, graph_config_for, NetInput};
-    use dqgat::agent::policy::{model_observation_config, QPolicy};
+    use dqgat::agent::nets::NetInput;
+    use dqgat::agent::policy::{model_observation_spec, QPolicy};
     use dqgat::env::Policy;
     use dqgat::obs::{Bev, GraphBuilder, Scene, VehicleState};
 
@@ -216,13 +217,13 @@ mod policy {
     /// An environment observation: the ego and two cars (their real vehicle graph) and a BEV of
     /// `side` × `side` pixels with a road band and a vehicle box.
     fn env_observation(side: usize, shift: f64) -> dqgat::obs::Observation {
-        let net = small_net();
+        let spec = small_observation();
         let scene = Scene {
             time: 3.0,
             ego: car("ego", [0.0, 2.25], 0.0, 4.0),
             others: vec![car("a", [2.0 + shift, 12.0], 180.0, 9.0), car("b", [-6.0, 4.0], 90.0, 2.0)],
         };
-        let graph = GraphBuilder::new(graph_config_for(&net), bev_config_for(&net).unwrap()).build(&scene);
+        let graph = GraphBuilder::new(spec.graph, spec.bev).build(&scene);
         let data = (0..3 * side * side)
             .map(|i| {
                 let (plane, r, c) = (i / (side * side), i / side % side, i % side);
@@ -244,10 +245,11 @@ mod policy {
         let mut policy = QPolicy::load(&dir).unwrap();
         assert_eq!(policy.name(), "dqgat");
         assert_eq!(policy.actions(), 5);
-        let (bev, graph) = model_observation_config(&dir).unwrap();
-        assert_eq!((bev.height(), bev.width()), (SIDE, SIDE));
-        policy.check_env(&bev, &graph, 5).unwrap();
-        assert!(policy.check_env(&bev, &graph, 3).unwrap_err().to_string().contains("3 actions"));
+        let spec = model_observation_spec(&dir).unwrap();
+        assert_eq!(spec, small_observation(), "the manifest records what the env observed");
+        assert_eq!(policy.observation_spec(), &spec);
+        policy.check_env(&spec, 5).unwrap();
+        assert!(policy.check_env(&spec, 3).unwrap_err().to_string().contains("3 actions"));
 
         for shift in [0.0, 5.0, -3.0] {
             let obs = env_observation(SIDE, shift);
@@ -277,13 +279,35 @@ mod policy {
         let mut policy = QPolicy::load(&dir).unwrap();
         let obs = env_observation(2 * SIDE, 0.0);
         let err = policy.try_act(&obs).unwrap_err().to_string();
-        assert!(err.contains("3×32×32") && err.contains("3×16×16") && err.contains("bev_config_for"), "{err}");
+        assert!(err.contains("3×32×32") && err.contains("3×16×16") && err.contains("observation spec"), "{err}");
         assert_eq!(policy.act(&obs), 0, "the trait has no error path: stop");
         assert_eq!(policy.take_error().unwrap().to_string(), err);
-        let mut env_bev = bev_config_for(&small_net()).unwrap();
-        env_bev.resolution_m *= 2.0;
-        let err = policy.check_env(&env_bev, &policy.graph_config(), 5).unwrap_err().to_string();
-        assert!(err.contains("m/px"), "{err}");
+        let mut coarse = small_observation();
+        coarse.bev.resolution_m *= 2.0;
+        let err = policy.check_env(&coarse, 5).unwrap_err().to_string();
+        assert!(err.contains("at 1 m/px") && err.contains("trained on") && err.contains("at 0.5 m/px"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Manifests before version 3 kept the graph radius in the network config and recorded no
+    /// observation: they still load, with the observation their network implied.
+    #[test]
+    fn a_version_2_manifest_loads_with_the_observation_its_network_implied() {
+        let dir = scratch("policy-v2");
+        save(&dir, &trained(&small_net()));
+        let path = dir.join(checkpoint::MANIFEST);
+        let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        m.as_object_mut().unwrap().remove("observation");
+        m["version"] = 2.into();
+        m["network"]["graph_radius_m"] = 20.0.into();
+        std::fs::write(&path, serde_json::to_string(&m).unwrap()).unwrap();
+        let mut want = small_observation();
+        want.graph.radius_m = Some(20.0);
+        assert_eq!(QPolicy::load(&dir).unwrap().observation_spec(), &want);
+        m["network"]["bev_spec"]["channels"] = serde_json::json!(["map", "route", "vehicles", "occupancy"]);
+        std::fs::write(&path, serde_json::to_string(&m).unwrap()).unwrap();
+        let err = QPolicy::load(&dir).unwrap_err().to_string();
+        assert!(err.contains("in_channels") && !err.contains('\n'), "a network unlike its own config: {err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

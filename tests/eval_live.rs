@@ -69,8 +69,10 @@ fn untrained_model(dir: &std::path::Path) {
     use dqgat::agent::checkpoint::{save, TrainingCounters};
     use dqgat::agent::d3qn::{D3qn, D3qnConfig};
     use dqgat::agent::nets::{QNetConfig, Variant};
-    let learner = D3qn::new(&QNetConfig::cpu(Variant::DqGat), D3qnConfig::default(), tch::Device::Cpu).unwrap();
-    save(dir, &learner, TrainingCounters::default()).unwrap();
+    let observation = dqgat::obs::ObservationSpec::cpu();
+    let net = QNetConfig::cpu(Variant::DqGat).with_observation(&observation).unwrap();
+    let learner = D3qn::new(&net, D3qnConfig::default(), tch::Device::Cpu).unwrap();
+    save(dir, &learner, &observation, TrainingCounters::default()).unwrap();
 }
 
 const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way", "roundabout"];

@@ -107,10 +107,9 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     let tmp = tempfile::tempdir().unwrap();
     let base = config_with(tmp.path(), &[("learner", "target_tau", "0.01"), ("learner", "bf16", "true")]);
     let extra = "\n[mdp]\ndecision_steps = 5\nn_step = 3\n\n[explore]\nnoise_per_actor = true\n\n\
-                 [demos]\nepisodes_per_actor = 2\npretrain_steps = 40\n";
+                 [demos]\nepisodes_per_actor = 2\npretrain_steps = 40\n\n\
+                 [observation.graph]\nradius_m = 100.0\nmax_nodes = 48\n";
     let config = std::fs::read_to_string(&base).unwrap() + extra;
-    let config =
-        config.replace("variant = \"dq-gat\"\n", "variant = \"dq-gat\"\ngraph_radius_m = 100.0\nmax_nodes = 48\n");
     std::fs::write(&base, config).unwrap();
     let out = tmp.path().join("run");
     let o =

@@ -10,13 +10,14 @@
 use crate::agent::d3qn::{D3qn, D3qnConfig};
 use crate::agent::nets::{QNet, QNetConfig};
 use crate::agent::AgentError;
+use crate::obs::ObservationSpec;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 use tch::{nn, Device, Tensor};
 
 pub const FORMAT: &str = "dqgat-checkpoint";
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 pub const MANIFEST: &str = "checkpoint.json";
 pub const ONLINE: &str = "online.safetensors";
 pub const TARGET: &str = "target.safetensors";
@@ -37,6 +38,10 @@ pub struct Manifest {
     pub format: String,
     pub version: u32,
     pub network: QNetConfig,
+    /// What the env observed when this network was trained (its BEV and graph): evaluation
+    /// configures the env with it and checks the network against it. Version 3 on; for older
+    /// manifests it is what their network config implied ([`crate::agent::nets::legacy_observation`]).
+    pub observation: ObservationSpec,
     pub learner: D3qnConfig,
     pub counters: TrainingCounters,
     /// Positions of the learner's random streams (replay sampling, online noise, target noise),
@@ -60,8 +65,15 @@ fn write_row_major(tensors: &[(String, Tensor)], path: &Path) -> Result<(), Agen
     Ok(Tensor::write_safetensors(&plain, path)?)
 }
 
-/// Saves `learner` into folder `dir` (created if missing). `counters.grad_steps` is the learner's.
-pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<(), AgentError> {
+/// Saves `learner`, trained on `observation`, into folder `dir` (created if missing).
+/// `counters.grad_steps` is the learner's.
+pub fn save(
+    dir: &Path,
+    learner: &D3qn,
+    observation: &ObservationSpec,
+    counters: TrainingCounters,
+) -> Result<(), AgentError> {
+    learner.net_config().check_takes(observation)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| AgentError::io(format!("cannot create checkpoint folder {}", dir.display()), e))?;
     let counters = TrainingCounters { grad_steps: learner.grad_steps(), ..counters };
@@ -75,6 +87,7 @@ pub fn save(dir: &Path, learner: &D3qn, counters: TrainingCounters) -> Result<()
         format: FORMAT.into(),
         version: VERSION,
         network: learner.net_config().clone(),
+        observation: observation.clone(),
         learner: learner.config().clone(),
         counters,
         stream_positions: learner.stream_positions().map(|p| p.to_string()),
@@ -104,11 +117,30 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, AgentError> {
     let text = std::fs::read_to_string(&path)
         .map_err(|e| AgentError::io(format!("cannot read checkpoint {}", path.display()), e))?;
     let corrupt = |reason: String| AgentError::CorruptCheckpoint { path: path.display().to_string(), reason };
-    let m: Manifest = serde_json::from_str(&text).map_err(|e| corrupt(format!("manifest: {e}")))?;
-    if m.format != FORMAT || !(1..=VERSION).contains(&m.version) {
-        return Err(corrupt(format!("format {} v{}, this build reads {FORMAT} v1–v{VERSION}", m.format, m.version)));
+    let mut value: serde_json::Value = serde_json::from_str(&text).map_err(|e| corrupt(format!("manifest: {e}")))?;
+    let (format, version) =
+        (value["format"].as_str().unwrap_or("?").to_owned(), value["version"].as_u64().unwrap_or(0));
+    if format != FORMAT || !(1..=VERSION as u64).contains(&version) {
+        return Err(corrupt(format!("format {format} v{version}, this build reads {FORMAT} v1–v{VERSION}")));
     }
+    if version < 3 {
+        add_legacy_observation(&mut value).map_err(|e| corrupt(format!("manifest: {e}")))?;
+    }
+    let m: Manifest = serde_json::from_value(value).map_err(|e| corrupt(format!("manifest: {e}")))?;
+    m.network.check_takes(&m.observation).map_err(|e| corrupt(e.to_string()))?;
     Ok(m)
+}
+
+/// Versions 1 and 2 kept the graph radius in the network config and recorded no observation:
+/// moves the radius out and adds the observation the network implies.
+fn add_legacy_observation(value: &mut serde_json::Value) -> Result<(), String> {
+    let network = value.get_mut("network").and_then(|n| n.as_object_mut()).ok_or("no network config")?;
+    let radius = network.remove("graph_radius_m").and_then(|r| r.as_f64());
+    let net: QNetConfig =
+        serde_json::from_value(serde_json::Value::Object(network.clone())).map_err(|e| e.to_string())?;
+    let spec = crate::agent::nets::legacy_observation(&net, radius).map_err(|e| e.to_string())?;
+    value["observation"] = serde_json::to_value(spec).map_err(|e| e.to_string())?;
+    Ok(())
 }
 
 /// Loads a checkpoint into a fresh learner built from its own configs.

@@ -5,19 +5,16 @@
 //! observation with [`NetInput::from_env`].
 
 use crate::agent::checkpoint;
-use crate::agent::nets::{
-    bev_config_for, check_env_config, graph_config_for, InferenceNet, InferenceOptions, NetInput, QNet, QNetConfig,
-};
+use crate::agent::nets::{InferenceNet, InferenceOptions, NetInput, QNet, QNetConfig};
 use crate::agent::AgentError;
-use crate::obs::{BevConfig, GraphConfig};
+use crate::obs::ObservationSpec;
 use std::path::{Path, PathBuf};
 use tch::{nn, Device};
 
-/// The BEV and graph settings an environment needs for the model in `dir` (reads only its
-/// manifest): what an evaluator configures the env with before loading policies.
-pub fn model_observation_config(dir: &Path) -> Result<(BevConfig, GraphConfig), AgentError> {
-    let manifest = checkpoint::read_manifest(dir)?;
-    Ok((bev_config_for(&manifest.network)?, graph_config_for(&manifest.network)))
+/// What the model in `dir` was trained to observe (read from its manifest only): what an
+/// evaluator configures the env with before loading policies.
+pub fn model_observation_spec(dir: &Path) -> Result<ObservationSpec, AgentError> {
+    Ok(checkpoint::read_manifest(dir)?.observation)
 }
 
 /// The arithmetic a [`QPolicy`] acts in.
@@ -50,6 +47,8 @@ impl Precision {
 #[derive(Debug)]
 pub struct QPolicy {
     net: InferenceNet,
+    /// What the network was trained to observe (its manifest's record).
+    observation: ObservationSpec,
     dir: PathBuf,
     /// The first observation that could not be turned into an action (see [`QPolicy::take_error`]).
     error: Option<AgentError>,
@@ -86,8 +85,9 @@ impl QPolicy {
         net: QNet,
         options: InferenceOptions,
     ) -> Result<QPolicy, AgentError> {
+        let observation = model_observation_spec(dir)?;
         let net = InferenceNet::new(vars, net, options)?;
-        Ok(QPolicy { net, dir: dir.to_path_buf(), error: None })
+        Ok(QPolicy { net, observation, dir: dir.to_path_buf(), error: None })
     }
 
     pub fn model_dir(&self) -> &Path {
@@ -103,19 +103,16 @@ impl QPolicy {
         self.net.config().actions as usize
     }
 
-    /// The BEV the environment must render for this network.
-    pub fn bev_config(&self) -> Result<BevConfig, AgentError> {
-        bev_config_for(self.net.config())
+    /// What the network was trained to observe: the env it drives must observe exactly this.
+    pub fn observation_spec(&self) -> &ObservationSpec {
+        &self.observation
     }
 
-    /// The vehicle graph the environment must build for this network.
-    pub fn graph_config(&self) -> GraphConfig {
-        graph_config_for(self.net.config())
-    }
-
-    /// Checks an environment's observation settings and action count against the network.
-    pub fn check_env(&self, bev: &BevConfig, graph: &GraphConfig, actions: usize) -> Result<(), AgentError> {
-        check_env_config(bev, graph, self.net.config())?;
+    /// Checks an environment's observation spec and action count against what the model was
+    /// trained on.
+    pub fn check_env(&self, observation: &ObservationSpec, actions: usize) -> Result<(), AgentError> {
+        let model = format!("the model in {}", self.dir.display());
+        self.observation.check_env(observation, &model).map_err(AgentError::Shape)?;
         if actions != self.actions() {
             return Err(AgentError::Shape(format!(
                 "the environment has {actions} actions, the network chooses from {}",

@@ -49,7 +49,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let config = dqgat::env::EnvConfig { backend: a.backend, ..spec.env_config()? };
     let mut policy = spec.build(&config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let ego_layer = BevConfig { channels: vec![Layer::Ego], ..config.bev.clone() };
+    let ego_layer = BevConfig { channels: vec![Layer::Ego], ..config.observation.bev.clone() };
     let ego_only = BevRenderer::new(ego_layer.clone(), static_map(s, &ego_layer));
     let mut env = AnyEnv::new(config);
     env.set_driver(policy.driver());

@@ -31,11 +31,17 @@ impl AnyEnv {
         AnyEnv::Worker(WorkerEnv::with_options(config, options))
     }
 
+    /// The env's settings.
     pub fn config(&self) -> &EnvConfig {
         match self {
             AnyEnv::Local(e) => &e.config,
             AnyEnv::Worker(e) => &e.config,
         }
+    }
+
+    /// What the env observes each step (its BEV and graph).
+    pub fn observation_spec(&self) -> &crate::obs::ObservationSpec {
+        &self.config().observation
     }
 
     /// Who drives the ego from the next reset on.

@@ -99,6 +99,11 @@ impl Env {
         self.sim.as_ref().map(Simulation::describe)
     }
 
+    /// What this env observes each step (its BEV and graph): what a policy's network must take.
+    pub fn observation_spec(&self) -> &crate::obs::ObservationSpec {
+        &self.config.observation
+    }
+
     /// Who drives the ego from the next reset on.
     pub fn set_driver(&mut self, driver: Driver) {
         self.driver = driver;
@@ -131,7 +136,8 @@ impl Env {
     ) -> Result<Observation, EnvError> {
         self.running = false;
         if !self.observers.contains_key(&scenario.name) {
-            let observer = Observer::new(scenario, self.config.bev.clone(), self.config.graph.clone());
+            let observer =
+                Observer::new(scenario, self.config.observation.bev.clone(), self.config.observation.graph.clone());
             self.observers.insert(scenario.name.clone(), observer);
         }
         self.scenario = Some(scenario.clone());
@@ -166,8 +172,10 @@ impl Env {
                 client.set_max_speed(EGO_ID, top).await?;
             }
         }
-        let graph_radius = self.config.graph.radius_m.unwrap_or(0.0);
-        let radius = crate::obs::context_radius(&self.config.bev).max(self.config.sensing_radius_m).max(graph_radius);
+        let graph_radius = self.config.observation.graph.radius_m.unwrap_or(0.0);
+        let radius = crate::obs::context_radius(&self.config.observation.bev)
+            .max(self.config.sensing_radius_m)
+            .max(graph_radius);
         let vehicles = c::CMD_GET_VEHICLE_VARIABLE;
         client.subscribe_context(vehicles, EGO_ID, vehicles, radius, &crate::obs::CONTEXT_VARS).await?;
         client.subscribe(vehicles, EGO_ID, &EGO_VARS).await?;

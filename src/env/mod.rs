@@ -27,7 +27,6 @@ pub use pid::{Pid, PidConfig};
 pub use policy::{Constant, Driver, Hold, Policy, Random, SumoDriver};
 pub use worker::{WorkerEnv, WorkerError, WorkerOptions};
 
-use crate::obs::{BevConfig, GraphConfig};
 use serde::{Deserialize, Serialize};
 
 /// Why an episode ended.
@@ -94,8 +93,9 @@ pub struct EnvConfig {
     /// drop the safe-speed and right-of-way checks (bits 0, 3) and disregard right of way inside
     /// junctions (bit 5), so that the agent can collide.
     pub speed_mode: i32,
-    pub bev: BevConfig,
-    pub graph: GraphConfig,
+    /// What the env observes each step (its BEV and vehicle graph): declared here, and a network
+    /// is built from it.
+    pub observation: crate::obs::ObservationSpec,
     /// Give up inserting the ego after this long, s (its start must be free).
     pub insert_timeout_s: f64,
     /// The observation's scene holds every vehicle within this distance of the ego, m (at least
@@ -114,8 +114,7 @@ impl Default for EnvConfig {
             pid: PidConfig::default(),
             reward: RewardConfig::default(),
             speed_mode: 38,
-            bev: BevConfig::default(),
-            graph: GraphConfig::default(),
+            observation: crate::obs::ObservationSpec::default(),
             insert_timeout_s: 60.0,
             sensing_radius_m: 100.0,
             backend: crate::sim::Backend::Traci,

@@ -242,18 +242,16 @@ fn load_objective(path: &Path, what: &str) -> Result<Objective, EvalError> {
     }
 }
 
-/// The env settings a trained model needs: its BEV and graph (read from the checkpoint's manifest).
+/// The env a trained model drives: the observation spec it was trained on (its manifest's record).
 fn dqgat_env(model: &std::path::Path, mut config: EnvConfig) -> Result<EnvConfig, EvalError> {
-    let (bev, graph) = crate::agent::policy::model_observation_config(model)?;
-    config.bev = bev;
-    config.graph = graph;
+    config.observation = crate::agent::policy::model_observation_spec(model)?;
     Ok(config)
 }
 
 /// The model's greedy policy, checked against the env it will see.
 fn dqgat_policy(model: &std::path::Path, precision: Precision, env: &EnvConfig) -> Result<Box<dyn Policy>, EvalError> {
     let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
-    policy.check_env(&env.bev, &env.graph, env.actions_kmh.len())?;
+    policy.check_env(&env.observation, env.actions_kmh.len())?;
     match model_decision_steps(model)? {
         1 => Ok(Box::new(policy)),
         k => Ok(Box::new(crate::env::Hold::new(Box::new(policy), k))),

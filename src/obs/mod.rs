@@ -8,12 +8,14 @@ pub mod map;
 pub mod observer;
 pub mod raster;
 pub mod scene;
+pub mod spec;
 
 pub use bev::{Bev, BevConfig, BevRenderer, Layer};
 pub use graph::{GraphBuilder, GraphConfig, VehicleGraph};
 pub use map::StaticMap;
 pub use observer::{Observation, Observer};
 pub use scene::{EgoFrame, Scene, VehicleState, CONTEXT_VARS};
+pub use spec::ObservationSpec;
 
 /// The static map's resolution relative to the BEV's: twice as fine, so thin markings survive the
 /// warp.

@@ -19,6 +19,9 @@ pub const SEED_STRIDE: u64 = 10_000_000;
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
     pub run: RunConfig,
+    /// What the env observes (`[observation.bev]`, `[observation.graph]`; default: the paper's
+    /// 3 × 200 × 280 BEV at 0.25 m/px and 32 graph slots inside it): the network is built for it.
+    pub observation: crate::obs::ObservationSpec,
     pub network: NetworkConfig,
     pub learner: D3qnConfig,
     pub replay: ReplayConfig,
@@ -134,46 +137,40 @@ impl Default for RunConfig {
     }
 }
 
-/// Which network to train: a preset size and a variant.
+/// Which network to train: a preset size and a variant, built for the config's observation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NetworkConfig {
-    /// `paper` (ResNet-18 on 3×200×280, GAT F = 256) or `cpu` (the CPU-sized net).
+    /// `paper` (ResNet-18, GAT F = 256) or `cpu` (the CPU-sized net: light ResNet, GAT F = 32).
     pub size: NetSize,
+    /// `dq-gat`, `gcn-u`, `gcn-d` or `dense-bev`.
     pub variant: Variant,
-    /// Graph nodes: the vehicles within this radius of the ego, m (default: the preset's, the BEV
-    /// box); the BEV itself keeps the preset's size.
-    pub graph_radius_m: Option<f64>,
-    /// Graph node slots, the ego included (default: the preset's, 32; at most 64).
-    pub max_nodes: Option<i64>,
 }
 
 impl Default for NetworkConfig {
     fn default() -> Self {
-        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat, graph_radius_m: None, max_nodes: None }
+        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat }
     }
 }
 
+/// The preset network sizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum NetSize {
+    /// The paper's: ResNet-18 BEV encoder, GAT with S = 4 heads of F = 256.
     Paper,
+    /// Sized for 2 CPU cores: a light ResNet, GAT S = 4, F = 32.
     Cpu,
 }
 
 impl NetworkConfig {
-    pub fn build(&self) -> QNetConfig {
-        let mut cfg = match self.size {
+    /// The preset network taking `observation`'s BEV and graph.
+    pub fn build(&self, observation: &crate::obs::ObservationSpec) -> Result<QNetConfig, crate::agent::AgentError> {
+        let preset = match self.size {
             NetSize::Paper => QNetConfig::paper(self.variant),
             NetSize::Cpu => QNetConfig::cpu(self.variant),
         };
-        if let Some(r) = self.graph_radius_m {
-            cfg.graph_radius_m = Some(r);
-        }
-        if let Some(n) = self.max_nodes {
-            cfg.max_nodes = n;
-        }
-        cfg
+        preset.with_observation(observation)
     }
 }
 
@@ -265,23 +262,16 @@ impl TrainConfig {
         }
     }
 
-    /// The vehicle graph's radius the env builds for this config's network, m.
-    pub fn graph_config_radius(&self) -> Option<f64> {
-        crate::agent::nets::graph_config_for(&self.net()).radius_m
-    }
-
-    /// The network with this config's sizes.
+    /// The network with this config's sizes, built for its observation (checked by
+    /// [`TrainConfig::validate`], which every loaded config passed).
     pub fn net(&self) -> QNetConfig {
-        self.network.build()
+        self.network.build(&self.observation).expect("a validated training config builds its network")
     }
 
-    /// The environment the network needs: its BEV and graph, this config's reward.
+    /// The environment the actors drive: this config's observation and reward.
     pub fn env(&self) -> Result<EnvConfig, ConfigError> {
-        let net = self.net();
-        let bad = |e: crate::agent::AgentError| ConfigError(format!("network: {e}"));
         Ok(EnvConfig {
-            bev: crate::agent::nets::bev_config_for(&net).map_err(bad)?,
-            graph: crate::agent::nets::graph_config_for(&net),
+            observation: self.observation.clone(),
             reward: self.reward.clone(),
             backend: self.env.backend,
             ..EnvConfig::default()
@@ -348,13 +338,14 @@ impl TrainConfig {
         let e = &self.explore;
         check((0.0..=1.0).contains(&e.epsilon_start), "explore.epsilon_start", "in [0, 1]", e.epsilon_start)?;
         check((0.0..=1.0).contains(&e.epsilon_end), "explore.epsilon_end", "in [0, 1]", e.epsilon_end)?;
-        if !self.net().bev_spec.is_binary() {
+        self.observation.validate().map_err(|e| ConfigError(format!("observation: {e}")))?;
+        let net = self.network.build(&self.observation).map_err(|e| ConfigError(format!("network: {e}")))?;
+        if !net.bev_spec.is_binary() {
             return Err(ConfigError(
-                "key `network.variant`: dense-bev trains with a non-binary BEV the bit-plane replay cannot store yet"
+                "key `observation.bev.channels`: the BEV must be binary (the bit-plane replay cannot store velocity planes yet)"
                     .into(),
             ));
         }
-        self.net().validate().map_err(|e| ConfigError(format!("network: {e}")))?;
         Ok(())
     }
 }
@@ -394,7 +385,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml");
         let c = TrainConfig::load(&path).unwrap();
         assert_eq!(c.net(), QNetConfig::paper(Variant::DqGat));
-        assert_eq!(c.net().graph_radius_m, None, "graph nodes inside the BEV box");
+        assert_eq!(c.observation, crate::obs::ObservationSpec::paper(), "3×200×280 at 0.25 m/px");
+        assert_eq!(c.observation.graph.radius_m, None, "graph nodes inside the BEV box");
         assert_eq!(c.net().max_nodes, 32);
         assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1 });
         assert_eq!(c.reward, RewardConfig { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 });
@@ -416,14 +408,19 @@ mod tests {
             ("[mdp]\nn_step = 200\n", "mdp.n_step"),
             ("[learner]\ntarget_tau = 1.5\n", "learner.target_tau"),
             ("[demos]\nbatch_fraction = 2.0\n", "demos.batch_fraction"),
-            ("[network]\nmax_nodes = 80\n", "max_nodes"),
-            ("[network]\ngraph_radius_m = -1.0\n", "graph_radius_m"),
+            ("[observation.graph]\nmax_nodes = 80\n", "observation: graph.max_nodes"),
+            ("[observation.graph]\nradius_m = -1.0\n", "observation: graph.radius_m"),
+            ("[observation.bev]\nresolution_m = 0.0\n", "observation: bev.resolution_m"),
+            ("[observation.bev]\nchannels = [\"others-speed-x\"]\n", "observation.bev.channels"),
+            ("[network]\ngraph_radius_m = 100.0\n", "graph_radius_m"),
         ] {
             let err = TrainConfig::parse(text).unwrap_err().0;
             assert!(err.contains(key), "{text}: {err}");
         }
         let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
-        assert_eq!(cpu.graph_config_radius(), Some(100.0));
+        assert_eq!(cpu.observation.graph, crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0) });
+        assert_eq!(cpu.observation.bev_shape(), [3, 100, 140]);
+        assert_eq!(cpu.net().bev_spec, QNetConfig::cpu(Variant::DqGat).bev_spec, "the CPU net on the 0.5 m/px BEV");
     }
 
     /// What broke: `learner.gamma = 1.5` or `batch_size = 0` passed the config check and failed
@@ -480,6 +477,7 @@ mod tests {
     fn resolved_config_round_trips() {
         let mut c = TrainConfig::default();
         c.network.size = NetSize::Cpu;
+        c.observation = crate::obs::ObservationSpec::cpu();
         c.run.scenarios = vec!["int-cross".into()];
         assert_eq!(TrainConfig::parse(&c.to_toml()).unwrap(), c);
     }

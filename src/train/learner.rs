@@ -426,9 +426,9 @@ impl Learner {
         let state = self.snapshot_state();
         let counters =
             TrainingCounters { grad_steps: state.grad_steps, env_steps: state.env_steps, episodes: state.episodes };
-        let (d3qn, replay, demos) = (&self.d3qn, &self.replay, &self.demos);
+        let (d3qn, replay, demos, observation) = (&self.d3qn, &self.replay, &self.demos, &self.cfg.observation);
         let dir = checkpoint::save(&self.out, &state, &self.cfg.to_toml(), self.cfg.run.keep_checkpoints, |dir| {
-            crate::agent::checkpoint::save(dir, d3qn, counters)?;
+            crate::agent::checkpoint::save(dir, d3qn, observation, counters)?;
             replay.save(&dir.join(checkpoint::REPLAY))?;
             if let Some(demos) = demos {
                 demos.save(&dir.join(checkpoint::DEMOS))?;

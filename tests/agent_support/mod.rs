@@ -37,6 +37,19 @@ pub fn small_net() -> QNetConfig {
     cfg
 }
 
+/// What an env observes for [`small_net`]: the paper's layers, 16 × 16 pixels at 0.5 m/px
+/// (5.5 m ahead, 2.5 m behind, ±4 m), 4 graph slots inside the box.
+pub fn small_observation() -> dqgat::obs::ObservationSpec {
+    let bev = dqgat::obs::BevConfig {
+        ahead_m: 5.5,
+        behind_m: 2.5,
+        half_width_m: 4.0,
+        resolution_m: 0.5,
+        ..Default::default()
+    };
+    dqgat::obs::ObservationSpec { bev, graph: dqgat::obs::GraphConfig { max_nodes: NODES, radius_m: None } }
+}
+
 pub fn small_learner() -> D3qnConfig {
     D3qnConfig {
         gamma: 0.9,

@@ -1,13 +1,12 @@
 //! The environment's observations ([`crate::obs::Observation`]: a rasterised [`Bev`] and a
-//! [`VehicleGraph`]) as the network's input tensors, and the observation settings a network needs
-//! ([`bev_config_for`], [`graph_config_for`]) so that an environment can be configured from a
-//! model. Acting ([`crate::agent::policy::QPolicy`]) and training both go through here.
+//! [`VehicleGraph`]) as the network's input tensors, and the network built for an environment's
+//! [`ObservationSpec`] ([`QNetConfig::with_observation`]): the env declares what it observes, the
+//! network takes it. Acting ([`crate::agent::policy::QPolicy`]) and training both go through here.
 //!
-//! The contract between the two sides: [`BevSpec`] fixes the planes, rows, columns and metres per
-//! pixel; the ego's place in the frame is the observation issue's (70 % of the rows ahead of it:
-//! the paper's 35 m ahead, 15 m behind; centred across). Planes map to rasterizer layers as
-//! `map` → `drivable-marked`, `route` → `route`, `vehicles` → `vehicles` (ego included),
-//! `occupancy` → `others`, `velocity-x`/`velocity-y` → `others-speed-x`/`others-speed-y`.
+//! The contract between the two sides: each BEV layer the env renders is one network plane
+//! ([`plane_for`]: `drivable-marked` → `map`, `route` → `route`, `vehicles` → `vehicles`, `others`
+//! → `occupancy`, `others-speed-x`/`-y` → `velocity-x`/`-y`), the BEV's rows and columns are the
+//! network's, and the graph's slots are the network's `max_nodes`.
 
 use super::bev_spec::{BevChannel, BevSpec};
 use super::{NetInput, QNetConfig};
@@ -15,29 +14,84 @@ use crate::agent::replay::HostInput;
 use crate::agent::AgentError;
 use crate::obs::bev::SPEED_SCALE_MPS;
 use crate::obs::graph::FEATURES;
-use crate::obs::{Bev, BevConfig, GraphConfig, Layer, VehicleGraph};
+use crate::obs::{Bev, BevConfig, GraphConfig, Layer, ObservationSpec, VehicleGraph};
 use tch::Tensor;
 
-/// The rasterizer layer that draws a network plane; `None` where the rasterizer has none.
-pub fn layer_for(channel: BevChannel) -> Option<Layer> {
-    Some(match channel {
-        BevChannel::Map => Layer::DrivableMarked,
-        BevChannel::Route => Layer::Route,
-        BevChannel::Vehicles => Layer::Vehicles,
-        BevChannel::Occupancy => Layer::Others,
-        BevChannel::VelocityX => Layer::OthersSpeedX,
-        BevChannel::VelocityY => Layer::OthersSpeedY,
-        BevChannel::HeadingCos | BevChannel::HeadingSin => return None,
-    })
+/// Env layers and the network planes they feed, the one table both directions read.
+const PLANES: [(Layer, BevChannel); 6] = [
+    (Layer::DrivableMarked, BevChannel::Map),
+    (Layer::Route, BevChannel::Route),
+    (Layer::Vehicles, BevChannel::Vehicles),
+    (Layer::Others, BevChannel::Occupancy),
+    (Layer::OthersSpeedX, BevChannel::VelocityX),
+    (Layer::OthersSpeedY, BevChannel::VelocityY),
+];
+
+/// The network plane that takes a rasterizer layer; `None` where the network has none.
+pub fn plane_for(layer: Layer) -> Option<BevChannel> {
+    PLANES.iter().find(|(l, _)| *l == layer).map(|&(_, c)| c)
+}
+
+fn layer_of(channel: BevChannel) -> Option<Layer> {
+    PLANES.iter().find(|(_, c)| *c == channel).map(|&(l, _)| l)
 }
 
 fn spec_label(spec: &BevSpec) -> String {
     format!("{}×{}×{} at {} m/px", spec.channel_count(), spec.height, spec.width, spec.metres_per_pixel)
 }
 
-/// The BEV the environment must render for `cfg`: `QNetConfig::paper` needs the default
-/// 3 × 200 × 280 at 0.25 m/px, `QNetConfig::cpu` the same 50 m × 70 m region at 0.5 m/px.
-pub fn bev_config_for(cfg: &QNetConfig) -> Result<BevConfig, AgentError> {
+impl QNetConfig {
+    /// This network (its encoder, GAT and head sizes) taking `spec`'s observations: one input
+    /// plane per BEV layer, the BEV's rows, columns and resolution, the graph's node slots.
+    /// Refuses a spec the network cannot take, naming the layer or value.
+    pub fn with_observation(mut self, spec: &ObservationSpec) -> Result<QNetConfig, AgentError> {
+        spec.validate().map_err(|e| AgentError::Config(format!("observation: {e}")))?;
+        let channels = spec
+            .bev
+            .channels
+            .iter()
+            .map(|&l| {
+                plane_for(l).ok_or_else(|| {
+                    AgentError::Config(format!("the network has no input plane for the BEV layer {l:?}"))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let [_, h, w] = spec.bev_shape();
+        self.bev_spec = BevSpec {
+            channels,
+            height: h as i64,
+            width: w as i64,
+            metres_per_pixel: spec.bev.resolution_m,
+            velocity_scale: SPEED_SCALE_MPS,
+        };
+        self.bev.in_channels = self.bev_spec.channel_count();
+        self.max_nodes = spec.graph.max_nodes as i64;
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Checks that this network takes `spec`'s observations (what a checkpoint's manifest
+    /// records against the network it stores).
+    pub fn check_takes(&self, spec: &ObservationSpec) -> Result<(), AgentError> {
+        let want = self.clone().with_observation(spec)?;
+        let same = want.bev_spec == self.bev_spec && want.max_nodes == self.max_nodes;
+        if !same || self.nodes.features != FEATURES as i64 {
+            return Err(AgentError::Shape(format!(
+                "the network takes a {} BEV and {} nodes of {} features, the observation is {}",
+                spec_label(&self.bev_spec),
+                self.max_nodes,
+                self.nodes.features,
+                spec.describe()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The observation a network saved before manifests recorded it (format version 2) was trained
+/// on: its planes' layers, the paper's placement of the ego (70 % of the rows ahead, centred
+/// across) and the graph radius the old network config carried.
+pub fn legacy_observation(cfg: &QNetConfig, graph_radius_m: Option<f64>) -> Result<ObservationSpec, AgentError> {
     let spec = &cfg.bev_spec;
     let mpp = spec.metres_per_pixel;
     if spec.height < 1 || spec.width < 1 || !(mpp.is_finite() && mpp > 0.0) {
@@ -47,66 +101,23 @@ pub fn bev_config_for(cfg: &QNetConfig) -> Result<BevConfig, AgentError> {
         .channels
         .iter()
         .map(|&c| {
-            layer_for(c).ok_or_else(|| {
+            layer_of(c).ok_or_else(|| {
                 AgentError::Config(format!("the network's BEV plane {c:?} has no rasterizer layer (crate::obs::Layer)"))
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let speed_planes = spec.channels.iter().any(|c| matches!(c, BevChannel::VelocityX | BevChannel::VelocityY));
-    if speed_planes && (spec.velocity_scale - SPEED_SCALE_MPS).abs() > 1e-9 {
-        return Err(AgentError::Config(format!(
-            "the network's velocity planes are scaled by {} m/s, the rasterizer codes ±{SPEED_SCALE_MPS} m/s",
-            spec.velocity_scale
-        )));
-    }
     let ahead_rows = (0.7 * spec.height as f64).round();
-    Ok(BevConfig {
+    let bev = BevConfig {
         ahead_m: ahead_rows * mpp,
         behind_m: (spec.height as f64 - ahead_rows) * mpp,
         half_width_m: spec.width as f64 * mpp / 2.0,
         resolution_m: mpp,
         channels,
+    };
+    Ok(ObservationSpec {
+        bev,
+        graph: GraphConfig { max_nodes: cfg.max_nodes.max(1) as usize, radius_m: graph_radius_m },
     })
-}
-
-/// The vehicle graph the environment must build for `cfg`: `max_nodes` slots (the ego included),
-/// the vehicles within its graph radius (or inside the BEV box).
-pub fn graph_config_for(cfg: &QNetConfig) -> GraphConfig {
-    GraphConfig { max_nodes: cfg.max_nodes.max(1) as usize, radius_m: cfg.graph_radius_m }
-}
-
-/// Checks that an environment configured with `bev` and `graph` produces what `cfg` takes.
-pub fn check_env_config(bev: &BevConfig, graph: &GraphConfig, cfg: &QNetConfig) -> Result<(), AgentError> {
-    let want = bev_config_for(cfg)?;
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
-    let same_region = close(bev.ahead_m, want.ahead_m)
-        && close(bev.behind_m, want.behind_m)
-        && close(bev.half_width_m, want.half_width_m)
-        && close(bev.resolution_m, want.resolution_m);
-    if !same_region || bev.channels != want.channels {
-        return Err(AgentError::Shape(format!(
-            "the environment renders {:?} over {} m ahead, {} m behind, ±{} m at {} m/px, \
-             the network takes {:?} over {} m ahead, {} m behind, ±{} m at {} m/px \
-             (configure the env with agent::nets::bev_config_for)",
-            bev.channels,
-            bev.ahead_m,
-            bev.behind_m,
-            bev.half_width_m,
-            bev.resolution_m,
-            want.channels,
-            want.ahead_m,
-            want.behind_m,
-            want.half_width_m,
-            want.resolution_m
-        )));
-    }
-    if graph.max_nodes as i64 > cfg.max_nodes || cfg.nodes.features != FEATURES as i64 {
-        return Err(AgentError::Shape(format!(
-            "the environment's graph has {} slots of {FEATURES} features, the network takes {} of {}",
-            graph.max_nodes, cfg.max_nodes, cfg.nodes.features
-        )));
-    }
-    Ok(())
 }
 
 fn check_bev(bev: &Bev, cfg: &QNetConfig) -> Result<(), AgentError> {
@@ -120,7 +131,7 @@ fn check_bev(bev: &Bev, cfg: &QNetConfig) -> Result<(), AgentError> {
     }
     Err(AgentError::Shape(format!(
         "the environment's BEV is {}×{}×{} ({} bytes), this network takes {} \
-         (configure the env with agent::nets::bev_config_for)",
+         (configure the env with the model's observation spec)",
         bev.channels,
         bev.height,
         bev.width,
@@ -149,7 +160,7 @@ fn graph_rows(graph: &VehicleGraph, cfg: &QNetConfig, nodes: &mut [f32], mask: &
         if k >= slots {
             return Err(AgentError::Shape(format!(
                 "the vehicle graph has {} real nodes, the network takes at most {slots} \
-                 (configure the env with agent::nets::graph_config_for)",
+                 (configure the env with the model's observation spec)",
                 graph.raw.len()
             )));
         }
@@ -251,31 +262,46 @@ mod tests {
             ego: car("ego", [0.0, 2.25], 0.0, 5.0),
             others: vec![car("a", [3.0, 20.0], 180.0, 8.0), car("b", [-10.0, 5.0], 90.0, 3.0)],
         };
-        let graph = GraphBuilder::new(graph_config_for(cfg), bev_config_for(cfg).unwrap()).build(&scene);
+        let spec = legacy_observation(cfg, None).unwrap();
+        let graph = GraphBuilder::new(spec.graph, spec.bev).build(&scene);
         let (c, h, w) = (cfg.bev.in_channels as usize, cfg.bev_spec.height as usize, cfg.bev_spec.width as usize);
         let bev = Bev { channels: c, height: h, width: w, data: (0..c * h * w).map(pixel).collect() };
         crate::obs::Observation { scene, bev, graph }
     }
 
     #[test]
-    fn the_presets_need_the_paper_bev_and_its_half_resolution() {
-        assert_eq!(bev_config_for(&QNetConfig::paper(Variant::DqGat)).unwrap(), BevConfig::default());
-        let cpu = bev_config_for(&QNetConfig::cpu(Variant::DqGat)).unwrap();
-        assert_eq!((cpu.height(), cpu.width(), cpu.resolution_m), (100, 140, 0.5));
-        assert_eq!((cpu.ahead_m, cpu.behind_m, cpu.half_width_m), (35.0, 15.0, 35.0));
-        let dense = bev_config_for(&QNetConfig::paper(Variant::DenseBev)).unwrap();
+    fn a_network_is_built_for_the_envs_spec() {
+        let paper = QNetConfig::paper(Variant::DqGat).with_observation(&ObservationSpec::paper()).unwrap();
+        assert_eq!(paper.bev_spec, QNetConfig::paper(Variant::DqGat).bev_spec, "the paper's net takes the paper's BEV");
+        let cpu = QNetConfig::cpu(Variant::DqGat).with_observation(&ObservationSpec::cpu()).unwrap();
+        assert_eq!(cpu, QNetConfig::cpu(Variant::DqGat), "the CPU net takes the paper's region at 0.5 m/px");
         use Layer::*;
-        assert_eq!(dense.channels, vec![DrivableMarked, Route, Others, OthersSpeedX, OthersSpeedY]);
-        let graph = graph_config_for(&QNetConfig::paper(Variant::DqGat));
-        assert_eq!(graph, GraphConfig::default());
-        let cpu_net = QNetConfig::cpu(Variant::DqGat);
-        let err = check_env_config(&BevConfig::default(), &graph, &cpu_net).unwrap_err().to_string();
-        assert!(err.contains("0.25 m/px") && err.contains("0.5 m/px") && err.contains("bev_config_for"), "{err}");
-        check_env_config(&cpu, &graph, &cpu_net).unwrap();
+        let dense_obs =
+            ObservationSpec::paper().with_channels(vec![DrivableMarked, Route, Others, OthersSpeedX, OthersSpeedY]);
+        let dense = QNetConfig::paper(Variant::DenseBev).with_observation(&dense_obs).unwrap();
+        assert_eq!(dense.bev_spec, QNetConfig::paper(Variant::DenseBev).bev_spec);
+        assert_eq!(dense.bev.in_channels, 5);
+        let mut far = ObservationSpec::cpu();
+        far.graph = GraphConfig { max_nodes: 48, radius_m: Some(100.0) };
+        assert_eq!(QNetConfig::cpu(Variant::DqGat).with_observation(&far).unwrap().max_nodes, 48);
+        let err = QNetConfig::cpu(Variant::DqGat).with_observation(&ObservationSpec::cpu().with_channels(vec![Ego]));
+        assert!(err.unwrap_err().to_string().contains("Ego"));
+        let err = cpu.check_takes(&ObservationSpec::paper()).unwrap_err().to_string();
+        assert!(err.contains("3×100×140 at 0.5 m/px") && err.contains("0.25 m/px"), "{err}");
+        cpu.check_takes(&ObservationSpec::cpu()).unwrap();
+    }
+
+    #[test]
+    fn a_version_2_manifests_network_implies_the_spec_it_was_trained_on() {
+        let cpu = QNetConfig::cpu(Variant::DqGat);
+        let spec = legacy_observation(&cpu, Some(100.0)).unwrap();
+        let mut want = ObservationSpec::cpu();
+        want.graph.radius_m = Some(100.0);
+        assert_eq!(spec, want);
+        assert_eq!(legacy_observation(&QNetConfig::paper(Variant::DqGat), None).unwrap(), ObservationSpec::paper());
         let mut heading = QNetConfig::paper(Variant::DenseBev);
         heading.bev_spec.channels.push(BevChannel::HeadingCos);
-        heading.bev.in_channels += 1;
-        assert!(bev_config_for(&heading).unwrap_err().to_string().contains("HeadingCos"));
+        assert!(legacy_observation(&heading, None).unwrap_err().to_string().contains("HeadingCos"));
     }
 
     #[test]
@@ -319,7 +345,7 @@ mod tests {
 
         let wrong = observation(&QNetConfig::cpu(Variant::DqGat), |_| 0);
         let err = NetInput::from_env(&[&wrong], &cfg).unwrap_err().to_string();
-        assert!(err.contains("3×100×140") && err.contains("5×10×14") && err.contains("bev_config_for"), "{err}");
+        assert!(err.contains("3×100×140") && err.contains("5×10×14") && err.contains("observation spec"), "{err}");
         let cpu = QNetConfig::cpu(Variant::DqGat);
         let mut not_binary = observation(&cpu, |_| 0);
         not_binary.bev.data[5] = 7;

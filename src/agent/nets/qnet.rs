@@ -49,10 +49,6 @@ pub struct QNetConfig {
     pub nodes: NodeEncoderConfig,
     /// N, the node slots per observation (ego + up to N−1 vehicles).
     pub max_nodes: i64,
-    /// The graph's nodes are the vehicles within this distance of the ego, m, nearest first;
-    /// `None` (the paper): those inside the BEV box. Oncoming major-road traffic is 35 m (the BEV's
-    /// reach ahead) from the junction 2.5 s before it arrives, less than crossing takes.
-    pub graph_radius_m: Option<f64>,
     pub gat: GatConfig,
     pub gcn: GcnConfig,
     pub head: DuelingConfig,
@@ -74,7 +70,6 @@ impl QNetConfig {
             bev: BevEncoderConfig::default(),
             nodes: NodeEncoderConfig::default(),
             max_nodes: 32,
-            graph_radius_m: None,
             gat: GatConfig::default(),
             gcn: GcnConfig::default(),
             head: DuelingConfig::default(),
@@ -127,9 +122,6 @@ impl QNetConfig {
                 self.bev.in_channels,
                 self.bev_spec.channel_count()
             ));
-        }
-        if self.graph_radius_m.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
-            return fail(format!("graph_radius_m must be a positive distance, not {:?}", self.graph_radius_m));
         }
         if self.max_nodes > 64 {
             return fail(format!(

@@ -309,16 +309,25 @@ mod tests {
         }
     }
 
+    /// What broke: this test flipped two payload bytes and accepted any outcome, though a
+    /// flipped byte of an lz4 block often decodes silently into another BEV. Records carry no
+    /// checksum of their own; the replay file checksums each slot (`persist`,
+    /// `a_flipped_byte_anywhere_in_a_saved_replay_is_refused`). Here: the framing is checked.
     #[test]
-    fn records_round_trip_and_garbage_is_rejected() {
+    fn records_round_trip_and_bad_framing_is_rejected() {
         let codec = BitplaneCodec::new(shape()).unwrap();
         let stored = codec.encode(&sample(3)).unwrap();
         let mut bytes = Vec::new();
         codec.write(&stored, &mut bytes).unwrap();
         assert_eq!(codec.read(&mut bytes.as_slice()).unwrap(), stored);
-        bytes[6] ^= 0xff;
-        bytes[7] ^= 0xff;
-        assert!(codec.read(&mut bytes.as_slice()).is_err() || codec.read(&mut bytes.as_slice()).unwrap() != stored);
+        let mut long = bytes.clone();
+        long[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(codec.read(&mut long.as_slice()).unwrap_err().to_string().contains("BEV record of"));
+        let bev_len = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
+        let mut mask = bytes.clone();
+        mask[4 + bev_len] ^= 0x01;
+        assert!(codec.read(&mut mask.as_slice()).unwrap_err().to_string().contains("node mask"));
+        assert!(codec.read(&mut &bytes[..bytes.len() - 1]).is_err(), "a truncated record");
         assert!(codec.encode(&HostInput { bev: vec![2; shape().pixels()], ..sample(0) }).is_err());
     }
 }

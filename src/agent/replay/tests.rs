@@ -188,6 +188,34 @@ fn save_and_load_round_trip() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// What broke: a replay file had no checksum, so a damaged byte inside a compressed BEV could
+/// load as a different observation. Every byte of the file is now covered.
+#[test]
+fn a_flipped_byte_anywhere_in_a_saved_replay_is_refused() {
+    let dir = std::env::temp_dir().join(format!("dqgat-replay-crc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("replay.bin");
+    let mut r = replay(6);
+    push_episode(&mut r, 0, 0, 4);
+    push_episode(&mut r, 1, 10, 4);
+    r.save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let codec = || BitplaneCodec::new(shape()).unwrap();
+    PrioritizedReplay::load(&path, codec()).unwrap();
+    let (mut refused, mut checksum) = (0, 0);
+    for at in 0..bytes.len() {
+        let mut damaged = bytes.clone();
+        damaged[at] ^= 0x10;
+        std::fs::write(&path, &damaged).unwrap();
+        let err = PrioritizedReplay::load(&path, codec()).err().map(|e| e.to_string());
+        assert!(err.is_some(), "byte {at} of {} flipped and the replay still loaded", bytes.len());
+        refused += 1;
+        checksum += err.unwrap().contains("checksum") as usize;
+    }
+    assert!(checksum > refused / 2, "most flips are caught by the checksum: {checksum} of {refused}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn sampling_more_than_is_stored_is_an_error() {
     let mut r = replay(8);
