@@ -60,6 +60,8 @@ fn every_shipped_model_drives_evaluation_trials_with_sensible_results() {
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         let canonical = std::fs::canonicalize(&model).unwrap();
         assert!(stderr(&o).contains(&format!("model: {} (--model)", canonical.display())), "{}", stderr(&o));
+        let spec = dqgat::agent::policy::model_observation_spec(&model).unwrap();
+        assert!(stderr(&o).contains(&format!("observation: {} (the model's", spec.describe())), "{}", stderr(&o));
         let r = EvalResults::read(&out).unwrap();
         assert_eq!((r.policy.as_str(), r.records.len(), r.cells.len()), ("dqgat", 4, 2), "{name}");
         assert_eq!(r.policy_config["model"], canonical.display().to_string(), "{name}: results name the model");

@@ -166,6 +166,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
     if let PolicySpec::Dqgat { model, .. } = &plan.policy {
         let how = if a.model.is_some() { "--model" } else { "the default; --model DIR for another" };
         eprintln!("model: {} ({how})", model.display());
+        eprintln!("observation: {} (the model's, from its manifest)", plan.env.observation.describe());
     }
     if let Some(note) = note {
         eprintln!("note: {note}");
