@@ -18,6 +18,8 @@ use tokio::net::TcpStream;
 /// [`SUPPORTED_API`]'s end are tested too.
 pub const API_VERSION: i32 = c::TRACI_VERSION;
 
+/// A TraCI connection to one SUMO, and the SUMO process when this client started it: commands are
+/// sent one per round trip ([`Client::exec`]) or many per message ([`Client::run`] on a [`Pipeline`]).
 pub struct Client {
     conn: Connection,
     process: Option<SumoProcess>,
@@ -100,6 +102,7 @@ impl Client {
         (self.version.0, &self.version.1)
     }
 
+    /// The SUMO process this client started and owns; `None` after [`Client::connect`] to a running SUMO.
     pub fn process(&self) -> Option<&SumoProcess> {
         self.process.as_ref()
     }

@@ -11,14 +11,40 @@ use thiserror::Error;
 /// before anything is allocated, so a hostile or corrupt length can neither panic nor exhaust memory.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum DecodeError {
+    /// A field needed `needed` bytes at byte `offset`, but only `available` were left.
     #[error("truncated: needed {needed} more bytes at offset {offset}, {available} left")]
-    Truncated { offset: usize, needed: usize, available: usize },
+    Truncated {
+        /// Where the field starts, bytes into the buffer.
+        offset: usize,
+        /// Bytes the field needs.
+        needed: usize,
+        /// Bytes that were left.
+        available: usize,
+    },
+    /// A length or count field at byte `offset` is negative, too short or larger than the bytes left.
     #[error("invalid length {length} at offset {offset}")]
-    BadLength { offset: usize, length: i64 },
+    BadLength {
+        /// Where the length field starts, bytes into the buffer.
+        offset: usize,
+        /// The length or count it announced.
+        length: i64,
+    },
+    /// A type tag at byte `offset` is not one of TraCI's data types.
     #[error("unknown data type 0x{tag:02x} at offset {offset}")]
-    UnknownType { offset: usize, tag: u8 },
+    UnknownType {
+        /// Where the tag is, bytes into the buffer.
+        offset: usize,
+        /// The unknown tag.
+        tag: u8,
+    },
+    /// Compound values nested more than `max` levels ([`MAX_NESTING`](super::value::MAX_NESTING)).
     #[error("compound values nested deeper than {max}")]
-    TooDeep { max: usize },
+    TooDeep {
+        /// The deepest nesting accepted.
+        max: usize,
+    },
+    /// Well-framed bytes with the wrong content: another command id or status than the reply must
+    /// have, or bytes left unread.
     #[error("{0}")]
     Unexpected(String),
 }
@@ -31,18 +57,22 @@ pub struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
+    /// A reader at the start of `buf`.
     pub fn new(buf: &'a [u8]) -> Self {
         Self { buf, pos: 0 }
     }
 
+    /// Bytes read so far (the offset that errors report).
     pub fn position(&self) -> usize {
         self.pos
     }
 
+    /// Bytes not read yet.
     pub fn remaining(&self) -> usize {
         self.buf.len() - self.pos
     }
 
+    /// True when every byte has been read.
     pub fn is_empty(&self) -> bool {
         self.remaining() == 0
     }
@@ -63,18 +93,22 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    /// One unsigned byte (TraCI `ubyte`).
     pub fn u8(&mut self) -> Result<u8, DecodeError> {
         Ok(self.array::<1>()?[0])
     }
 
+    /// One signed byte (TraCI `byte`).
     pub fn i8(&mut self) -> Result<i8, DecodeError> {
         Ok(self.u8()? as i8)
     }
 
+    /// A big-endian 32-bit integer (TraCI `int`).
     pub fn i32(&mut self) -> Result<i32, DecodeError> {
         Ok(i32::from_be_bytes(self.array()?))
     }
 
+    /// A big-endian IEEE 754 double (TraCI `double`).
     pub fn f64(&mut self) -> Result<f64, DecodeError> {
         Ok(f64::from_be_bytes(self.array()?))
     }
@@ -99,6 +133,7 @@ impl<'a> Reader<'a> {
         Ok(String::from_utf8_lossy(self.take(n)?).into_owned())
     }
 
+    /// A string list: `i32` count, then that many strings.
     pub fn string_list(&mut self) -> Result<Vec<String>, DecodeError> {
         let n = self.count(4)?;
         (0..n).map(|_| self.string()).collect()
@@ -136,49 +171,60 @@ pub struct Writer {
 }
 
 impl Writer {
+    /// An empty buffer.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// The bytes written, handed over.
     pub fn into_bytes(self) -> Vec<u8> {
         self.buf
     }
 
+    /// The bytes written so far.
     pub fn as_bytes(&self) -> &[u8] {
         &self.buf
     }
 
+    /// Number of bytes written so far.
     pub fn len(&self) -> usize {
         self.buf.len()
     }
 
+    /// True when nothing has been written since creation or the last [`Writer::clear`].
     pub fn is_empty(&self) -> bool {
         self.buf.is_empty()
     }
 
+    /// Forgets the bytes written, keeping the allocation.
     pub fn clear(&mut self) {
         self.buf.clear();
     }
 
+    /// Appends one unsigned byte.
     pub fn u8(&mut self, v: u8) -> &mut Self {
         self.buf.push(v);
         self
     }
 
+    /// Appends one signed byte.
     pub fn i8(&mut self, v: i8) -> &mut Self {
         self.u8(v as u8)
     }
 
+    /// Appends a big-endian 32-bit integer.
     pub fn i32(&mut self, v: i32) -> &mut Self {
         self.buf.extend_from_slice(&v.to_be_bytes());
         self
     }
 
+    /// Appends a big-endian IEEE 754 double.
     pub fn f64(&mut self, v: f64) -> &mut Self {
         self.buf.extend_from_slice(&v.to_be_bytes());
         self
     }
 
+    /// Appends raw bytes as they are.
     pub fn bytes(&mut self, v: &[u8]) -> &mut Self {
         self.buf.extend_from_slice(v);
         self
@@ -189,6 +235,7 @@ impl Writer {
         self.len_i32(v.len()).bytes(v.as_bytes())
     }
 
+    /// Appends a string list: `i32` count, then each string with its `i32` byte length.
     pub fn string_list<S: AsRef<str>>(&mut self, v: &[S]) -> &mut Self {
         self.len_i32(v.len());
         for s in v {

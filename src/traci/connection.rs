@@ -11,6 +11,8 @@ use tokio::net::TcpStream;
 /// ten variables is about 200 KB, so this leaves a wide margin while bounding what garbage can cost.
 pub const DEFAULT_MAX_REPLY: usize = 64 << 20;
 
+/// One TCP connection to SUMO: frames each batch of commands as a message, waits for the reply
+/// within a deadline and refuses further exchanges once one has failed.
 pub struct Connection {
     stream: TcpStream,
     timeout: Duration,
@@ -20,20 +22,24 @@ pub struct Connection {
 }
 
 impl Connection {
+    /// Wraps a connected socket (Nagle off), with `timeout` as the deadline of every exchange.
     pub fn new(stream: TcpStream, timeout: Duration) -> std::io::Result<Self> {
         // Commands are small and latency-bound: never let Nagle hold one back.
         stream.set_nodelay(true)?;
         Ok(Self { stream, timeout, max_reply: DEFAULT_MAX_REPLY, broken: None, reply: Vec::new() })
     }
 
+    /// The deadline of each exchange (send plus complete reply).
     pub fn timeout(&self) -> Duration {
         self.timeout
     }
 
+    /// Sets the deadline of each following exchange.
     pub fn set_timeout(&mut self, timeout: Duration) {
         self.timeout = timeout;
     }
 
+    /// True once an exchange failed or the connection was poisoned: every later exchange fails.
     pub fn is_broken(&self) -> bool {
         self.broken.is_some()
     }

@@ -14,21 +14,45 @@ use super::codec::DecodeError;
 use super::value::TypeMismatch;
 use std::time::Duration;
 
+/// A failed TraCI command, in two tiers: [`TraciError::is_fatal`] tells a finished connection
+/// from one that is still usable (see the module docs).
 #[derive(Debug, thiserror::Error)]
 pub enum TraciError {
     /// SUMO executed the command and refused it (unknown vehicle, bad value, ...). Still connected.
     #[error("{command}: {message}")]
-    Command { command: String, message: String, not_implemented: bool },
+    Command {
+        /// The command, e.g. `vehicle.set_speed("ego")`.
+        command: String,
+        /// SUMO's error message.
+        message: String,
+        /// SUMO answered `RTYPE_NOTIMPLEMENTED`: this SUMO does not know the command or variable.
+        not_implemented: bool,
+    },
     /// SUMO's answer had another type than the command promises. Still connected.
     #[error("{command}: unexpected reply: {mismatch}")]
-    Type { command: String, mismatch: TypeMismatch },
+    Type {
+        /// The command whose reply it was.
+        command: String,
+        /// The type expected and the type that came.
+        mismatch: TypeMismatch,
+    },
     /// A request TraCI cannot express (two simulation steps in one pipeline): a bug in the
     /// caller, refused before anything was sent. Still connected; retrying it cannot help.
     #[error("{command}: {message} (a programming error: nothing was sent)")]
-    Misuse { command: String, message: String },
+    Misuse {
+        /// The command (or the pipeline's commands) refused.
+        command: String,
+        /// What TraCI cannot do.
+        message: String,
+    },
     /// The connection is unusable from here on.
     #[error("{command}: {reason}")]
-    Fatal { command: String, reason: Fatal },
+    Fatal {
+        /// The command (or the pipeline's commands) being exchanged when the connection broke.
+        command: String,
+        /// Why the connection broke.
+        reason: Fatal,
+    },
     /// SUMO could not be found, started or connected to.
     #[error("{0}")]
     Start(String),
@@ -37,14 +61,19 @@ pub enum TraciError {
 /// Why a connection broke.
 #[derive(Debug, thiserror::Error)]
 pub enum Fatal {
+    /// SUMO sent no complete answer within the connection's deadline.
     #[error("no answer from SUMO within {0:?} (hung or overloaded)")]
     Timeout(Duration),
+    /// SUMO closed the socket (with its exit status and stderr's end when this process owns it).
     #[error("SUMO closed the connection{}", exit_note(.0))]
     Closed(Option<String>),
+    /// Reading or writing the socket failed (with SUMO's exit report when known).
     #[error("socket error: {}{}", .0, exit_note(.1))]
     Io(std::io::Error, Option<String>),
+    /// SUMO's reply could not be decoded; the byte stream is out of step from here on.
     #[error("protocol violation: {0}")]
     Protocol(DecodeError),
+    /// An earlier exchange already failed on this connection (its reason); nothing was sent.
     #[error("connection already broken by an earlier error: {0}")]
     Broken(String),
     /// SUMO itself gave up (libsumo's `FatalTraCIError` or `ProcessError`).

@@ -39,10 +39,12 @@ pub struct Slot<R> {
 }
 
 impl Pipeline {
+    /// An empty pipeline.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// Appends one command; its output is taken from the [`Replies`] through the returned [`Slot`].
     pub fn push<R: Request>(&mut self, request: R) -> Slot<R> {
         self.scratch.clear();
         let id = request.encode(&mut self.scratch);
@@ -69,14 +71,17 @@ impl Pipeline {
         Ok(())
     }
 
+    /// Number of commands in the batch.
     pub fn len(&self) -> usize {
         self.commands.len()
     }
 
+    /// True when the batch holds no command.
     pub fn is_empty(&self) -> bool {
         self.commands.is_empty()
     }
 
+    /// Removes every command, keeping the buffers for the next batch.
     pub fn clear(&mut self) {
         self.framed.clear();
         self.commands.clear();

@@ -45,6 +45,8 @@ impl Default for SumoConfig {
 }
 
 impl SumoConfig {
+    /// The default config (`sumo` from `$SUMO_HOME/bin` or PATH, 30 s to start, 60 s per exchange, 8 port
+    /// attempts) with these arguments.
     pub fn new<S: Into<String>>(args: impl IntoIterator<Item = S>) -> Self {
         Self { args: args.into_iter().map(Into::into).collect(), ..Self::default() }
     }
@@ -194,10 +196,12 @@ impl SumoProcess {
         }
     }
 
+    /// The TCP port SUMO was told to listen on (`--remote-port`).
     pub fn port(&self) -> u16 {
         self._lease.0
     }
 
+    /// SUMO's process ID.
     pub fn pid(&self) -> u32 {
         self.child.id()
     }

@@ -9,12 +9,15 @@ use std::marker::PhantomData;
 
 /// One TraCI command with a typed output.
 pub trait Request {
+    /// What the command returns once its reply is decoded.
     type Output;
     /// `domain.variable("object")`, for error messages.
     fn describe(&self) -> String;
     /// Command id and content (without the command framing).
     fn encode(&self, w: &mut Writer) -> u8;
+    /// What the reply to this command holds, so that it can be decoded.
     fn expect(&self) -> Expect;
+    /// Turns the decoded reply into the output; a [`TypeMismatch`] when it holds something else.
     fn output(reply: Reply) -> Result<Self::Output, TypeMismatch>;
 }
 
@@ -29,19 +32,27 @@ fn describe(name: &str, object: &str) -> String {
 /// A variable getter: `CMD_GET_<DOMAIN>_VARIABLE`, variable id, object id, optional parameter.
 #[derive(Debug, Clone)]
 pub struct Get<T> {
+    /// `domain.variable`, e.g. `"vehicle.speed"`, for error messages.
     pub name: &'static str,
+    /// `CMD_GET_<DOMAIN>_VARIABLE`.
     pub command: u8,
+    /// The variable's code, e.g. `VAR_SPEED`.
     pub var: u8,
+    /// The object's ID; empty for a domain-wide variable (`vehicle.ids`).
     pub object: String,
+    /// The argument some TraCI variables take after the ID (the key of `getParameter`, the other
+    /// lane of `lane.getFoes`).
     pub param: Option<Value>,
     _out: PhantomData<fn() -> T>,
 }
 
 impl<T> Get<T> {
+    /// A getter of `var` of `object`, with no parameter.
     pub fn new(name: &'static str, command: u8, var: u8, object: impl Into<String>) -> Self {
         Self { name, command, var, object: object.into(), param: None, _out: PhantomData }
     }
 
+    /// The same getter with `param` as its argument.
     pub fn with_param(mut self, param: Value) -> Self {
         self.param = Some(param);
         self
@@ -74,14 +85,20 @@ impl<T: FromValue> Request for Get<T> {
 /// A variable setter: `CMD_SET_<DOMAIN>_VARIABLE`, variable id, object id, typed value.
 #[derive(Debug, Clone)]
 pub struct Set {
+    /// `domain.variable`, e.g. `"vehicle.set_speed"`, for error messages.
     pub name: &'static str,
+    /// `CMD_SET_<DOMAIN>_VARIABLE`.
     pub command: u8,
+    /// The variable's code, e.g. `VAR_SPEED`.
     pub var: u8,
+    /// The object's ID.
     pub object: String,
+    /// The new value (a compound for setters with several arguments).
     pub value: Value,
 }
 
 impl Set {
+    /// A setter of `var` of `object` to `value`.
     pub fn new(name: &'static str, command: u8, var: u8, object: impl Into<String>, value: Value) -> Self {
         Self { name, command, var, object: object.into(), value }
     }
@@ -115,8 +132,11 @@ impl Request for Set {
 /// A command whose content is fixed bytes and whose reply is the status alone (load, close, filters).
 #[derive(Debug, Clone)]
 pub struct Control {
+    /// The command's name, e.g. `"simulation.load"`, for error messages.
     pub name: &'static str,
+    /// The command's code, e.g. `CMD_LOAD`.
     pub command: u8,
+    /// The command's content, already encoded.
     pub content: Vec<u8>,
 }
 
@@ -141,6 +161,7 @@ impl Request for Control {
 /// Its output is the results of every subscription, delivered with the step.
 #[derive(Debug, Clone, Copy)]
 pub struct Step {
+    /// Simulation time to advance to, s; 0 advances one step.
     pub target: f64,
 }
 
@@ -193,20 +214,31 @@ pub enum SubscriptionKind {
     /// Variables of the object itself.
     Variables,
     /// Objects of `domain` (a `CMD_GET_*_VARIABLE` code) within `range` metres of the object.
-    Context { domain: u8, range: f64 },
+    Context {
+        /// The domain of the objects collected (a `CMD_GET_*_VARIABLE` code).
+        domain: u8,
+        /// Radius around the object, m.
+        range: f64,
+    },
 }
 
 /// A variable or context subscription. Results arrive with every following step until `end` (s).
 /// With no variables it unsubscribes.
 #[derive(Debug, Clone)]
 pub struct Subscribe {
+    /// `domain.subscribe` or `domain.subscribe_context`, for error messages.
     pub name: &'static str,
     /// `CMD_SUBSCRIBE_<DOMAIN>_VARIABLE` or `_CONTEXT`.
     pub command: u8,
+    /// The subscribed object's ID (the centre of a context subscription).
     pub object: String,
+    /// Variables of the object itself, or of the objects around it.
     pub kind: SubscriptionKind,
+    /// Codes of the variables to report, e.g. `VAR_SPEED`; none unsubscribes.
     pub vars: Vec<u8>,
+    /// Simulation time the subscription starts at, s (`INVALID_DOUBLE_VALUE`: now).
     pub begin: f64,
+    /// Simulation time the subscription ends at, s (`INVALID_DOUBLE_VALUE`: never).
     pub end: f64,
 }
 

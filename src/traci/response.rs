@@ -11,11 +11,23 @@ pub enum Expect {
     /// Only the status (setters, load, close, filters, subscriptions without variables).
     Status,
     /// A get-response command `response` carrying `var` of `object`.
-    Get { response: u8, var: u8, object: String },
+    Get {
+        /// The response command's code (`RESPONSE_GET_<DOMAIN>_VARIABLE`).
+        response: u8,
+        /// The variable's code.
+        var: u8,
+        /// The object's ID.
+        object: String,
+    },
     /// `simulationStep`: a count, then that many subscription responses.
     Step,
     /// A (context) subscription with variables answers with its first results.
-    Subscribe { response: u8, object: String },
+    Subscribe {
+        /// The response command's code (`RESPONSE_SUBSCRIBE_<DOMAIN>_VARIABLE` or `_CONTEXT`).
+        response: u8,
+        /// The subscribed object's ID.
+        object: String,
+    },
     /// `getVersion`: API level and SUMO's identifier.
     Version,
 }
@@ -23,11 +35,21 @@ pub enum Expect {
 /// A successful command's payload.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
+    /// The status alone: the command was executed.
     Ok,
+    /// A getter's value.
     Value(Value),
+    /// A step's results of every subscription.
     Step(Vec<SubscriptionResponse>),
+    /// A new subscription's first results.
     Subscription(SubscriptionResponse),
-    Version { api: i32, identifier: String },
+    /// `getVersion`'s answer.
+    Version {
+        /// TraCI API level, e.g. 20 for SUMO 1.15.
+        api: i32,
+        /// SUMO's identifier, e.g. `"SUMO 1.15.0"`.
+        identifier: String,
+    },
 }
 
 /// SUMO refused a command: the connection stays usable.
@@ -35,6 +57,7 @@ pub enum Reply {
 pub struct Refusal {
     /// `RTYPE_ERR` or `RTYPE_NOTIMPLEMENTED`, or 0 when SUMO skipped it after an earlier failure.
     pub result: u8,
+    /// SUMO's error message.
     pub message: String,
 }
 
@@ -64,20 +87,26 @@ pub struct SubscriptionResponse {
     pub response: u8,
     /// The subscribed object (the context's centre for context subscriptions).
     pub object_id: String,
+    /// The reported variables, of the object itself or of each object around it.
     pub data: SubscriptionData,
 }
 
+/// What one subscription reported in a step.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SubscriptionData {
+    /// A variable subscription: the object's own variables.
     Variables(VarResults),
     /// Objects of `domain` (a `CMD_GET_*_VARIABLE` code) around the centre, with their variables.
     Context {
+        /// The context's domain (a `CMD_GET_*_VARIABLE` code).
         domain: u8,
+        /// Each object in range, by ID, with its variables.
         objects: Vec<(String, VarResults)>,
     },
 }
 
 impl SubscriptionResponse {
+    /// The object's variables, for a variable subscription; `None` for a context subscription.
     pub fn variables(&self) -> Option<&VarResults> {
         match &self.data {
             SubscriptionData::Variables(v) => Some(v),
@@ -85,6 +114,7 @@ impl SubscriptionResponse {
         }
     }
 
+    /// The objects in range with their variables, for a context subscription; `None` otherwise.
     pub fn context_objects(&self) -> Option<&[(String, VarResults)]> {
         match &self.data {
             SubscriptionData::Context { objects, .. } => Some(objects),

@@ -10,32 +10,44 @@ pub const MAX_NESTING: usize = 16;
 /// A point in network coordinates, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Position2D {
+    /// x (towards east), m.
     pub x: f64,
+    /// y (towards north), m.
     pub y: f64,
 }
 
 /// A point in network coordinates with height, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Position3D {
+    /// x (towards east), m.
     pub x: f64,
+    /// y (towards north), m.
     pub y: f64,
+    /// Height, m.
     pub z: f64,
 }
 
 /// A position on a road: edge id, offset along the lane (m) and lane index.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RoadPosition {
+    /// Edge ID.
     pub road_id: String,
+    /// Distance from the lane's start, m.
     pub pos: f64,
+    /// Lane index on the edge (0 = rightmost).
     pub lane_index: u8,
 }
 
 /// RGBA, 0–255 each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Color {
+    /// Red, 0–255.
     pub r: u8,
+    /// Green, 0–255.
     pub g: u8,
+    /// Blue, 0–255.
     pub b: u8,
+    /// Alpha (opacity), 0–255; 255 is opaque.
     pub a: u8,
 }
 
@@ -44,32 +56,52 @@ pub struct Color {
 pub enum Value {
     /// Geo-coordinates, degrees.
     LonLat {
+        /// Longitude, degrees.
         lon: f64,
+        /// Latitude, degrees.
         lat: f64,
     },
+    /// A point in network coordinates, m (`POSITION_2D`).
     Pos2D(Position2D),
     /// Geo-coordinates with altitude (degrees, degrees, m).
     LonLatAlt {
+        /// Longitude, degrees.
         lon: f64,
+        /// Latitude, degrees.
         lat: f64,
+        /// Altitude, m.
         alt: f64,
     },
+    /// A point in network coordinates with height, m (`POSITION_3D`).
     Pos3D(Position3D),
+    /// A position on a road: edge, offset along the lane and lane index (`POSITION_ROADMAP`).
     Roadmap(RoadPosition),
     /// Lower-left and upper-right corners.
     BoundingBox {
+        /// Lower-left corner, m.
         min: Position2D,
+        /// Upper-right corner, m.
         max: Position2D,
     },
+    /// A shape's points in network coordinates, m (`TYPE_POLYGON`).
     Polygon(Vec<Position2D>),
+    /// An unsigned byte (`TYPE_UBYTE`).
     UByte(u8),
+    /// A signed byte (`TYPE_BYTE`).
     Byte(i8),
+    /// A 32-bit integer (`TYPE_INTEGER`).
     Int(i32),
+    /// A double (`TYPE_DOUBLE`).
     Double(f64),
+    /// A string (`TYPE_STRING`), IDs included.
     String(String),
+    /// A list of strings (`TYPE_STRINGLIST`), e.g. ID lists.
     StringList(Vec<String>),
+    /// Values of mixed types, in order (`TYPE_COMPOUND`): collisions, stop data, setter arguments.
     Compound(Vec<Value>),
+    /// A list of doubles (`TYPE_DOUBLELIST`).
     DoubleList(Vec<f64>),
+    /// An RGBA colour (`TYPE_COLOR`).
     Color(Color),
 }
 
@@ -196,13 +228,17 @@ fn pos2d(r: &mut Reader<'_>) -> Result<Position2D, DecodeError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("expected {expected}, got {found}")]
 pub struct TypeMismatch {
+    /// The type the command promises, e.g. `"double"`.
     pub expected: &'static str,
+    /// The type that came (or `"end of compound"`).
     pub found: String,
 }
 
 /// Conversion from a decoded [`Value`] into the Rust type a getter returns.
 pub trait FromValue: Sized {
+    /// The TraCI type's name, for [`TypeMismatch::expected`].
     const EXPECTED: &'static str;
+    /// The Rust value, or a [`TypeMismatch`] when `v` has another type.
     fn from_value(v: Value) -> Result<Self, TypeMismatch>;
 }
 
@@ -251,10 +287,15 @@ pub struct CompoundReader {
 }
 
 impl CompoundReader {
+    /// A reader over the items of a compound; a [`TypeMismatch`] when `v` is not one.
     pub fn new(v: Value) -> Result<Self, TypeMismatch> {
         Ok(Self { items: Vec::<Value>::from_value(v)?.into_iter() })
     }
 
+    /// The next item as a `T`; a [`TypeMismatch`] when it has another type or the compound has ended.
+    // Not `Iterator::next`: every call names the type it reads (`r.next::<f64>()?`), which an
+    // iterator's one `Item` type cannot.
+    #[allow(clippy::should_implement_trait)]
     pub fn next<T: FromValue>(&mut self) -> Result<T, TypeMismatch> {
         let v = self.items.next().ok_or(TypeMismatch { expected: T::EXPECTED, found: "end of compound".into() })?;
         T::from_value(v)

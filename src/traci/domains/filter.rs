@@ -6,6 +6,7 @@ use crate::traci::constants as c;
 use crate::traci::request::Control;
 use crate::traci::value::Value;
 
+/// One context-subscription filter (SUMO's `addSubscriptionFilter*`), applied to the vehicles around the ego.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Filter {
     /// Only vehicles on these lanes relative to the ego's (0 = ego lane, -1 right, +1 left).

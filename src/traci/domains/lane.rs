@@ -43,7 +43,9 @@ pub struct LaneLink {
     pub via_lane: String,
     /// Whether it has priority over its foes.
     pub has_priority: bool,
+    /// Whether the connection is open now: the vehicle about to use it may pass.
     pub is_open: bool,
+    /// Whether foe vehicles are approaching its junction on conflicting connections.
     pub has_foe: bool,
     /// Link state: `M` major, `m` minor, `s` stop, `w` allway-stop, `=` equal, ...
     pub state: String,

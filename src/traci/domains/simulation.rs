@@ -58,9 +58,13 @@ pub fn step_to(time: f64) -> Step {
 /// One collision as SUMO reports it (`--collision.check-junctions` makes junction interiors count).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Collision {
+    /// ID of the vehicle that ran into the other.
     pub collider: String,
+    /// ID of the vehicle it ran into.
     pub victim: String,
+    /// The collider's vehicle type ID.
     pub collider_type: String,
+    /// The victim's vehicle type ID.
     pub victim_type: String,
     /// m/s
     pub collider_speed: f64,
@@ -68,6 +72,7 @@ pub struct Collision {
     pub victim_speed: f64,
     /// `collision`, `frontal`, `junction`, `sharedLane`, ...
     pub kind: String,
+    /// Lane the collision happened on (an internal `:junction_n_m` lane inside a junction).
     pub lane: String,
     /// Position along `lane`, m.
     pub pos: f64,

@@ -120,15 +120,23 @@ pub fn remove(id: impl Into<String>, reason: i8) -> Set {
 /// How a vehicle added over TraCI departs and arrives; strings as in SUMO's route files.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Departure {
+    /// ID of a route already known to SUMO, which the vehicle drives.
     pub route_id: String,
+    /// Vehicle type ID (`DEFAULT_VEHTYPE` when none is set).
     pub type_id: String,
     /// `now` or a time in s.
     pub depart: String,
+    /// `departLane`: a lane index or `first`, `random`, `free`, `allowed`, `best`.
     pub depart_lane: String,
+    /// `departPos`: metres from the lane's start, or `base`, `random`, `free`, `last`, ...
     pub depart_pos: String,
+    /// `departSpeed`: m/s, or `max`, `random`, `desired`, ...
     pub depart_speed: String,
+    /// `arrivalLane`: a lane index or `current`, `random`, `first`.
     pub arrival_lane: String,
+    /// `arrivalPos`: metres from the last lane's start, or `max`, `random`.
     pub arrival_pos: String,
+    /// `arrivalSpeed`: m/s, or `current`.
     pub arrival_speed: String,
 }
 
