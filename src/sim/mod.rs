@@ -35,6 +35,7 @@ impl Backend {
         }
     }
 
+    /// The backend's name as `--backend` and configs spell it: `traci` or `libsumo`.
     pub fn name(self) -> &'static str {
         match self {
             Backend::Traci => "traci",
@@ -77,7 +78,9 @@ pub trait Simulation: Send {
         radius: f64,
         vars: &[u8],
     ) -> impl Future<Output = Result<(), TraciError>> + Send;
+    /// Adds a route `id` through these edges (TraCI `route.add`), for vehicles added after it.
     fn add_route(&mut self, id: &str, edges: &[String]) -> impl Future<Output = Result<(), TraciError>> + Send;
+    /// Inserts vehicle `id` as `departure` says (TraCI `vehicle.add`); it enters at its depart time.
     fn add_vehicle(&mut self, id: &str, departure: &Departure) -> impl Future<Output = Result<(), TraciError>> + Send;
     /// Vehicles in the network now.
     fn vehicle_ids(&mut self) -> impl Future<Output = Result<Vec<String>, TraciError>> + Send;
@@ -107,7 +110,9 @@ use crate::traci::{Client, SumoConfig};
 // One per env, created once and never moved in a loop: boxing the client would buy nothing.
 #[allow(clippy::large_enum_variant)]
 pub enum Sim {
+    /// A `sumo` child process driven over TraCI.
     Traci(Client),
+    /// SUMO inside this process through libsumo.
     Libsumo(LibSumo),
 }
 
@@ -120,6 +125,7 @@ impl Sim {
         })
     }
 
+    /// Which backend this simulation runs on.
     pub fn backend(&self) -> Backend {
         match self {
             Sim::Traci(_) => Backend::Traci,

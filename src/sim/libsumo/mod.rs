@@ -30,6 +30,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Whether this process holds a libsumo simulation.
 static RUNNING: AtomicBool = AtomicBool::new(false);
 
+/// The one libsumo simulation of this process; dropping it closes the simulation, and another may start.
 pub struct LibSumo {
     api: &'static Api,
     version: String,
