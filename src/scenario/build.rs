@@ -8,8 +8,10 @@ use crate::traci::install::set_child_sumo_home;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// What `dqgat nets build` did with one net.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NetStatus {
+    /// The committed net is what netconvert builds from its recipe.
     UpToDate,
     /// Written (it was missing or differed).
     Rebuilt,
@@ -17,10 +19,14 @@ pub enum NetStatus {
     Stale,
 }
 
+/// One recipe's outcome.
 #[derive(Debug, Clone)]
 pub struct NetBuild {
+    /// The netconvert recipe (`*.netccfg`).
     pub config: PathBuf,
+    /// The net it builds (`*.net.xml`).
     pub net: PathBuf,
+    /// Up to date, rebuilt or stale.
     pub status: NetStatus,
 }
 
@@ -47,6 +53,8 @@ pub fn build_all(dir: &Path, check: bool) -> Result<Vec<NetBuild>, ScenarioError
     configs.iter().map(|c| build_one(c, check)).collect()
 }
 
+/// Builds one recipe into a temporary file and compares it with the committed net: writes it over
+/// the net when it differs, or with `check` reports it stale instead.
 pub fn build_one(config: &Path, check: bool) -> Result<NetBuild, ScenarioError> {
     let folder = config.parent().unwrap_or(Path::new("."));
     let text = std::fs::read_to_string(config).map_err(|e| ScenarioError::io(config, e))?;

@@ -15,7 +15,9 @@ use std::sync::Arc;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ScenarioSet {
+    /// Scenarios the agent trains on (and is evaluated on).
     Train,
+    /// Scenarios kept out of training, to measure generalization.
     Unseen,
 }
 
@@ -32,17 +34,19 @@ impl std::fmt::Display for ScenarioSet {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EgoVehicle {
+    /// Length, m.
     pub length_m: f64,
+    /// Width, m.
     pub width_m: f64,
     /// Gap kept to the leader when stopped, m.
     pub min_gap_m: f64,
-    /// m/s².
+    /// Maximum acceleration, m/s².
     pub accel: f64,
     /// Comfortable deceleration, m/s².
     pub decel: f64,
     /// Physical braking limit, m/s².
     pub emergency_decel: f64,
-    /// m/s.
+    /// Maximum speed, m/s.
     pub max_speed: f64,
 }
 
@@ -107,18 +111,23 @@ struct ScenarioFile {
 /// The ego's task in a scenario, resolved against the net.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EgoTask {
+    /// Edge IDs of the ego's route, from the approach to the exit.
     pub route: Vec<String>,
+    /// Lane index on the first edge (0 = rightmost); `None`: SUMO's best lane for the route.
     pub start_lane: Option<u32>,
     /// Departure position on the first edge, m from its start.
     pub start_pos_m: f64,
+    /// Where the ego appears, this far before the end of the first edge (the stop line), m.
     pub start_before_stop_line_m: f64,
     /// Goal position on the last edge, m from its start.
     pub goal_pos_m: f64,
+    /// Where the goal is, this far along the last edge (past the junction's exit), m.
     pub goal_after_exit_m: f64,
     /// The goal point in network coordinates (on the last edge's first lane), m.
     pub goal_xy: Point,
     /// Distance from start to goal along the route, junction interiors included, m.
     pub route_length_m: f64,
+    /// The ego's vehicle type.
     pub vehicle: EgoVehicle,
 }
 
@@ -133,21 +142,34 @@ impl EgoTask {
 /// the scenario of each reset, a training run's shortened time limit included).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Scenario {
+    /// The catalog name: the scenario's folder name, e.g. `t-left`.
     pub name: String,
+    /// The name in tables and plots, e.g. `T-Left`.
     pub display: String,
+    /// Training or unseen evaluation set.
     pub set: ScenarioSet,
+    /// One line on the ego's task, e.g. "unprotected left turn from the stem of a T-junction ...".
     pub description: String,
+    /// The scenario's `scenario.toml`.
     pub file: PathBuf,
+    /// The SUMO net file (`*.net.xml`).
     pub net_file: PathBuf,
+    /// The parsed net (shared by the scenarios on the same net).
     pub net: Arc<Net>,
+    /// The background traffic per density (shared by the scenarios with the same traffic file).
     pub traffic: Arc<TrafficSpec>,
+    /// ID of the junction the ego must negotiate (where it yields).
     pub junction: String,
+    /// Episode time limit from the ego's appearance, s.
     pub time_limit_s: f64,
+    /// How long background traffic runs before the ego appears, s.
     pub warmup_s: f64,
+    /// The ego's route, start, goal and vehicle.
     pub ego: EgoTask,
 }
 
 impl Scenario {
+    /// The traffic densities the scenario runs in: regular and dense.
     pub fn densities(&self) -> &'static [Density] {
         &Density::ALL
     }
@@ -167,11 +189,14 @@ impl Scenario {
 /// All scenarios of a catalog directory, sorted: training set first, then by name.
 #[derive(Debug, Clone)]
 pub struct Catalog {
+    /// The catalog directory (e.g. `sumo-nets/`).
     pub dir: PathBuf,
+    /// Its scenarios: training set first, then by name.
     pub scenarios: Vec<Scenario>,
 }
 
 impl Catalog {
+    /// Loads and checks every scenario folder of `dir` (one with a `scenario.toml`), with its net and traffic.
     pub fn load(dir: &Path) -> Result<Catalog, ScenarioError> {
         let entries = std::fs::read_dir(dir).map_err(|e| ScenarioError::io(dir, e))?;
         let mut folders: Vec<PathBuf> =
@@ -194,6 +219,7 @@ impl Catalog {
         Ok(Catalog { dir: dir.to_path_buf(), scenarios })
     }
 
+    /// The scenario named `name`; the error lists the known names.
     pub fn get(&self, name: &str) -> Result<&Scenario, ScenarioError> {
         self.scenarios.iter().find(|s| s.name == name).ok_or_else(|| ScenarioError::Unknown {
             name: name.to_string(),
@@ -202,6 +228,7 @@ impl Catalog {
         })
     }
 
+    /// Every scenario's name, in catalog order.
     pub fn names(&self) -> Vec<&str> {
         self.scenarios.iter().map(|s| s.name.as_str()).collect()
     }

@@ -12,19 +12,26 @@ use std::time::Instant;
 /// One measurement: a scenario's traffic at a density and seed.
 #[derive(Debug, Clone)]
 pub struct TrafficRun {
+    /// Regular or dense traffic.
     pub density: Density,
+    /// The seed of the traffic's realisation.
     pub seed: u64,
     /// Measured time after the warm-up, s.
     pub duration_s: f64,
     /// Warm-up before measuring (default: the scenario's), s.
     pub warmup_s: Option<f64>,
+    /// Step length, collision and teleport settings.
     pub options: SumoOptions,
 }
 
+/// Demand and flow measured on one approach.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ApproachFlow {
+    /// The approach's name in the traffic file.
     pub name: String,
+    /// The edge its vehicles depart on.
     pub edge: String,
+    /// Lanes of that edge.
     pub lanes: u32,
     /// Demand stated in the traffic file, vehicles/hour (all lanes).
     pub stated_vph: f64,
@@ -35,24 +42,34 @@ pub struct ApproachFlow {
     pub waiting_at_end: usize,
 }
 
+/// What `dqgat traffic` measured in one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrafficReport {
+    /// The scenario's name.
     pub scenario: String,
+    /// Regular or dense traffic.
     pub density: Density,
+    /// The seed of the traffic's realisation.
     pub seed: u64,
+    /// Warm-up before measuring, s.
     pub warmup_s: f64,
+    /// Measured time after the warm-up, s.
     pub measured_s: f64,
+    /// Stated and measured flow per approach.
     pub approaches: Vec<ApproachFlow>,
     /// Mean over vehicle-steps within 400 m of the junction, km/h.
     pub mean_speed_kmh: f64,
     /// Vehicle types of the vehicles seen during the measurement.
     pub vehicle_types: BTreeMap<String, usize>,
+    /// Distinct vehicles within 400 m of the junction during the measurement.
     pub vehicles_seen: usize,
     /// Teleports (SUMO's jam resolution) over warm-up and measurement.
     pub teleports: usize,
     /// Vehicles involved in collisions (two per collision) over warm-up and measurement.
     pub colliding_vehicles: usize,
+    /// Most vehicles within 400 m of the junction at one step (warm-up included).
     pub max_vehicles: usize,
+    /// Wall-clock time of the run, s.
     pub wall_s: f64,
 }
 
@@ -64,6 +81,8 @@ pub fn traffic_horizon_s(warmup_s: f64, duration_s: f64) -> f64 {
 /// Radius of the context subscription around the junction: covers every arm of the bundled nets.
 const CONTEXT_RADIUS_M: f64 = 400.0;
 
+/// Runs the scenario's background traffic with no ego for the warm-up, then `run.duration_s`, and
+/// reports flow, speeds, types, teleports and collisions.
 pub async fn measure(scenario: &Scenario, run: &TrafficRun) -> Result<TrafficReport, ScenarioError> {
     let warmup_s = run.warmup_s.unwrap_or(scenario.warmup_s);
     let horizon_s = traffic_horizon_s(warmup_s, run.duration_s);

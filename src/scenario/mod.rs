@@ -21,20 +21,60 @@ use std::path::{Path, PathBuf};
 /// Why a scenario, net or traffic file could not be used. Each names the file and the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// A file could not be read.
     #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why reading failed.
+        source: std::io::Error,
+    },
+    /// A scenario or traffic file is not valid TOML or has fields of the wrong kind.
     #[error("{}: {message}", path.display())]
-    Toml { path: PathBuf, message: String },
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// The parser's first line, with the line number.
+        message: String,
+    },
+    /// A SUMO net file is not well-formed XML or lacks what a net must have.
     #[error("{}: {message}", path.display())]
-    Xml { path: PathBuf, message: String },
+    Xml {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where.
+        message: String,
+    },
+    /// A file parsed but does not fit the net or the rules (unknown edge, negative time, ...).
     #[error("{}: {message}", path.display())]
-    Invalid { path: PathBuf, message: String },
+    Invalid {
+        /// The file (or the catalog directory).
+        path: PathBuf,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// No scenario of that name in the catalog.
     #[error("unknown scenario `{name}`: the catalog {} has {known}", dir.display())]
-    Unknown { name: String, known: String, dir: PathBuf },
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The catalog's scenario names, comma-separated.
+        known: String,
+        /// The catalog directory.
+        dir: PathBuf,
+    },
+    /// `netconvert` could not build a net from its recipe.
     #[error("netconvert failed on {}: {message}", path.display())]
-    Netconvert { path: PathBuf, message: String },
+    Netconvert {
+        /// The recipe (`*.netccfg`).
+        path: PathBuf,
+        /// Why it could not run, or its first error and where it is.
+        message: String,
+    },
+    /// `dqgat nets build --check`: committed nets differ from what netconvert builds (which ones).
     #[error("{0}")]
     Stale(String),
+    /// SUMO failed or refused a command while running a scenario (measuring its traffic, say).
     #[error(transparent)]
     Traci(#[from] crate::traci::TraciError),
 }

@@ -12,9 +12,12 @@ use std::path::{Path, PathBuf};
 /// A point in network coordinates, m.
 pub type Point = [f64; 2];
 
+/// One lane of an edge (or of a junction interior) as the net file describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Lane {
+    /// `<edge>_<index>`, e.g. `W2C_0`; internal lanes `:<junction>_<n>_<lane>`.
     pub id: String,
+    /// Index on its edge (0 = rightmost).
     pub index: u32,
     /// Speed limit, m/s.
     pub speed: f64,
@@ -26,21 +29,29 @@ pub struct Lane {
     pub shape: Vec<Point>,
     /// `allow` as written in the net (empty: every class not disallowed).
     pub allow: String,
+    /// `disallow` as written in the net (vehicle classes that may not use the lane).
     pub disallow: String,
 }
 
+/// One edge of the net: a road from junction to junction, or a junction interior.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Edge {
+    /// Edge ID, e.g. `W2C`; internal edges `:<junction>_<n>`.
     pub id: String,
     /// Empty for a normal edge; `internal` for junction interiors (ids start with ':').
     pub function: String,
+    /// ID of the junction it starts at (empty for internal edges).
     pub from: String,
+    /// ID of the junction it ends at (empty for internal edges).
     pub to: String,
+    /// Road priority (-1 when the net has none): at a priority junction the higher one is the major road.
     pub priority: i32,
+    /// Its lanes, rightmost first.
     pub lanes: Vec<Lane>,
 }
 
 impl Edge {
+    /// Whether this is a junction interior (`function="internal"`).
     pub fn is_internal(&self) -> bool {
         self.function == "internal"
     }
@@ -51,26 +62,34 @@ impl Edge {
     }
 }
 
+/// One junction (node) of the net.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Junction {
+    /// Junction ID, e.g. `C`.
     pub id: String,
     /// SUMO junction type: `priority`, `dead_end`, `internal`, `allway_stop`, …
     pub kind: String,
+    /// Its position (`x`, `y`), m.
     pub center: Point,
     /// Outline polygon, m (may be empty for dead ends).
     pub shape: Vec<Point>,
     /// Right-of-way logic: for link `i`, `foes[i][j]` says links `i` and `j` conflict and
     /// `response[i][j]` that `i` must yield to `j`.
     pub foes: Vec<Vec<bool>>,
+    /// `response[i][j]`: link `i` must yield to link `j` (see `foes`).
     pub response: Vec<Vec<bool>>,
 }
 
 /// A lane-to-lane connection between two normal edges.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Connection {
+    /// Edge the connection leaves.
     pub from: String,
+    /// Edge it leads to.
     pub to: String,
+    /// Lane index on `from`.
     pub from_lane: u32,
+    /// Lane index on `to`.
     pub to_lane: u32,
     /// `s` straight, `l`/`r` left/right, `L`/`R` partial, `t` turnaround.
     pub dir: String,
@@ -78,22 +97,28 @@ pub struct Connection {
     pub via: String,
 }
 
-/// Serializable so that env workers receive a scenario whole (its net included).
+/// A parsed SUMO net: edges, junctions and connections by ID. Serializable so that env workers
+/// receive a scenario whole (its net included).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Net {
+    /// The net file it was read from.
     pub file: PathBuf,
+    /// Every edge by ID, internal edges included.
     pub edges: BTreeMap<String, Edge>,
+    /// Every junction by ID.
     pub junctions: BTreeMap<String, Junction>,
+    /// Every connection between two normal edges.
     pub connections: Vec<Connection>,
     /// Internal lane → the next internal lane of the same connection (junctions with an internal
     /// waiting position split a connection's interior into two lanes).
     pub internal_via: BTreeMap<String, String>,
-    /// The junction whose <request> children are being read.
+    /// The junction whose `<request>` children are being read.
     #[serde(skip)]
     current_junction: Option<String>,
 }
 
 impl Net {
+    /// Reads and parses a `.net.xml` file.
     pub fn load(path: &Path) -> Result<Net, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(path, e))?;
         Net::parse(&text, path)
@@ -171,6 +196,7 @@ impl Net {
         Ok(())
     }
 
+    /// An edge by ID.
     pub fn edge(&self, id: &str) -> Option<&Edge> {
         self.edges.get(id)
     }

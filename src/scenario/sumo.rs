@@ -28,7 +28,10 @@ impl Default for SumoOptions {
 /// What background traffic an episode gets.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrafficDraw {
+    /// Regular or dense traffic.
     pub density: Density,
+    /// The episode seed: it draws the departure times here, and routes, types and speed factors in
+    /// SUMO (`--seed`).
     pub seed: u64,
     /// Vehicles depart over `[0, horizon_s)`, s.
     pub horizon_s: f64,
@@ -38,10 +41,13 @@ pub struct TrafficDraw {
 /// folder (removed on drop). It holds the ego's vType and route too.
 pub struct EpisodeFiles {
     dir: tempfile::TempDir,
+    /// The route file (`<scenario>.<density>.seed<N>.rou.xml`, or `<scenario>.empty.rou.xml`).
     pub routes: PathBuf,
 }
 
 impl EpisodeFiles {
+    /// Writes the route file for `scenario`: the ego's vType and route, plus background traffic when
+    /// `traffic` is given.
     pub fn write(scenario: &Scenario, traffic: Option<TrafficDraw>) -> Result<EpisodeFiles, ScenarioError> {
         let tmp = std::env::temp_dir();
         let dir = tempfile::Builder::new()
@@ -63,6 +69,7 @@ impl EpisodeFiles {
         Ok(EpisodeFiles { dir, routes })
     }
 
+    /// The temporary folder holding the route file.
     pub fn dir(&self) -> &Path {
         self.dir.path()
     }

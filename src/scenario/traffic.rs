@@ -17,13 +17,17 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Density {
+    /// Regular traffic: the lower demand of each approach in the traffic file.
     Regular,
+    /// Dense traffic: the higher demand (about 1.9 times regular in the bundled traffic files).
     Dense,
 }
 
 impl Density {
+    /// Both densities, regular first.
     pub const ALL: [Density; 2] = [Density::Regular, Density::Dense];
 
+    /// `regular` or `dense`, as in files, CLI arguments and result tables.
     pub fn name(self) -> &'static str {
         match self {
             Density::Regular => "regular",
@@ -42,10 +46,13 @@ impl std::fmt::Display for Density {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RouteChoice {
+    /// Edge IDs from the approach edge to the exit.
     pub edges: Vec<String>,
+    /// Relative weight among the approach's routes (need not sum to 1).
     pub weight: f64,
 }
 
+/// One arm of the junction where background vehicles enter, with its demand and routes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Approach {
@@ -53,6 +60,7 @@ pub struct Approach {
     pub name: String,
     /// Demand per lane of the approach edge, vehicles/hour, per density.
     pub vph_per_lane: BTreeMap<Density, f64>,
+    /// The routes its vehicles take; all start on the same approach edge.
     pub routes: Vec<RouteChoice>,
 }
 
@@ -78,11 +86,15 @@ struct TrafficFile {
 /// A validated traffic description for one net.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrafficSpec {
+    /// The traffic file (`routes/*.toml`).
     pub file: PathBuf,
+    /// One line on the traffic, e.g. "two-way major road west-east with a minor stem from the south".
     pub description: String,
     /// Absolute path of the vehicle-type file.
     pub vtypes: PathBuf,
+    /// The `vTypeDistribution` in `vtypes` that background vehicles draw their type from.
     pub vtype_distribution: String,
+    /// Every approach with its demand and routes.
     pub approaches: Vec<Approach>,
     /// Lanes of each approach edge, from the net (same order as `approaches`).
     pub lanes: Vec<u32>,
