@@ -45,10 +45,13 @@ impl Layer {
 /// Speed coding of the DenseBEV speed layers, m/s at full scale.
 pub const SPEED_SCALE_MPS: f64 = 15.0;
 
+/// The BEV's extent around the ego, resolution and channels.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BevConfig {
+    /// Extent ahead of the ego's centre, m.
     pub ahead_m: f64,
+    /// Extent behind the ego's centre, m.
     pub behind_m: f64,
     /// To each side, m.
     pub half_width_m: f64,
@@ -79,10 +82,12 @@ impl BevConfig {
         Self { channels, ..Self::default() }
     }
 
+    /// Rows: (ahead + behind) / resolution (200 for the paper's BEV).
     pub fn height(&self) -> usize {
         ((self.ahead_m + self.behind_m) / self.resolution_m).round() as usize
     }
 
+    /// Columns: 2 × half width / resolution (280 for the paper's BEV).
     pub fn width(&self) -> usize {
         (2.0 * self.half_width_m / self.resolution_m).round() as usize
     }
@@ -101,17 +106,23 @@ impl BevConfig {
 /// One BEV frame: `channels × height × width` bytes, row-major per channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Bev {
+    /// Number of channels (one [`Layer`] each).
     pub channels: usize,
+    /// Rows per channel.
     pub height: usize,
+    /// Columns per row.
     pub width: usize,
+    /// The pixels: 0/1 for binary layers, a speed code for the speed layers.
     pub data: Vec<u8>,
 }
 
 impl Bev {
+    /// Channel `ch`'s `height × width` pixels.
     pub fn plane(&self, ch: usize) -> &[u8] {
         &self.data[ch * self.height * self.width..(ch + 1) * self.height * self.width]
     }
 
+    /// One pixel of channel `ch`.
     pub fn at(&self, ch: usize, row: usize, col: usize) -> u8 {
         self.data[(ch * self.height + row) * self.width + col]
     }
@@ -120,6 +131,7 @@ impl Bev {
 /// Renders BEVs of one scenario; shares its static map.
 #[derive(Debug, Clone)]
 pub struct BevRenderer {
+    /// What it renders.
     pub config: BevConfig,
     map: Arc<StaticMap>,
     /// The static channels: (index, layer).
@@ -127,11 +139,13 @@ pub struct BevRenderer {
 }
 
 impl BevRenderer {
+    /// A renderer for `config` sampling the static channels from `map` (see [`super::static_map`]).
     pub fn new(config: BevConfig, map: Arc<StaticMap>) -> Self {
         let static_channels = config.channels.iter().copied().enumerate().filter(|(_, l)| l.is_static()).collect();
         Self { config, map, static_channels }
     }
 
+    /// The scenario's static map it samples.
     pub fn map(&self) -> &Arc<StaticMap> {
         &self.map
     }

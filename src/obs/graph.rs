@@ -15,6 +15,7 @@ use super::scene::{Scene, VehicleState};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
+/// Features per node: `x, y, d, ψ, vx, vy, ax, ay, w, l` (see the module docs).
 pub const FEATURES: usize = 10;
 
 /// Divisors that bring each raw feature to roughly [−1, 1]: positions by the BEV half-width (35 m),
@@ -22,6 +23,7 @@ pub const FEATURES: usize = 10;
 /// length by 15 m.
 pub const NORMALISATION: [f64; FEATURES] = [35.0, 35.0, 50.0, std::f64::consts::PI, 15.0, 15.0, 5.0, 5.0, 3.0, 15.0];
 
+/// Which vehicles become nodes, and how many.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GraphConfig {
@@ -44,6 +46,7 @@ pub struct VehicleGraph {
     pub ids: Vec<String>,
     /// Raw features of the valid nodes.
     pub raw: Vec<[f64; FEATURES]>,
+    /// Rows of the graph, valid or padding (the config's `max_nodes`).
     pub max_nodes: usize,
 }
 
@@ -68,6 +71,7 @@ impl VehicleGraph {
 /// Builds graphs step after step, remembering headings for the yaw rates.
 #[derive(Debug, Clone)]
 pub struct GraphBuilder {
+    /// Which vehicles it keeps.
     pub config: GraphConfig,
     region: BevConfig,
     /// Vehicle id → (time, yaw) when last seen.
@@ -85,6 +89,8 @@ impl GraphBuilder {
         self.last_yaw.clear();
     }
 
+    /// The graph of `scene`: the ego, then the others in the region nearest first, up to `max_nodes`;
+    /// updates the headings remembered for the yaw rates.
     pub fn build(&mut self, scene: &Scene) -> VehicleGraph {
         let frame = scene.ego_frame();
         let mut candidates: Vec<(f64, &VehicleState, [f64; 2])> = scene

@@ -8,8 +8,11 @@ use crate::scenario::catalog::point_along;
 use crate::scenario::net::{offset_polyline, Net, Point};
 use crate::scenario::Scenario;
 
+/// Map bit: a lane or junction area.
 pub const DRIVABLE: u8 = 1;
+/// Map bit: a lane marking (lane boundary or road edge).
 pub const MARKING: u8 = 2;
+/// Map bit: a lane of the ego's route (junction interiors included).
 pub const ROUTE: u8 = 4;
 
 /// Width of a painted lane marking, m (one BEV pixel at 0.25 m/px).

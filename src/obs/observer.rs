@@ -14,14 +14,20 @@ use serde::{Deserialize, Serialize};
 /// A step's observation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
+    /// The vehicles it was built from.
     pub scene: Scene,
+    /// The bird's-eye view.
     pub bev: Bev,
+    /// The vehicle graph.
     pub graph: VehicleGraph,
 }
 
+/// Turns each step's [`Scene`] into an [`Observation`]: a BEV renderer and a graph builder for one scenario.
 #[derive(Debug, Clone)]
 pub struct Observer {
+    /// Renders the BEV.
     pub bev: BevRenderer,
+    /// Builds the vehicle graph (and remembers headings between steps).
     pub graph: GraphBuilder,
 }
 
@@ -43,6 +49,7 @@ impl Observer {
         self.graph.reset();
     }
 
+    /// The BEV and graph of this step's scene.
     pub fn observe(&mut self, scene: Scene) -> Observation {
         let bev = self.bev.render(&scene);
         let graph = self.graph.build(&scene);

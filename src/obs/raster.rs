@@ -8,16 +8,21 @@ pub type Px = [f64; 2];
 /// A `width × height` grid of bytes, one bit per layer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BitGrid {
+    /// Columns.
     pub width: usize,
+    /// Rows.
     pub height: usize,
+    /// Row-major pixels, each a byte of layer bits.
     pub data: Vec<u8>,
 }
 
 impl BitGrid {
+    /// A grid with every bit clear.
     pub fn new(width: usize, height: usize) -> Self {
         Self { width, height, data: vec![0; width * height] }
     }
 
+    /// The bits of pixel (`col`, `row`).
     pub fn get(&self, col: usize, row: usize) -> u8 {
         self.data[row * self.width + col]
     }

@@ -13,6 +13,7 @@ pub const CONTEXT_VARS: [u8; 6] =
 /// One vehicle as SUMO reports it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VehicleState {
+    /// SUMO's vehicle ID.
     pub id: String,
     /// Front bumper centre (SUMO's position), m.
     pub front: [f64; 2],
@@ -22,7 +23,9 @@ pub struct VehicleState {
     pub speed: f64,
     /// Longitudinal acceleration, m/s².
     pub accel: f64,
+    /// Length, m.
     pub length: f64,
+    /// Width, m.
     pub width: f64,
 }
 
@@ -77,8 +80,11 @@ impl VehicleState {
 /// The ego and the vehicles around it at one step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
+    /// Simulation time, s.
     pub time: f64,
+    /// The ego vehicle.
     pub ego: VehicleState,
+    /// Every other vehicle within the context subscription's radius, in SUMO's order.
     pub others: Vec<VehicleState>,
 }
 
@@ -114,6 +120,7 @@ pub struct EgoFrame {
 }
 
 impl EgoFrame {
+    /// The frame of `ego`: origin at its centre, x along its heading, y to its left.
     pub fn of(ego: &VehicleState) -> Self {
         let c = ego.centre();
         Self { pose: Isometry2::new(Vector2::new(c[0], c[1]), ego.yaw()) }
