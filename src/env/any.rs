@@ -9,9 +9,12 @@ use crate::scenario::{Density, Scenario};
 use crate::sim::Backend;
 
 // Both variants hold a config of several hundred bytes; an env is made once per thread.
+/// An env on the backend its config names: in this process, or in a worker process.
 #[allow(clippy::large_enum_variant)]
 pub enum AnyEnv {
+    /// An env in this process, with a `sumo` child over TraCI.
     Local(Env),
+    /// An env hosted in a `dqgat env-worker` process (libsumo, or TraCI on request).
     Worker(WorkerEnv),
 }
 
@@ -31,6 +34,7 @@ impl AnyEnv {
         AnyEnv::Worker(WorkerEnv::with_options(config, options))
     }
 
+    /// The env's configuration.
     pub fn config(&self) -> &EnvConfig {
         match self {
             AnyEnv::Local(e) => &e.config,
@@ -54,6 +58,7 @@ impl AnyEnv {
         }
     }
 
+    /// A new episode of `scenario` with `density` traffic (or none) drawn from `seed` ([`Env::reset`]).
     pub async fn reset(
         &mut self,
         scenario: &Scenario,
@@ -66,6 +71,7 @@ impl AnyEnv {
         }
     }
 
+    /// Applies `action` (an index into the target speeds) for one 0.1 s step ([`Env::step`]).
     pub async fn step(&mut self, action: usize) -> Result<StepResult, EnvError> {
         match self {
             AnyEnv::Local(e) => e.step(action).await,
@@ -89,6 +95,7 @@ impl AnyEnv {
         }
     }
 
+    /// Where the env's time went so far ([`EnvTimes`]).
     pub fn times(&self) -> EnvTimes {
         match self {
             AnyEnv::Local(e) => e.times(),
@@ -96,7 +103,6 @@ impl AnyEnv {
         }
     }
 
-    /// SUMO's process id (a worker's own under libsumo).
     /// Background vehicles in collisions this episode, the ego not involved (`Env::background_collisions`).
     pub fn background_collisions(&self) -> u32 {
         match self {
@@ -105,6 +111,7 @@ impl AnyEnv {
         }
     }
 
+    /// SUMO's process id (a worker's own under libsumo).
     pub fn sumo_pid(&self) -> Option<u32> {
         match self {
             AnyEnv::Local(e) => e.sumo_pid(),

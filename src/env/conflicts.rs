@@ -13,6 +13,7 @@ const FOE_LOOKBACK_M: f64 = 100.0;
 /// The ego's path through its route.
 #[derive(Debug, Clone)]
 pub struct EgoPath {
+    /// The centre line of the ego's route lanes and the junction interiors between them.
     pub line: Polyline,
     /// Arc length where the ego's lane enters the scenario's junction (its stop line), m.
     pub stop_s: f64,
@@ -25,9 +26,10 @@ pub struct EgoPath {
 const CONFLICT_DISTANCE_M: f64 = 0.95 + 1.25 + 0.3;
 
 /// Another movement whose path meets the ego's, and the conflict area where their bodies could
-/// touch: the span of each path whose centre line comes within [`CONFLICT_DISTANCE_M`] of the other.
+/// touch: the span of each path whose centre line comes within `CONFLICT_DISTANCE_M` (2.5 m) of the other.
 #[derive(Debug, Clone)]
 pub struct Conflict {
+    /// ID of the junction where the two paths meet.
     pub junction: String,
     /// The foe's lanes before, through and just after the junction (upstream lanes first).
     pub path: Polyline,
@@ -35,9 +37,11 @@ pub struct Conflict {
     pub entry_s: f64,
     /// The conflict area along the foe's path, m.
     pub foe_in: f64,
+    /// End of the conflict area along the foe's path, m (it starts at `foe_in`).
     pub foe_out: f64,
     /// The conflict area along the ego's path, m.
     pub ego_in: f64,
+    /// End of the conflict area along the ego's path, m (it starts at `ego_in`).
     pub ego_out: f64,
     /// The ego must give way (the net's `response` bit); otherwise the foe must.
     pub ego_yields: bool,
@@ -45,9 +49,12 @@ pub struct Conflict {
     pub merge: bool,
 }
 
+/// A scenario's ego path and every movement that conflicts with it.
 #[derive(Debug, Clone)]
 pub struct ConflictMap {
+    /// The ego's path through its route.
     pub ego: EgoPath,
+    /// Every foe movement at the junctions on that path, with its conflict area.
     pub conflicts: Vec<Conflict>,
 }
 
@@ -64,6 +71,7 @@ fn lane_of<'n>(net: &'n Net, edge: &str, index: u32) -> Option<&'n Lane> {
 }
 
 impl ConflictMap {
+    /// Builds the map from the scenario's net and ego route.
     pub fn new(s: &Scenario) -> ConflictMap {
         let net = &s.net;
         let route = &s.ego.route;

@@ -19,13 +19,16 @@ pub struct EnvTimes {
     pub sumo_s: f64,
     /// In steps, building observations (BEV and graph) and outcomes.
     pub observe_s: f64,
+    /// SUMO steps taken (0.1 s each).
     pub steps: u64,
 }
 
 /// What a step returns.
 #[derive(Debug, Clone)]
 pub struct StepResult {
+    /// The observation after the step (the last one seen when the ego has just left the simulation).
     pub observation: Observation,
+    /// The step's reward.
     pub reward: f64,
     /// `Some` on the last step of the episode.
     pub outcome: Option<Outcome>,
@@ -44,7 +47,10 @@ const SIM_VARS: [u8; 3] =
 /// SUMO's speed mode with every check on: safe speed, the acceleration limits, right of way.
 const SPEED_MODE_ALL_CHECKS: i32 = 31;
 
+/// The driving environment on one SUMO, in this process: reset to a scenario episode, then step
+/// with target-speed actions until an [`Outcome`].
 pub struct Env {
+    /// Actions, speed control, reward, observations and backend.
     pub config: EnvConfig,
     /// The current episode's scenario (None before the first reset).
     scenario: Option<Scenario>,

@@ -54,6 +54,7 @@ pub struct FsmTtcConfig {
     pub side_margin_m: f64,
     /// Car following: time headway, s, and standstill gap, m, to the vehicle ahead.
     pub headway_s: f64,
+    /// Car following: standstill gap to the vehicle ahead, m.
     pub min_gap_m: f64,
     /// Extra length added to each end of a conflict area (where the bodies could touch), m.
     pub clearance_m: f64,
@@ -61,6 +62,7 @@ pub struct FsmTtcConfig {
     pub min_foe_speed: f64,
     /// A vehicle is on a path when within this distance of it, m, and heading along it, degrees.
     pub match_offset_m: f64,
+    /// A vehicle is on a path when heading along it within this angle, degrees (see `match_offset_m`).
     pub match_heading_deg: f64,
 }
 
@@ -92,13 +94,19 @@ impl Default for FsmTtcConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum State {
+    /// Driving towards the stop line at a speed from which it can stop there.
     Approach,
+    /// Standing (or stopping) at the stop line until a gap is accepted.
     Wait,
+    /// Creeping from the stop line to the edge of the first conflict area (`creep` only).
     Creep,
+    /// Crossing the junction; brakes only for a foe closer than `abort_gap_s`.
     Go,
 }
 
+/// The FSM-TTC policy: its thresholds, the conflict map of each scenario seen and the machine's state.
 pub struct FsmTtc {
+    /// Thresholds and physical settings.
     pub config: FsmTtcConfig,
     actions_kmh: Vec<f64>,
     maps: HashMap<String, Arc<ConflictMap>>,
@@ -118,6 +126,7 @@ struct FoeTiming {
 }
 
 impl FsmTtc {
+    /// A policy choosing among `actions_kmh` (target speeds, km/h), in state `Approach`.
     pub fn new(config: FsmTtcConfig, actions_kmh: &[f64]) -> Self {
         Self {
             config,
@@ -130,6 +139,7 @@ impl FsmTtc {
         }
     }
 
+    /// The machine's state after the last step.
     pub fn state(&self) -> State {
         self.state
     }

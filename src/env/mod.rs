@@ -37,15 +37,29 @@ pub enum Outcome {
     /// The ego reached its goal without a collision.
     Success,
     /// The ego collided (as collider or victim), junction interiors included.
-    Collision { other: String, kind: String, lane: String },
+    Collision {
+        /// ID of the other vehicle.
+        other: String,
+        /// SUMO's collision type: `collision`, `frontal`, `junction`, `sharedLane`, ...
+        kind: String,
+        /// Lane it happened on (an internal `:junction_n_m` lane inside a junction).
+        lane: String,
+    },
     /// The time limit passed. `jammed`: the ego stood behind a standing vehicle at the end (a
     /// traffic jam, which the paper recounts with a fresh seed); otherwise the policy froze.
-    Timeout { jammed: bool },
+    Timeout {
+        /// The ego stood behind a standing vehicle when time ran out.
+        jammed: bool,
+    },
     /// The ego left the simulation without reaching its goal or colliding (teleported or removed):
     /// must not happen; counted separately, with SUMO's reason.
-    Error { reason: String },
+    Error {
+        /// How the ego left, e.g. "the ego was teleported".
+        reason: String,
+    },
 }
 
+/// The per-step reward: a collision penalty, a speed term and optional success bonus and time price.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -83,18 +97,23 @@ impl RewardConfig {
 /// SUMO's step, s: the env always simulates at 0.1 s (a decision interval repeats steps).
 pub const STEP_S: f64 = 0.1;
 
+/// Everything an env needs besides the scenario: actions, speed control, reward, observations, backend.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// The discrete action space: target speeds, km/h.
     pub actions_kmh: Vec<f64>,
+    /// The speed controller that tracks the chosen target speed.
     pub pid: PidConfig,
+    /// The per-step reward.
     pub reward: RewardConfig,
     /// SUMO speed mode of the ego: 38 = keep the acceleration and deceleration limits (bits 1, 2),
     /// drop the safe-speed and right-of-way checks (bits 0, 3) and disregard right of way inside
     /// junctions (bit 5), so that the agent can collide.
     pub speed_mode: i32,
+    /// The bird's-eye view observed.
     pub bev: BevConfig,
+    /// The vehicle graph observed.
     pub graph: GraphConfig,
     /// Give up inserting the ego after this long, s (its start must be free).
     pub insert_timeout_s: f64,
@@ -140,14 +159,31 @@ pub fn is_queued(scene: &crate::obs::Scene) -> bool {
 /// Why the environment could not go on.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
+    /// SUMO failed or refused a command.
     #[error(transparent)]
     Traci(#[from] crate::traci::TraciError),
+    /// The episode's route file could not be written.
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
+    /// The ego's start stayed blocked for `insert_timeout_s`.
     #[error("SUMO could not insert the ego at its start in {scenario} within {seconds} s (seed {seed}): its start is blocked")]
-    EgoNotInserted { scenario: String, seed: u64, seconds: f64 },
+    EgoNotInserted {
+        /// The scenario's name.
+        scenario: String,
+        /// The episode seed.
+        seed: u64,
+        /// How long SUMO tried, s.
+        seconds: f64,
+    },
+    /// An action index outside the action space.
     #[error("action {action} is not one of the {n} actions")]
-    BadAction { action: usize, n: usize },
+    BadAction {
+        /// The index asked for.
+        action: usize,
+        /// Number of actions.
+        n: usize,
+    },
+    /// `step` with no episode running.
     #[error("step before reset, or after the episode ended: call reset first")]
     NotRunning,
     /// The policy could not choose an action (a model that does not fit the observation).

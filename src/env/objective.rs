@@ -7,8 +7,10 @@
 use super::{Outcome, RewardConfig};
 use serde::{Deserialize, Serialize};
 
+/// What a training run optimises: the reward terms, the decision interval and γ per decision.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Objective {
+    /// The per-step reward.
     pub reward: RewardConfig,
     /// γ per decision.
     pub gamma: f64,

@@ -13,6 +13,7 @@ pub struct Projection {
     pub heading: f64,
 }
 
+/// A path through points in network coordinates, with the arc length at each point.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Polyline {
     points: Vec<Point>,
@@ -44,10 +45,12 @@ impl Polyline {
         self.points.push(p);
     }
 
+    /// Arc length from the first point to the last, m.
     pub fn length(&self) -> f64 {
         self.cum.last().copied().unwrap_or(0.0)
     }
 
+    /// The points, repeated ones dropped.
     pub fn points(&self) -> &[Point] {
         &self.points
     }

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Gains and limits of the ego's speed controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PidConfig {
@@ -30,18 +31,22 @@ impl Default for PidConfig {
     }
 }
 
+/// The speed controller: its gains and the error's integral and last value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pid {
+    /// Gains and limits.
     pub config: PidConfig,
     integral: f64,
     last_error: Option<f64>,
 }
 
 impl Pid {
+    /// A controller with no error history.
     pub fn new(config: PidConfig) -> Self {
         Self { config, integral: 0.0, last_error: None }
     }
 
+    /// Forgets the error's integral and last value (call at an episode's start).
     pub fn reset(&mut self) {
         self.integral = 0.0;
         self.last_error = None;

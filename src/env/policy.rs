@@ -19,11 +19,13 @@ pub enum Driver {
     Sumo,
 }
 
+/// Chooses the ego's action (an index into the env's target speeds) from each step's observation.
 pub trait Policy: Send {
     /// As on the command line (`constant:40`, `random`).
     fn name(&self) -> String;
     /// A new episode starts in `scenario`; `seed` is the episode's (for policies with randomness).
     fn reset(&mut self, _scenario: &Scenario, _seed: u64) {}
+    /// The action for this step's observation.
     fn act(&mut self, observation: &Observation) -> usize;
     /// Who drives: the policy, unless it hands the ego to SUMO.
     fn driver(&self) -> Driver {
@@ -50,6 +52,7 @@ pub struct Hold {
 }
 
 impl Hold {
+    /// `inner`, deciding every `steps` env steps (at least 1).
     pub fn new(inner: Box<dyn Policy>, steps: u32) -> Hold {
         Hold { inner, steps: steps.max(1), left: 0, action: 0 }
     }
@@ -109,7 +112,9 @@ impl Policy for SumoDriver {
 /// Always the same target speed.
 #[derive(Debug, Clone)]
 pub struct Constant {
+    /// Index of the action with that target.
     pub action: usize,
+    /// The target speed, km/h.
     pub kmh: f64,
 }
 
@@ -142,6 +147,7 @@ pub struct Random {
 }
 
 impl Random {
+    /// Random choices among `actions` actions.
     pub fn new(actions: usize) -> Self {
         Self { actions, rng: ChaCha8Rng::seed_from_u64(0) }
     }

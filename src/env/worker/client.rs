@@ -11,7 +11,10 @@ use crate::obs::Observation;
 use crate::scenario::{Density, Scenario};
 use std::time::{Duration, Instant};
 
+/// An [`Env`](crate::env::Env) in a `dqgat env-worker` process, with `Env`'s API; the worker
+/// starts on the first reset and is replaced after a fatal error.
 pub struct WorkerEnv {
+    /// The hosted env's configuration (actions, reward, observations, backend).
     pub config: EnvConfig,
     options: WorkerOptions,
     driver: Driver,
@@ -26,10 +29,12 @@ pub struct WorkerEnv {
 }
 
 impl WorkerEnv {
+    /// A worker env with the default [`WorkerOptions`]; nothing starts until the first reset.
     pub fn new(config: EnvConfig) -> Self {
         Self::with_options(config, WorkerOptions::default())
     }
 
+    /// A worker env run as `options` say; nothing starts until the first reset.
     pub fn with_options(config: EnvConfig, options: WorkerOptions) -> Self {
         Self {
             config,

@@ -58,16 +58,44 @@ pub enum WorkerError {
     Start(String),
     /// The worker exited (a crash, `kill -9`) before it answered.
     #[error("env worker {pid} died during {request} ({status}); its stderr: {stderr}")]
-    Died { pid: u32, request: &'static str, status: String, stderr: String },
+    Died {
+        /// The worker's process ID.
+        pid: u32,
+        /// The request it was serving (`reset`, `step`, ...).
+        request: &'static str,
+        /// Its exit status (or the signal that ended it).
+        status: String,
+        /// The last lines it wrote to stderr.
+        stderr: String,
+    },
     /// No answer within the deadline: killed.
     #[error("env worker {pid} did not answer {request} within {timeout:?} (hung or overloaded); killed it")]
-    Timeout { pid: u32, request: &'static str, timeout: Duration },
+    Timeout {
+        /// The worker's process ID.
+        pid: u32,
+        /// The request it did not answer.
+        request: &'static str,
+        /// The deadline it missed.
+        timeout: Duration,
+    },
     /// The worker's bytes were not a valid reply: killed.
     #[error("env worker {pid} broke the protocol during {request}: {reason}; killed it")]
-    Protocol { pid: u32, request: &'static str, reason: String },
+    Protocol {
+        /// The worker's process ID.
+        pid: u32,
+        /// The request it was answering.
+        request: &'static str,
+        /// What was wrong with the bytes.
+        reason: String,
+    },
     /// A failure inside the worker that has no variant of its own here, with its tier.
     #[error("{message}")]
-    Remote { message: String, fatal: bool },
+    Remote {
+        /// The worker's error message.
+        message: String,
+        /// Whether the worker's env is gone (SUMO died inside it, say).
+        fatal: bool,
+    },
 }
 
 impl WorkerError {

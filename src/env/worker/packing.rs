@@ -5,20 +5,29 @@
 use crate::obs::{Bev, Observation, Scene, VehicleGraph};
 use serde::{Deserialize, Serialize};
 
+/// An [`Observation`] on the wire, its BEV packed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WireObservation {
+    /// The vehicles it was built from.
     pub scene: Scene,
+    /// The bird's-eye view, as bits when it is binary.
     pub bev: WireBev,
+    /// The vehicle graph.
     pub graph: VehicleGraph,
 }
 
+/// A [`Bev`] on the wire: a binary BEV as bits, eight pixels a byte; any other as bytes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WireBev {
+    /// Number of channels.
     pub channels: u32,
+    /// Rows per channel.
     pub height: u32,
+    /// Columns per row.
     pub width: u32,
     /// `data` holds one bit per pixel (least significant first) rather than one byte.
     pub bits: bool,
+    /// The pixels, `channels × height × width` of them, as bits or as bytes (see `bits`).
     pub data: serde_bytes::ByteBuf,
 }
 

@@ -114,6 +114,7 @@ impl WorkerProcess {
         )))
     }
 
+    /// The worker's process ID.
     pub fn pid(&self) -> u32 {
         self.pid
     }

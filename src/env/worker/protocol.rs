@@ -28,22 +28,31 @@ pub const MAX_MESSAGE: usize = 64 << 20;
 pub enum Request {
     /// The first request: the env to host.
     Init {
+        /// The hosted env's configuration.
         config: Box<EnvConfig>,
     },
     /// `Env::set_driver` then `Env::reset`: the driver travels with each reset because it takes
     /// effect there.
     Reset {
+        /// The episode's scenario, whole (net and traffic included).
         scenario: Box<Scenario>,
+        /// Background traffic, or none.
         density: Option<Density>,
+        /// The episode seed.
         seed: u64,
+        /// Who drives the ego in this episode.
         driver: Driver,
     },
+    /// One 0.1 s step (`Env::step`).
     Step {
+        /// Index into the target speeds.
         action: u64,
     },
     /// A whole decision in one round trip.
     StepDecision {
+        /// Index into the target speeds.
         action: u64,
+        /// SUMO steps to hold it for, at most.
         steps: u32,
     },
     /// End SUMO and exit.
@@ -55,24 +64,36 @@ pub enum Request {
 pub enum Reply {
     /// Unasked, first: who answers.
     Hello {
+        /// The worker's [`PROTOCOL`].
         protocol: u32,
+        /// The worker's dqgat version.
         version: String,
+        /// The worker's process ID.
         pid: u32,
     },
     /// `Init` or `Close` went through.
     Done,
+    /// The reset's first observation.
     Reset {
+        /// The ego standing at its start.
         observation: Box<WireObservation>,
+        /// The env's status after the reset.
         status: Status,
     },
+    /// A step's or a decision's result.
     Step {
+        /// Observation, reward and outcome (a decision's summed reward).
         step: Box<WireStep>,
+        /// SUMO steps taken (1 for `Step`; fewer than asked when the episode ended).
         taken: u32,
+        /// The env's status after the step.
         status: Status,
     },
     /// The request failed in the env; the worker goes on.
     Failed {
+        /// The env's error.
         error: WireError,
+        /// The env's status after the failure.
         status: Status,
     },
 }
@@ -80,8 +101,11 @@ pub enum Reply {
 /// `StepResult` on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WireStep {
+    /// The observation after the step.
     pub observation: WireObservation,
+    /// The step's (or decision's) reward.
     pub reward: f64,
+    /// `Some` on the episode's last step.
     pub outcome: Option<WireOutcome>,
 }
 
@@ -89,7 +113,9 @@ pub struct WireStep {
 /// round trip.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Status {
+    /// Episode time so far, s.
     pub elapsed: f64,
+    /// The hosted env's SUMO process ID (the worker's own under libsumo).
     pub sumo_pid: Option<u32>,
     /// The hosted env's times since the worker started.
     pub times: WireTimes,
@@ -103,16 +129,27 @@ pub enum FrameError {
     /// The stream ended cleanly between frames.
     #[error("the stream ended")]
     Eof,
+    /// The stream ended inside a frame.
     #[error("the stream ended inside a frame ({got} of {want} bytes)")]
-    Truncated { got: usize, want: usize },
+    Truncated {
+        /// Bytes read.
+        got: usize,
+        /// Bytes the frame (or its header) needed.
+        want: usize,
+    },
+    /// A length over [`MAX_MESSAGE`] (the length given).
     #[error("a frame claims {0} bytes, over the {MAX_MESSAGE}-byte limit")]
     TooLarge(usize),
+    /// The lz4 block is corrupt or its size is not the one announced.
     #[error("cannot decompress a frame: {0}")]
     Decompress(String),
+    /// The bytes are not a bincode message of the expected type.
     #[error("cannot decode a message: {0}")]
     Decode(String),
+    /// A message could not be serialized.
     #[error("cannot encode a message: {0}")]
     Encode(String),
+    /// Reading or writing the pipe failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
 }

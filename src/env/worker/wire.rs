@@ -12,12 +12,30 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// [`Outcome`] on the wire (bincode cannot read back its internally tagged serde form).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireOutcome {
+    /// [`Outcome::Success`].
     Success,
-    Collision { other: String, kind: String, lane: String },
-    Timeout { jammed: bool },
-    Error { reason: String },
+    /// [`Outcome::Collision`].
+    Collision {
+        /// ID of the other vehicle.
+        other: String,
+        /// SUMO's collision type.
+        kind: String,
+        /// Lane it happened on.
+        lane: String,
+    },
+    /// [`Outcome::Timeout`].
+    Timeout {
+        /// The ego stood behind a standing vehicle when time ran out.
+        jammed: bool,
+    },
+    /// [`Outcome::Error`].
+    Error {
+        /// How the ego left the simulation.
+        reason: String,
+    },
 }
 
 impl From<Outcome> for WireOutcome {
@@ -42,11 +60,16 @@ impl From<WireOutcome> for Outcome {
     }
 }
 
+/// [`EnvTimes`] on the wire.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct WireTimes {
+    /// In resets, s ([`EnvTimes::reset_s`]).
     pub reset_s: f64,
+    /// In steps waiting for SUMO, s ([`EnvTimes::sumo_s`]).
     pub sumo_s: f64,
+    /// In steps building observations and outcomes, s ([`EnvTimes::observe_s`]).
     pub observe_s: f64,
+    /// SUMO steps taken.
     pub steps: u64,
 }
 
@@ -62,70 +85,151 @@ impl From<WireTimes> for EnvTimes {
     }
 }
 
+/// [`EnvError`] on the wire: the same variants, with messages in place of what cannot be serialized.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireError {
+    /// [`EnvError::Traci`].
     Traci(WireTraci),
+    /// [`EnvError::Scenario`].
     Scenario(WireScenario),
+    /// [`EnvError::EgoNotInserted`].
     EgoNotInserted {
+        /// The scenario's name.
         scenario: String,
+        /// The episode seed.
         seed: u64,
+        /// How long SUMO tried, s.
         seconds: f64,
     },
+    /// [`EnvError::BadAction`].
     BadAction {
+        /// The index asked for.
         action: u64,
+        /// Number of actions.
         n: u64,
     },
+    /// [`EnvError::NotRunning`].
     NotRunning,
+    /// [`EnvError::Policy`].
     Policy(String),
     /// Anything else, by message and tier (a worker's own failure, a future variant).
     Other {
+        /// The error's message.
         message: String,
+        /// Whether it is fatal ([`EnvError::is_fatal`]).
         fatal: bool,
     },
 }
 
+/// [`TraciError`] on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireTraci {
+    /// [`TraciError::Command`].
     Command {
+        /// The command SUMO refused.
         command: String,
+        /// SUMO's error message.
         message: String,
+        /// SUMO does not know the command or variable.
         not_implemented: bool,
     },
     /// A reply of the wrong type: its message (the expected type is a `&'static str`).
     Type {
+        /// The command whose reply it was.
         command: String,
+        /// The type mismatch's message.
         message: String,
     },
+    /// [`TraciError::Misuse`].
     Misuse {
+        /// The command refused.
         command: String,
+        /// What TraCI cannot do.
         message: String,
     },
+    /// [`TraciError::Fatal`].
     Fatal {
+        /// The command being exchanged when the connection broke.
         command: String,
+        /// Why it broke.
         reason: WireFatal,
     },
+    /// [`TraciError::Start`].
     Start(String),
 }
 
+/// [`Fatal`] on the wire: an I/O error and a decode error travel as their messages.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireFatal {
+    /// [`Fatal::Timeout`].
     Timeout(Duration),
+    /// [`Fatal::Closed`].
     Closed(Option<String>),
-    Io { message: String, exit: Option<String> },
+    /// [`Fatal::Io`].
+    Io {
+        /// The I/O error's message.
+        message: String,
+        /// SUMO's exit report, when known.
+        exit: Option<String>,
+    },
+    /// [`Fatal::Protocol`], by the decode error's message.
     Protocol(String),
+    /// [`Fatal::Broken`].
     Broken(String),
+    /// [`Fatal::Sumo`].
     Sumo(String),
 }
 
+/// [`ScenarioError`] on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WireScenario {
-    Io { path: PathBuf, message: String },
-    Toml { path: PathBuf, message: String },
-    Xml { path: PathBuf, message: String },
-    Invalid { path: PathBuf, message: String },
-    Unknown { name: String, known: String, dir: PathBuf },
-    Netconvert { path: PathBuf, message: String },
+    /// [`ScenarioError::Io`], by the I/O error's message.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error's message.
+        message: String,
+    },
+    /// [`ScenarioError::Toml`].
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where.
+        message: String,
+    },
+    /// [`ScenarioError::Xml`].
+    Xml {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where.
+        message: String,
+    },
+    /// [`ScenarioError::Invalid`].
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// [`ScenarioError::Unknown`].
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The catalog's names.
+        known: String,
+        /// The catalog directory.
+        dir: PathBuf,
+    },
+    /// [`ScenarioError::Netconvert`].
+    Netconvert {
+        /// The recipe.
+        path: PathBuf,
+        /// netconvert's error.
+        message: String,
+    },
+    /// [`ScenarioError::Stale`].
     Stale(String),
+    /// [`ScenarioError::Traci`].
     Traci(WireTraci),
 }
 
