@@ -12,9 +12,11 @@ use std::path::Path;
 /// A policy's point in one panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetPoint {
+    /// The policy, as in its results.
     pub policy: String,
-    /// Mean and standard deviation over the cells of C.T. (s) and S.R. (%).
+    /// C.T.: mean and standard deviation over the set's cells of their mean completion time, s.
     pub ct: (f64, f64),
+    /// S.R.: mean and standard deviation over the set's cells of their success rate, %.
     pub sr: (f64, f64),
 }
 

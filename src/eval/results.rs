@@ -12,8 +12,11 @@ use std::path::Path;
 /// One trial's final episode (after recounts).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
+    /// The scenario's name.
     pub scenario: String,
+    /// Regular or dense traffic.
     pub density: Density,
+    /// The trial's index within its cell, from 0.
     pub trial: u32,
     /// The seed of the episode that counted.
     pub seed: u64,
@@ -27,7 +30,9 @@ pub struct TrialRecord {
     pub outcome: String,
     /// Time from the ego's appearance to its goal, s (successes only).
     pub completion_s: Option<f64>,
+    /// Undiscounted sum of the counted episode's step rewards.
     pub reward: f64,
+    /// 0.1 s steps of the counted episode.
     pub steps: u32,
     /// Σ_j γ^j R_j of the counted episode under the plan's objective (0 when none ran).
     #[serde(default)]
@@ -41,6 +46,7 @@ pub struct TrialRecord {
 }
 
 impl TrialRecord {
+    /// A trial not run yet: no attempts, no outcome.
     pub fn new(scenario: &str, density: Density, trial: u32) -> Self {
         Self {
             scenario: scenario.into(),
@@ -60,6 +66,8 @@ impl TrialRecord {
         }
     }
 
+    /// Records how the counted episode ended: outcome and detail, completion time (successes, rounded
+    /// to the 0.1 s step), reward and steps.
     pub fn finish(&mut self, outcome: &Outcome, elapsed_s: f64, reward: f64, steps: u32) {
         let (name, detail) = match outcome {
             Outcome::Success => ("success", String::new()),
@@ -80,16 +88,25 @@ impl TrialRecord {
 /// One scenario × density cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellSummary {
+    /// The scenario's name.
     pub scenario: String,
+    /// The scenario's name in tables and plots.
     pub display: String,
+    /// Training or unseen set.
     pub set: ScenarioSet,
+    /// Regular or dense traffic.
     pub density: Density,
+    /// Trials in the cell.
     pub trials: u32,
+    /// Trials whose ego reached its goal.
     pub successes: u32,
+    /// Trials whose ego collided.
     pub collisions: u32,
     /// Trials still timed out after every recount.
     pub timeouts: u32,
+    /// Trials whose ego left the simulation otherwise (teleported, removed).
     pub errors: u32,
+    /// Trials no seed let the ego into (its start blocked every time).
     pub unstarted: u32,
     /// Timeouts rerun with a fresh seed (the paper's recounts).
     pub recounted: u32,
@@ -97,7 +114,9 @@ pub struct CellSummary {
     pub success_rate: f64,
     /// C.T.: mean and standard deviation over successful trials, s.
     pub completion_mean_s: Option<f64>,
+    /// Population standard deviation of the completion time over successful trials, s.
     pub completion_std_s: Option<f64>,
+    /// Mean undiscounted episode reward over every trial of the cell.
     pub reward_mean: f64,
     /// Mean discounted return under the objective, over every trial of the cell whatever its
     /// outcome (what the objective's learner maximises). None in results older than the audit.
@@ -142,10 +161,13 @@ impl CellSummary {
 /// Wall-clock facts: the only part of the results that varies between identical runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
+    /// Wall-clock time of the whole evaluation, s.
     pub wall_s: f64,
+    /// Worker threads (`--jobs`), each with its own SUMO.
     pub jobs: usize,
     /// Env steps of every episode run, recounted ones included.
     pub env_steps: u64,
+    /// Env steps per wall-clock second, all workers together.
     pub env_steps_per_s: f64,
     /// Which SUMO backend ran the trials (`traci`, `libsumo`); results older than the libsumo
     /// backend ran on TraCI.
@@ -153,14 +175,21 @@ pub struct Timing {
     pub backend: crate::sim::Backend,
 }
 
+/// Everything `dqgat eval` measured, as written to `results.json`: the plan's settings, per-cell
+/// summaries, every trial and the timing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalResults {
+    /// Version of this layout (1).
     pub format: u32,
+    /// The policy, as on the command line (`fsm-ttc`, `constant:40`, `dqgat`, ...).
     pub policy: String,
     /// The policy's settings (FSM-TTC thresholds, model path), as JSON.
     pub policy_config: serde_json::Value,
+    /// Trials per scenario and density.
     pub trials: u32,
+    /// Seed of the first trial's first attempt (`--seed-base`).
     pub seed_base: u64,
+    /// Most reruns of a jammed trial with a fresh seed (`--max-recounts`).
     pub max_recounts: u32,
     /// Whether every seed lies in the evaluation range (else: a tuning run on training seeds).
     pub evaluation_seeds: bool,
@@ -170,12 +199,16 @@ pub struct EvalResults {
     /// Where it came from: a config file or the paper's MDP.
     #[serde(default)]
     pub objective_from: String,
+    /// The dqgat version that ran the trials.
     pub dqgat_version: String,
     /// The SUMO that ran the trials (`1.15.0`, `1.28.0`; empty in results older than this field).
     #[serde(default)]
     pub sumo_version: String,
+    /// One summary per scenario × density, in plan order.
     pub cells: Vec<CellSummary>,
+    /// Every trial, sorted by scenario, density and trial.
     pub records: Vec<TrialRecord>,
+    /// Wall-clock facts (the only part that varies between identical runs).
     pub timing: Timing,
 }
 
@@ -191,6 +224,7 @@ pub(crate) fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
 }
 
 impl EvalResults {
+    /// The results of `plan` from its trials' records: sorts them and summarises each cell.
     pub fn new(plan: &EvalPlan, mut records: Vec<TrialRecord>, timing: Timing) -> Self {
         records.sort_by(|a, b| (&a.scenario, a.density, a.trial).cmp(&(&b.scenario, b.density, b.trial)));
         let cells = plan
@@ -224,6 +258,7 @@ impl EvalResults {
         }
     }
 
+    /// Reads `results.json` from a `dqgat eval --out` folder.
     pub fn read(dir: &Path) -> Result<EvalResults, EvalError> {
         let path = dir.join("results.json");
         let bad = |reason: String| EvalError::BadResults { path: path.clone(), reason };
@@ -270,6 +305,7 @@ impl EvalResults {
     }
 }
 
+/// Writes `text` to `path` so that a reader sees the old file or the whole new one ([`crate::atomic::write`]).
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), EvalError> {
     crate::atomic::write(path, text.as_bytes()).map_err(|source| EvalError::Io { path: path.to_path_buf(), source })
 }

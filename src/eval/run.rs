@@ -26,6 +26,8 @@ struct Done {
     env_steps: u64,
 }
 
+/// Runs every trial of `plan` (after validating it) on `plan.jobs` threads and returns the results;
+/// a SUMO that dies mid-trial is restarted and the trial rerun, up to 3 times.
 pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     plan.validate()?;
     // Each worker runs its own network next to its own SUMO: one libtorch (OpenMP) thread each,
