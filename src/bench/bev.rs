@@ -12,10 +12,14 @@ use std::time::Instant;
 /// Timed rounds per figure (after one warm-up round); the best is reported.
 const ROUNDS: usize = 5;
 
+/// `dqgat bench bev`'s settings.
 #[derive(Debug, Clone)]
 pub struct BevBench {
+    /// Frames per figure, split over the timed rounds.
     pub frames: usize,
+    /// Vehicles placed in view around the ego.
     pub vehicles: usize,
+    /// Seed of the synthetic crowd's placement.
     pub seed: u64,
 }
 
@@ -25,16 +29,24 @@ impl Default for BevBench {
     }
 }
 
+/// Frames/s of the BEV and the graph, and the static map's size and build time.
 #[derive(Debug, Clone, Serialize)]
 pub struct BevReport {
+    /// The scenario whose static map was used.
     pub scenario: String,
+    /// Frames per figure.
     pub frames: usize,
+    /// Vehicles in view.
     pub vehicles: usize,
+    /// Time to build the static map once, ms.
     pub map_build_ms: f64,
+    /// Pixels of the static map.
     pub map_pixels: usize,
     /// Full BEV (3 channels) into a reused buffer.
     pub bev_frames_per_s: f64,
+    /// Vehicle graphs (32 nodes) per second.
     pub graph_frames_per_s: f64,
+    /// BEV plus graph per second.
     pub both_frames_per_s: f64,
     /// The two static channels alone (the affine warp).
     pub static_frames_per_s: f64,
@@ -45,6 +57,7 @@ pub struct BevReport {
 }
 
 impl BevReport {
+    /// The report as a Markdown table (docs/BENCHMARKS.md's form).
     pub fn markdown(&self) -> String {
         let us = |fps: f64| 1e6 / fps;
         format!(
@@ -72,6 +85,7 @@ impl BevReport {
 }
 
 impl BevBench {
+    /// Times each figure on `scenario`'s static map: the best of 5 rounds after a warm-up round.
     pub fn run(&self, scenario: &Scenario) -> BevReport {
         let cfg = BevConfig::default();
         let t = Instant::now();

@@ -8,38 +8,55 @@ use crate::sim::Backend;
 use serde::Serialize;
 use std::time::Instant;
 
+/// `dqgat bench env`'s settings.
 #[derive(Debug, Clone)]
 pub struct EnvBench {
+    /// FSM-TTC episodes per scenario.
     pub episodes: usize,
+    /// Background traffic density.
     pub density: Density,
+    /// Seed of the first episode; episode `e` uses `seed_base + e`.
     pub seed_base: u64,
     /// On libsumo the env runs in a worker process; its round trips count as SUMO time.
     pub backend: Backend,
 }
 
+/// One scenario's figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct EnvRow {
+    /// The scenario's name.
     pub scenario: String,
+    /// Episodes run.
     pub episodes: usize,
+    /// Env steps taken over all of them.
     pub steps: u64,
     /// Steps per second of stepping (SUMO + observation + policy).
     pub steps_per_s: f64,
     /// Steps per second of wall time, resets included.
     pub steps_per_s_with_resets: f64,
+    /// SUMO's share per step (round trip and simulation step), µs.
     pub sumo_us: f64,
+    /// Building the observation and outcome per step, µs.
     pub observe_us: f64,
+    /// FSM-TTC's decision per step, µs.
     pub policy_us: f64,
+    /// Per reset (load, warm-up, ego insertion), ms.
     pub reset_ms: f64,
 }
 
+/// Every scenario's figures at one density on one backend.
 #[derive(Debug, Clone, Serialize)]
 pub struct EnvReport {
+    /// Background traffic density.
     pub density: Density,
+    /// Which SUMO the env drove.
     pub backend: Backend,
+    /// One row per scenario.
     pub rows: Vec<EnvRow>,
 }
 
 impl EnvBench {
+    /// Runs the episodes of every scenario on one env and times them.
     pub async fn run(&self, scenarios: &[Scenario]) -> Result<EnvReport, EnvError> {
         let mut env = AnyEnv::new(EnvConfig { backend: self.backend, ..EnvConfig::default() });
         let mut rows = Vec::new();
@@ -85,6 +102,7 @@ impl EnvBench {
 }
 
 impl EnvReport {
+    /// The report as a Markdown table.
     pub fn markdown(&self) -> String {
         let mut out = format!(
             "FSM-TTC episodes, {} traffic, one env on one thread, {} (observations: BEV 200×280×3 and graph)\n\n\

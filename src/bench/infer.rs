@@ -49,6 +49,7 @@ pub enum Execution {
 }
 
 impl Execution {
+    /// Every execution, in the report's order.
     pub const ALL: [Execution; 10] = [
         Execution::Autograd,
         Execution::NoGrad,
@@ -62,6 +63,7 @@ impl Execution {
         Execution::Bf16FusedOneDnn,
     ];
 
+    /// The execution as the report's tables name it, e.g. `fp32 NCHW, no_grad`.
     pub fn label(self) -> &'static str {
         match self {
             Execution::Autograd => "fp32 NCHW, autograd on",
@@ -92,12 +94,16 @@ impl Execution {
     }
 }
 
+/// `dqgat bench infer`'s settings.
 #[derive(Debug, Clone)]
 pub struct InferBench {
+    /// Batch sizes to measure.
     pub batches: Vec<i64>,
+    /// libtorch intra-op threads.
     pub threads: i32,
     /// Seconds measured per (network, execution, batch) cell.
     pub seconds: f64,
+    /// Executions to measure.
     pub executions: Vec<Execution>,
     /// Which of "paper" and "cpu" to measure.
     pub nets: Vec<String>,
@@ -115,13 +121,18 @@ impl Default for InferBench {
     }
 }
 
+/// One network × execution × batch cell.
 #[derive(Debug, Clone, Serialize)]
 pub struct InferRow {
+    /// `paper` or `cpu`.
     pub net: &'static str,
+    /// How the forward pass ran.
     pub execution: Execution,
+    /// Observations per forward pass.
     pub batch: i64,
     /// From the median call time.
     pub calls_per_s: f64,
+    /// Observations per second: calls/s × batch.
     pub samples_per_s: f64,
     /// From the fastest call (what an unloaded machine approaches).
     pub best_calls_per_s: f64,
@@ -129,10 +140,14 @@ pub struct InferRow {
     pub max_q_error: f64,
 }
 
+/// One network's size.
 #[derive(Debug, Clone, Serialize)]
 pub struct NetSummary {
+    /// `paper` or `cpu`.
     pub net: &'static str,
+    /// Trainable parameters.
     pub parameters: i64,
+    /// Floating-point operations of one observation's forward pass (2 per multiply-accumulate), GFLOP.
     pub gflops_per_sample: f64,
 }
 
@@ -140,16 +155,24 @@ pub struct NetSummary {
 /// with other runtimes' ResNet-18 (benches/ort_resnet18.py runs ONNX Runtime's).
 #[derive(Debug, Clone, Serialize)]
 pub struct EncoderRow {
+    /// How the encoder ran (a fused execution).
     pub execution: Execution,
+    /// From the median call time.
     pub calls_per_s: f64,
+    /// From the fastest call.
     pub best_calls_per_s: f64,
 }
 
+/// Every figure of `dqgat bench infer`.
 #[derive(Debug, Clone, Serialize)]
 pub struct InferReport {
+    /// libtorch intra-op threads.
     pub threads: i32,
+    /// Size of each network measured.
     pub nets: Vec<NetSummary>,
+    /// One row per network × execution × batch.
     pub rows: Vec<InferRow>,
+    /// The paper net's BEV encoder alone, per fused execution (empty unless batch 1 and `paper` ran).
     pub encoder_rows: Vec<EncoderRow>,
 }
 
@@ -205,6 +228,7 @@ fn rate(seconds: f64, mut f: impl FnMut()) -> (f64, f64) {
 }
 
 impl InferBench {
+    /// Builds each network (seeded weights) and measures every execution at every batch size.
     pub fn run(&self) -> Result<InferReport, BenchError> {
         crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
@@ -293,6 +317,7 @@ impl InferBench {
 }
 
 impl InferReport {
+    /// The report as Markdown tables.
     pub fn markdown(&self) -> String {
         let mut s = format!(
             "torch threads: {}\n\n| net | parameters | GFLOP/sample (32 nodes) |\n|---|---:|---:|\n",

@@ -16,12 +16,16 @@ use serde::Serialize;
 use std::time::Instant;
 use tch::{Device, Kind};
 
+/// `dqgat bench learner`'s settings.
 #[derive(Debug, Clone)]
 pub struct LearnerBench {
+    /// Transitions per gradient step.
     pub batch: usize,
+    /// libtorch intra-op threads.
     pub threads: i32,
     /// Measured gradient steps per network (after one warm-up step).
     pub paper_steps: usize,
+    /// Measured gradient steps of the CPU-sized network.
     pub cpu_steps: usize,
     /// Transitions the replay-memory measurement stores.
     pub replay_transitions: usize,
@@ -42,12 +46,16 @@ impl Default for LearnerBench {
     }
 }
 
+/// One learner configuration's gradient-step time.
 #[derive(Debug, Clone, Serialize)]
 pub struct LearnerRow {
+    /// `paper` or `cpu`.
     pub net: &'static str,
+    /// The target network reuses the online BEV features z(s′) (`D3qnConfig::target_shares_bev_encoder`).
     pub target_shares_bev_encoder: bool,
     /// Forward passes under CPU autocast to bf16.
     pub bf16: bool,
+    /// Gradient steps timed.
     pub steps: usize,
     /// Median over the timed steps.
     pub seconds_per_step: f64,
@@ -55,34 +63,48 @@ pub struct LearnerRow {
     pub sample_seconds: f64,
 }
 
+/// One network size's replay-memory figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplayFigures {
+    /// `paper` or `cpu`.
     pub net: &'static str,
+    /// BEV size, e.g. `3×200×280`.
     pub bev: String,
+    /// Transitions stored.
     pub transitions: usize,
+    /// Replay memory per transition (the replay's own count of its buffers), bytes.
     pub bytes_per_transition: f64,
     /// Resident-memory growth while filling, per transition (allocator overhead included).
     pub rss_bytes_per_transition: f64,
+    /// Share of transitions whose s′ is the next transition's s (stored once).
     pub shared_next_fraction: f64,
+    /// Time to encode and store one transition, µs.
     pub encode_us_per_transition: f64,
     /// Sampling with the BEV bit-packed (what the learner gets), one thread.
     pub sample_ms_mean: f64,
+    /// 95th percentile of the same, ms.
     pub sample_ms_p95: f64,
     /// Sampling with the BEV unpacked to u8 planes, one thread.
     pub sample_unpacked_ms_mean: f64,
     /// The network's side, on the learner's threads, per batch (s or s′): bit-packed → float
     /// planes, and the u8 → float conversion it replaces.
     pub unpack_to_float_ms: f64,
+    /// The u8 → float conversion of an unpacked batch, ms.
     pub u8_to_float_ms: f64,
     /// bytes_per_transition × 500K.
     pub projected_gib_at_500k: f64,
 }
 
+/// Every figure of `dqgat bench learner`.
 #[derive(Debug, Clone, Serialize)]
 pub struct LearnerReport {
+    /// libtorch intra-op threads.
     pub threads: i32,
+    /// Transitions per gradient step.
     pub batch: usize,
+    /// One row per network × configuration.
     pub rows: Vec<LearnerRow>,
+    /// Replay figures per network size.
     pub replay: Vec<ReplayFigures>,
 }
 
@@ -121,6 +143,7 @@ fn resident_bytes() -> f64 {
 }
 
 impl LearnerBench {
+    /// Measures the replay figures first (so freed tensors do not hide memory growth), then the gradient steps.
     pub fn run(&self) -> Result<LearnerReport, BenchError> {
         crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
@@ -251,6 +274,7 @@ impl LearnerBench {
 }
 
 impl LearnerReport {
+    /// The report as Markdown tables.
     pub fn markdown(&self) -> String {
         let mut s = format!(
             "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | forward | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---|---:|---:|---:|---:|\n",

@@ -12,12 +12,16 @@ pub mod synthetic;
 /// Why a benchmark could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
+    /// SUMO failed or refused a command.
     #[error(transparent)]
     Traci(#[from] crate::traci::TraciError),
+    /// SUMO's Python `traci` run of `dqgat bench traci` failed (its error output).
     #[error("the Python reference run failed: {0}")]
     Python(String),
+    /// The bundled net could not be written out.
     #[error("cannot write the bundled net to a temporary folder: {0}")]
     Io(#[from] std::io::Error),
+    /// A network or learner could not be built or run.
     #[error(transparent)]
     Agent(#[from] crate::agent::AgentError),
 }

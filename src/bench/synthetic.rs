@@ -8,9 +8,13 @@ use crate::agent::replay::HostInput;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// BEV rows of a synthetic frame (35 m ahead + 15 m behind at 0.25 m/px).
 pub const HEIGHT: usize = 200;
+/// BEV columns of a synthetic frame (35 m to each side at 0.25 m/px).
 pub const WIDTH: usize = 280;
+/// Node slots of a synthetic vehicle graph, the ego included.
 pub const NODES: usize = 32;
+/// Features per node, as in [`crate::obs::graph::FEATURES`].
 pub const FEATURES: usize = 10;
 const PLANE: usize = HEIGHT * WIDTH;
 
@@ -33,6 +37,7 @@ pub struct Episode {
 }
 
 impl Episode {
+    /// A seeded episode: where the junction is, which way the route turns, 8 to 31 vehicles.
     pub fn new(seed: u64) -> Episode {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let offset = (rng.gen_range(-40..40), rng.gen_range(-30..30));

@@ -15,13 +15,16 @@ use std::time::Instant;
 const PYTHON_LOOP: &str = include_str!("traci_python.py");
 const VARS: [u8; 6] = [c::VAR_POSITION, c::VAR_ANGLE, c::VAR_SPEED, c::VAR_ACCELERATION, c::VAR_LENGTH, c::VAR_WIDTH];
 
+/// `dqgat bench traci`'s settings.
 #[derive(Debug, Clone)]
 pub struct TraciBench {
+    /// Measured steps per loop (0.1 s each).
     pub steps: usize,
     /// Simulated seconds before measuring, so that traffic has built up around the ego.
     pub warmup_s: f64,
     /// Context subscription radius, m.
     pub radius: f64,
+    /// SUMO's `--seed` for the bundled net's traffic.
     pub seed: u64,
 }
 
@@ -34,6 +37,7 @@ impl Default for TraciBench {
 /// One measured loop.
 #[derive(Debug, Clone, Serialize)]
 pub struct LoopTime {
+    /// Wall-clock time of the loop, s.
     pub seconds: f64,
     /// CPU time (user + system) the client process spent in the loop, s: the client's own cost,
     /// free of the scheduling latency that dominates wall time on a small VM.
@@ -42,14 +46,20 @@ pub struct LoopTime {
     pub in_view: f64,
 }
 
+/// The loops' times on one scene, and SUMO alone's.
 #[derive(Debug, Clone, Serialize)]
 pub struct TraciReport {
+    /// Measured steps per loop.
     pub steps: usize,
+    /// The SUMO that ran, e.g. `SUMO 1.15.0`.
     pub sumo_version: String,
+    /// The loop through this crate's TraCI client (one pipelined message per step).
     pub ours: LoopTime,
+    /// The loop through SUMO's Python `traci` client.
     pub python: LoopTime,
     /// The same loop on libsumo in this process (our `--backend libsumo`, without the worker).
     pub libsumo: LoopTime,
+    /// The same steps as one `simulationStep(t)` after the warm-up, no client work: wall-clock s.
     pub sumo_alone_seconds: f64,
 }
 
@@ -63,6 +73,7 @@ impl TraciReport {
         Self::per_step_us(seconds - self.sumo_alone_seconds, self.steps)
     }
 
+    /// The report as a Markdown table.
     pub fn markdown(&self) -> String {
         let opt = |v: Option<f64>| v.map(|o| format!("{o:.1}")).unwrap_or_else(|| "–".into());
         let row = |name: &str, s: f64, cpu: Option<f64>, in_view: Option<f64>, overhead: Option<f64>| {
@@ -208,6 +219,7 @@ impl TraciBench {
         Ok(LoopTime { seconds: num("seconds")?, client_cpu_seconds: num("cpu_seconds")?, in_view: num("in_view")? })
     }
 
+    /// Runs the four loops on the bundled net, each on a fresh SUMO after the same warm-up.
     pub async fn run(&self) -> Result<TraciReport, BenchError> {
         let net = BundledNet::write()?;
         let sumo_alone_seconds = self.sumo_alone(&net).await?;

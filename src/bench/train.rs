@@ -11,24 +11,34 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// `dqgat bench train`'s settings.
 pub struct TrainBench {
+    /// The training configuration measured (its wall time, checkpoints and demos overridden).
     pub config: TrainConfig,
+    /// Its name in the report, e.g. `cpu`.
     pub config_name: String,
+    /// The scenario catalog directory.
     pub catalog: PathBuf,
     /// Seconds per phase.
     pub seconds: f64,
 }
 
+/// Both phases' training summaries and the acting network's forward time.
 pub struct TrainBenchReport {
+    /// The configuration's name.
     pub config_name: String,
+    /// Actors (each with its own SUMO).
     pub actors: usize,
+    /// The learner's batch size.
     pub batch: usize,
+    /// Each phase's name and summary: collection alone, then end to end.
     pub phases: Vec<(&'static str, TrainSummary)>,
     /// Forward ms of the acting network at batch 1 and at the actor count.
     pub forward_ms: (f64, f64),
 }
 
 impl TrainBench {
+    /// Trains for `seconds` in each phase, in a temporary folder, then times the acting network.
     pub fn run(&self) -> Result<TrainBenchReport, train::TrainError> {
         let mut phases = Vec::new();
         for (name, collect_only) in [("collection only (learner paused)", true), ("end to end", false)] {
@@ -92,6 +102,7 @@ impl TrainBench {
 }
 
 impl TrainBenchReport {
+    /// The report as Markdown tables.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
         let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
