@@ -60,7 +60,9 @@ fn fill_new(tmp: &Path, fill: impl FnOnce(&mut File) -> io::Result<()>) -> io::R
 /// Why [`write_via`] failed: the caller's writer, or the file system while placing its file.
 #[derive(Debug)]
 pub enum ViaError<E> {
+    /// The caller's `fill` failed.
     Fill(E),
+    /// Flushing or renaming the file failed.
     Io(io::Error),
 }
 

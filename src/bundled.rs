@@ -15,6 +15,8 @@ pub struct BundledNet {
 }
 
 impl BundledNet {
+    /// Writes the bundled net and route files (`cross.net.xml`, `cross.rou.xml`, `dense.rou.xml`) to a new
+    /// temporary folder.
     pub fn write() -> std::io::Result<Self> {
         let dir = tempfile::Builder::new().prefix("dqgat-net-").tempdir()?;
         for (name, text) in FILES {
@@ -23,10 +25,12 @@ impl BundledNet {
         Ok(Self { dir })
     }
 
+    /// The path of bundled file `name` in the folder.
     pub fn path(&self, name: &str) -> String {
         self.dir.path().join(name).display().to_string()
     }
 
+    /// The temporary folder.
     pub fn dir(&self) -> &Path {
         self.dir.path()
     }

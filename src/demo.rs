@@ -10,8 +10,10 @@ use crate::traci::{Position2D, SubscriptionResponse, TraciError};
 use serde::Serialize;
 use std::time::Instant;
 
+/// `dqgat demo`'s settings.
 #[derive(Debug, Clone)]
 pub struct Demo {
+    /// SUMO's `--seed` for the bundled junction's traffic.
     pub seed: u64,
     /// Simulated seconds of traffic before the ego departs.
     pub warmup_s: f64,
@@ -19,6 +21,7 @@ pub struct Demo {
     pub target_speed: f64,
     /// Give up after this many 0.1 s steps.
     pub max_steps: usize,
+    /// Which SUMO runs the demo.
     pub backend: Backend,
 }
 
@@ -28,22 +31,36 @@ impl Default for Demo {
     }
 }
 
+/// What the demo measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct DemoReport {
+    /// The SUMO that ran and its backend.
     pub sumo_version: String,
+    /// The traffic seed.
     pub seed: u64,
+    /// Steps simulated after the warm-up (0.1 s each).
     pub steps: usize,
     /// Simulated seconds from departure to arrival (or to giving up).
     pub ego_time_s: f64,
+    /// Distance the ego drove, m.
     pub ego_distance_m: f64,
+    /// The ego's mean speed while on the road, km/h.
     pub ego_mean_speed_kmh: f64,
+    /// Time the ego stood (below 0.1 m/s), s.
     pub ego_waited_s: f64,
+    /// Whether the ego reached the end of its route.
     pub arrived: bool,
+    /// Collisions the ego was in.
     pub collisions: usize,
+    /// Mean number of other vehicles within 50 m of the ego per step.
     pub mean_in_view: f64,
+    /// Most other vehicles within 50 m of the ego at one step.
     pub max_in_view: usize,
+    /// Closest front-bumper distance to another vehicle, m (infinite if none came within 50 m).
     pub nearest_vehicle_m: f64,
+    /// Wall-clock time of the drive, s.
     pub wall_s: f64,
+    /// Simulation steps per wall-clock second.
     pub steps_per_s: f64,
 }
 
@@ -58,6 +75,8 @@ fn sim_ids(subs: &[SubscriptionResponse], var: u8) -> impl Iterator<Item = Strin
 }
 
 impl Demo {
+    /// Starts SUMO on the bundled junction, runs the warm-up, inserts the ego on the minor road and
+    /// drives it across at the target speed.
     pub async fn run(&self) -> Result<DemoReport, TraciError> {
         let net = BundledNet::write().map_err(|e| TraciError::Start(format!("cannot write the bundled net: {e}")))?;
         let args = [
