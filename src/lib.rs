@@ -1,8 +1,18 @@
 //! dqgat: train and evaluate DQ-GAT driving agents in SUMO.
 //!
-//! Layers, each depending only on those above it in this list: [`traci`] (the SUMO protocol and
-//! process), [`scenario`] (nets, traffic and ego tasks as data), [`obs`] (BEV and vehicle graph), [`env`] (episodes: reset, step, reward, outcome), then the applications ([`demo`],
-//! [`bench`]).
+//! Layers, each depending only on those above it in this list:
+//!
+//! - [`traci`]: the SUMO protocol (a TraCI client over TCP) and the `sumo` process;
+//! - [`sim`]: one simulation interface over two backends, TraCI or libsumo in process;
+//! - [`scenario`]: nets, background traffic and ego tasks as data (`sumo-nets/`, `routes/`);
+//! - [`obs`]: the observation of each step, a bird's-eye view and a vehicle graph;
+//! - [`env`](mod@env): episodes (reset, step, reward, outcome), rule-based policies and env worker processes;
+//! - [`agent`]: the DQ-GAT network and its baselines, the D3QN learner, prioritized replay, checkpoints;
+//! - [`train`]: asynchronous parallel training (actors, batched inference, a learner thread);
+//! - [`eval`]: the headless benchmark (success rate and completion time per scenario and density).
+//!
+//! Beside them: the other applications ([`demo`], [`bench`](mod@bench)) and small helpers ([`atomic`] file
+//! writes, [`data`] files installed with the binary, [`plot`] fonts and colours, the [`bundled`] net).
 
 pub mod agent;
 pub mod atomic;
