@@ -11,6 +11,11 @@
 //! process tree of every other test here) and scenarios_live (108 s of traffic measurement; the
 //! nets' equality and loading under 1.28 are in scenarios_catalog).
 
+// Deliberate: each suite included below must also build as a test crate of its own, so the four
+// that use tests/common declare it themselves (`#[path = "common/mod.rs"] mod common;`), and this
+// crate holds one copy of those few helpers per suite, each private to it.
+#![allow(clippy::duplicate_mod)]
+
 use std::path::PathBuf;
 
 /// Where .ci/setup unpacks eclipse-sumo 1.28's `sumo/` folder.

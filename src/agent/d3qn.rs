@@ -277,7 +277,8 @@ impl D3qn {
         if let Some(m) = demos.filter(|m| m.rows > 0 && m.weight > 0.0) {
             let margin = margin_loss(&q, &b.actions, &m);
             margin_value = margin.double_value(&[]);
-            loss = loss + margin;
+            // Out of place, as before: `loss += margin` would be libtorch's in-place `add_`.
+            loss = &loss + margin;
         }
         let loss_value = loss.double_value(&[]);
         self.guard_finite("loss", loss_value)?;
