@@ -3,21 +3,21 @@
 # sampled every minute for the trainer's resident memory and open file descriptors and for the processes
 # it owns (`sumo` children, env workers). Not part of CI.
 #
-#   benches/soak.sh [OUT_DIR] [SECONDS]          (default: runs/soak, 3600)
+#   benches/soak.sh [OUT_DIR] [SECONDS]          (default: runs/soak, 3600; DQGAT_BIN=path to run another binary)
 #
-# The replay's capacity is cut to 40K transitions so that it is full within the first ten minutes: after that
+# The replay's capacity is cut to 10K transitions so that it is full within the first ten minutes: after that
 # a flat RSS means no leak, while at the default 500K the replay legitimately grows the process for ~90 min.
-# The learner runs in fp32 and pre-trains on the demonstrations for 200 steps instead of 2,000: on a CPU
-# without AVX-512-BF16 the default's bf16 pre-training alone would take most of the hour, with the actors idle.
+# The learner runs in fp32 and without the demonstration phase: on a CPU without AVX-512-BF16 the default's
+# bf16 pre-training alone takes a large part of the hour, with the actors idle.
 # Writes OUT_DIR/soak.csv (minute, rss_mb, fds, threads, sumo, workers, env_steps) beside the run's own logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/soak}
 secs=${2:-3600}
-bin=target/release/dqgat
+bin=${DQGAT_BIN:-target/release/dqgat}   # a copy, to rebuild while it runs
 [ -x "$bin" ] || { echo "soak: $bin is missing; run cargo build --release first" >&2; exit 2; }
 rm -rf "$out" && mkdir -p "$out"
-sed -e 's/^capacity = .*/capacity = 40000/' -e 's/^bf16 = .*/bf16 = false/' -e 's/^pretrain_steps = .*/pretrain_steps = 200/' \
+sed -e 's/^capacity = .*/capacity = 10000/' -e 's/^bf16 = .*/bf16 = false/' -e 's/^episodes_per_actor = .*/episodes_per_actor = 0/' \
     configs/cpu.toml >"$out/soak.toml"
 "$bin" train --config "$out/soak.toml" --out "$out/run" --wall-s "$secs" --quiet >"$out/train.log" 2>&1 &
 pid=$!

@@ -32,6 +32,7 @@ pub struct ActorState {
 }
 
 impl ActorState {
+    /// An actor that has not started: RNG at its seed, episode 0.
     pub fn fresh() -> ActorState {
         ActorState { rng_position: "0".into(), episode: 0 }
     }
@@ -40,13 +41,19 @@ impl ActorState {
 /// One finished episode, for the log and the rates.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EpisodeRecord {
+    /// The actor that drove it.
     pub actor: usize,
+    /// Scenario name.
     pub scenario: String,
+    /// Traffic density.
     pub density: Density,
+    /// Traffic seed of the episode.
     pub seed: u64,
     /// success, collision, timeout, jam or error.
     pub outcome: &'static str,
+    /// Env steps (0.1 s) the ego drove.
     pub steps: u32,
+    /// Undiscounted sum of its rewards.
     pub reward: f64,
     /// Simulated seconds from the ego's appearance.
     pub time_s: f64,
@@ -55,6 +62,7 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// Whether the ego reached its goal.
     pub fn success(&self) -> bool {
         self.outcome == "success"
     }
@@ -62,27 +70,40 @@ impl EpisodeRecord {
 
 /// What an actor needs, fixed for the run.
 pub struct ActorPlan {
+    /// Actor number: its RNG seed is `base_seed + id`.
     pub id: usize,
+    /// The run's base seed (`run.base_seed`).
     pub base_seed: u64,
+    /// Scenarios the actor draws its episodes from.
     pub scenarios: Arc<Vec<Scenario>>,
+    /// Densities the actor draws from.
     pub densities: Vec<Density>,
+    /// The env it drives (observation, reward, backend).
     pub env: EnvConfig,
+    /// The network its inference requests are for.
     pub net: QNetConfig,
+    /// How its observations are packed for the replay.
     pub codec: BitplaneCodec,
+    /// Where it starts (a resumed run's RNG position and episode count).
     pub start: ActorState,
+    /// Decision interval and n-step returns.
     pub mdp: super::config::MdpConfig,
     /// γ per decision (for the n-step sums).
     pub gamma: f64,
     /// Demonstrations: FSM-TTC drives this actor's first `demo_episodes` episodes.
     pub demo_episodes: u64,
+    /// The FSM-TTC driver of its demonstrations.
     pub demo_policy: crate::env::FsmTtcConfig,
 }
 
 /// Times one actor spent, s (for `dqgat bench train`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ActorTimes {
+    /// Stepping SUMO, s.
     pub sumo_s: f64,
+    /// Building observations (BEV and graph), s.
     pub observe_s: f64,
+    /// Resetting episodes (traffic files, SUMO load, warm-up), s.
     pub reset_s: f64,
     /// Waiting for the inference service.
     pub infer_s: f64,
@@ -327,6 +348,7 @@ impl Actor {
     }
 }
 
+/// An episode outcome's name in logs (`success`, `collision`, `timeout`, `jam`, `error`).
 pub fn outcome_name(outcome: &Outcome) -> &'static str {
     match outcome {
         Outcome::Success => "success",

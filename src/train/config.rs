@@ -15,21 +15,32 @@ use std::path::Path;
 /// actor for up to 10 M episodes each, and checked against the evaluation range.
 pub const SEED_STRIDE: u64 = 10_000_000;
 
+/// A whole training run's settings, one TOML section per field (`configs/*.toml`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
+    /// Actors, seeds, stopping, checkpoints and logs.
     pub run: RunConfig,
     /// What the env observes (`[observation.bev]`, `[observation.graph]`; default: the paper's
     /// 3 × 200 × 280 BEV at 0.25 m/px and 32 graph slots inside it): the network is built for it.
     pub observation: crate::obs::ObservationSpec,
+    /// The Q-network: a preset size and variant, built for `observation`.
     pub network: NetworkConfig,
+    /// The D3QN learner: optimiser, γ, batch, target updates, bf16.
     pub learner: D3qnConfig,
+    /// The prioritized replay: capacity, α, β and its annealing.
     pub replay: ReplayConfig,
+    /// When the learner steps relative to the actors (the update ratio).
     pub schedule: ScheduleConfig,
+    /// Exploration besides the noisy layers.
     pub explore: ExploreConfig,
+    /// The reward terms (collision, speed, success, time).
     pub reward: RewardConfig,
+    /// The decision interval and n of the n-step returns.
     pub mdp: MdpConfig,
+    /// FSM-TTC demonstrations and the DQfD margin loss (off by default).
     pub demos: DemoConfig,
+    /// Which SUMO backend the actors drive.
     pub env: EnvSection,
 }
 
@@ -68,8 +79,11 @@ impl Default for MdpConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DemoConfig {
+    /// Episodes FSM-TTC drives first on each actor (0: no demonstrations).
     pub episodes_per_actor: u64,
+    /// Gradient steps on the demonstrations alone before the first on the agent's own transitions.
     pub pretrain_steps: u64,
+    /// Share of every later batch drawn from the demonstrations, in [0, 1].
     pub batch_fraction: f64,
     /// m, the margin of the expert's action.
     pub margin: f64,
@@ -84,11 +98,13 @@ impl Default for DemoConfig {
 }
 
 impl DemoConfig {
+    /// Whether demonstrations are collected at all.
     pub fn enabled(&self) -> bool {
         self.episodes_per_actor > 0
     }
 }
 
+/// Actors, seeds, when to stop, checkpoints and logging.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
@@ -103,6 +119,7 @@ pub struct RunConfig {
     pub wall_s: f64,
     /// Scenario names; empty = the catalog's training set.
     pub scenarios: Vec<String>,
+    /// Traffic densities the actors draw from (default: regular and dense).
     pub densities: Vec<Density>,
     /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
     pub episode_time_limit_s: f64,
@@ -180,6 +197,7 @@ impl NetworkConfig {
 pub struct ScheduleConfig {
     /// `updates` gradient steps per `per_env_steps` env steps (the paper: 300 per 4000).
     pub updates: u64,
+    /// The env steps (decisions with `mdp.decision_steps` > 1) that `updates` gradient steps go with.
     pub per_env_steps: u64,
     /// Transitions in the replay before the first gradient step.
     pub warmup: usize,
@@ -209,7 +227,9 @@ impl ScheduleConfig {
 pub struct ExploreConfig {
     /// ε of ε-greedy at the start, decayed linearly to `epsilon_end` over `epsilon_decay` env steps.
     pub epsilon_start: f64,
+    /// ε after the decay.
     pub epsilon_end: f64,
+    /// Env steps over which ε falls linearly from `epsilon_start` to `epsilon_end`.
     pub epsilon_decay: u64,
     /// Each actor's decision draws its own noisy-layer noise (instead of one draw shared by the
     /// inference service's whole batch, which makes the batched actors explore in lockstep).
@@ -223,6 +243,7 @@ impl Default for ExploreConfig {
 }
 
 impl ExploreConfig {
+    /// ε after `env_steps` env steps.
     pub fn epsilon(&self, env_steps: u64) -> f64 {
         let t = (env_steps as f64 / self.epsilon_decay.max(1) as f64).min(1.0);
         self.epsilon_start + (self.epsilon_end - self.epsilon_start) * t
@@ -243,12 +264,14 @@ impl TrainConfig {
         TrainConfig::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
     }
 
+    /// Parses and validates a config's TOML text; errors name the key.
     pub fn parse(text: &str) -> Result<TrainConfig, ConfigError> {
         let cfg: TrainConfig = toml::from_str(text).map_err(|e| ConfigError(one_line(&e.to_string())))?;
         cfg.validate()?;
         Ok(cfg)
     }
 
+    /// The resolved config as TOML (what a run writes beside its logs).
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a training config serialises")
     }

@@ -31,10 +31,13 @@ enum Message {
 /// What the service measured, for `dqgat bench train` and the log.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct InferenceStats {
+    /// Forward passes run.
     pub batches: u64,
+    /// Observations answered (actor decisions).
     pub requests: u64,
     /// In forward passes (decode included), s.
     pub busy_s: f64,
+    /// Weight updates received from the learner.
     pub publishes: u64,
 }
 
@@ -58,6 +61,7 @@ impl InferenceClient {
     }
 }
 
+/// The batched inference thread: the actors' observations in, greedy/noisy actions out, the learner's weights published in.
 pub struct InferenceService {
     thread: Option<JoinHandle<InferenceStats>>,
     client: Option<InferenceClient>,
@@ -102,6 +106,7 @@ impl InferenceService {
         Ok(InferenceService { thread: Some(thread), client: Some(InferenceClient { tx }) })
     }
 
+    /// A handle an actor or the learner sends requests through.
     pub fn client(&self) -> InferenceClient {
         self.client.clone().expect("the service runs until stopped")
     }

@@ -25,10 +25,15 @@ pub const REWARD_MEAN100: &str = "episode/reward_mean100";
 pub const SUCCESS_RATE100: &str = "episode/success_rate100";
 /// Prefix of the per-scenario success fraction of its last 100 episodes: `success_rate100/int-cross`.
 pub const SCENARIO_SUCCESS_PREFIX: &str = "success_rate100/";
+/// Tag: mean TD loss (plus the margin loss on demonstrations) since the last log.
 pub const TRAIN_LOSS: &str = "train/loss";
+/// Tag: mean Q(s, a) of the sampled batches since the last log.
 pub const TRAIN_MEAN_Q: &str = "train/mean_q";
+/// Tag: mean gradient norm before clipping since the last log.
 pub const TRAIN_GRAD_NORM: &str = "train/grad_norm";
+/// Tag: env steps (0.1 s of SUMO each) per wall second since the last log.
 pub const ENV_STEPS_PER_S: &str = "perf/env_steps_per_s";
+/// Tag: gradient steps per wall second since the last log.
 pub const GRAD_STEPS_PER_S: &str = "perf/grad_steps_per_s";
 
 /// `success_rate100/<scenario>`.
@@ -39,10 +44,13 @@ pub fn scenario_success_tag(scenario: &str) -> String {
 /// One row of `scalars.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScalarRow {
+    /// Env steps when the value was logged.
     pub env_steps: u64,
     /// Seconds since the UNIX epoch when the value was logged.
     pub wall_s: f64,
+    /// What the value is (`train/loss`, `perf/rss_mb`, …).
     pub tag: String,
+    /// The value.
     pub value: f64,
 }
 
