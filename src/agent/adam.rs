@@ -12,11 +12,15 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use tch::{nn, Kind, Tensor};
 
+/// Adam's hyperparameters besides the learning rate (`[learner]`'s `adam` table).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdamConfig {
+    /// β₁, decay rate of the first-moment (mean gradient) estimate, in [0, 1); 0.9.
     pub beta1: f64,
+    /// β₂, decay rate of the second-moment (mean squared gradient) estimate, in [0, 1); 0.999.
     pub beta2: f64,
+    /// ε added to the denominator √v̂ so the step stays finite, > 0; 1e-8.
     pub eps: f64,
 }
 
@@ -35,6 +39,7 @@ impl AdamConfig {
         require(positive(self.eps), "adam.eps", "> 0", self.eps)
     }
 
+    /// [`AdamConfig::check`] as an [`AgentError::Config`] naming the `learner` section.
     pub fn validate(&self) -> Result<(), AgentError> {
         self.check().map_err(|e| AgentError::Config(format!("learner: {e}")))
     }
@@ -49,6 +54,7 @@ struct ParamState {
     step: u64,
 }
 
+/// Adam over a var store's trainable variables, its state in the open for checkpoints.
 #[derive(Debug)]
 pub struct Adam {
     cfg: AdamConfig,
@@ -76,6 +82,7 @@ impl Adam {
         Ok(Adam { cfg, lr, params })
     }
 
+    /// The learning rate lr every step scales the update by.
     pub fn learning_rate(&self) -> f64 {
         self.lr
     }

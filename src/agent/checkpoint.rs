@@ -16,37 +16,53 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use tch::{nn, Device, Tensor};
 
+/// The `format` value of every checkpoint manifest.
 pub const FORMAT: &str = "dqgat-checkpoint";
+/// The manifest version this build writes; it reads versions 1 to this one.
 pub const VERSION: u32 = 3;
+/// File name of the manifest in a checkpoint folder.
 pub const MANIFEST: &str = "checkpoint.json";
+/// File name of the online network's weights in a checkpoint folder.
 pub const ONLINE: &str = "online.safetensors";
+/// File name of the target network's weights in a checkpoint folder.
 pub const TARGET: &str = "target.safetensors";
+/// File name of Adam's state in a checkpoint folder.
 pub const OPTIMIZER: &str = "optimizer.safetensors";
 
 /// Progress a resumed run continues from.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingCounters {
+    /// Gradient steps the learner has taken.
     pub grad_steps: u64,
+    /// Environment steps (decisions) collected, summed over all actors.
     pub env_steps: u64,
+    /// Episodes finished, summed over all actors.
     pub episodes: u64,
 }
 
+/// `checkpoint.json`: the configs that rebuild the learner, its counters and the tensor shapes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
+    /// Always [`FORMAT`].
     pub format: String,
+    /// The manifest version, 1 to [`VERSION`].
     pub version: u32,
+    /// The resolved config of the network the weights belong to.
     pub network: QNetConfig,
     /// What the env observed when this network was trained (its BEV and graph): evaluation
     /// configures the env with it and checks the network against it. Version 3 on; for older
     /// manifests it is what their network config implied ([`crate::agent::nets::legacy_observation`]).
     pub observation: ObservationSpec,
+    /// The resolved learner config the run trained with.
     pub learner: D3qnConfig,
+    /// Training progress at the save.
     pub counters: TrainingCounters,
     /// Positions of the learner's random streams (replay sampling, online noise, target noise),
     /// u128 as decimal strings.
     pub stream_positions: [String; 3],
+    /// Every variable of the online network by name, with its shape.
     pub tensors: BTreeMap<String, Vec<i64>>,
     /// The optimizer-state file (`optimizer.safetensors`); absent in version 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]

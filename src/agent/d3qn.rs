@@ -16,11 +16,15 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use tch::{nn, Device, Kind, Tensor};
 
+/// The learner's hyperparameters (the `[learner]` section of a training config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct D3qnConfig {
+    /// γ, the discount factor of the TD target, in [0, 1] (0.99 in the paper).
     pub gamma: f64,
+    /// Adam's learning rate, > 0 (1e-4 in the paper).
     pub learning_rate: f64,
+    /// Transitions sampled per gradient step (128 in the paper).
     pub batch_size: usize,
     /// T: gradient steps between target syncs (1500 in the paper).
     pub target_sync_every: u64,
@@ -96,9 +100,11 @@ pub struct MarginLoss {
 /// What one gradient step measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepStats {
+    /// The loss minimised: the importance-weighted TD loss plus the margin loss.
     pub loss: f64,
     /// Before clipping.
     pub grad_norm: f64,
+    /// Mean Q(s, a) of the batch's taken actions.
     pub mean_q: f64,
     /// δ = y − Q(s, a) per sample, for the replay priorities.
     pub td_errors: Vec<f32>,
@@ -108,6 +114,7 @@ pub struct StepStats {
     pub margin_loss: f64,
 }
 
+/// The D3QN learner: online and target Q-networks, their Adam optimizer, the sampling RNG.
 pub struct D3qn {
     cfg: D3qnConfig,
     online_vs: nn::VarStore,
@@ -144,6 +151,7 @@ pub fn margin_loss(q: &Tensor, actions: &Tensor, m: &MarginLoss) -> Tensor {
 }
 
 impl D3qn {
+    /// A learner for `net` on `device`, seeded by `cfg.seed`, its target a copy of the online net.
     pub fn new(net: &QNetConfig, cfg: D3qnConfig, device: Device) -> Result<D3qn, AgentError> {
         cfg.check().map_err(|e| AgentError::Config(format!("learner: {e}")))?;
         // tch's generator is process-global: hold a lock from seeding to the last initialisation so
@@ -168,26 +176,32 @@ impl D3qn {
         Ok(D3qn { cfg, online_vs, online, target_vs, target, opt, rng, grad_steps: 0 })
     }
 
+    /// The hyperparameters this learner was built with.
     pub fn config(&self) -> &D3qnConfig {
         &self.cfg
     }
 
+    /// The config both Q-networks were built from.
     pub fn net_config(&self) -> &QNetConfig {
         self.online.config()
     }
 
+    /// The online network Q, the one that acts and learns.
     pub fn online(&self) -> &QNet {
         &self.online
     }
 
+    /// The online network's variables (weights and batch-norm statistics).
     pub fn online_vars(&self) -> &nn::VarStore {
         &self.online_vs
     }
 
+    /// The target network Q̂'s variables: frozen, synced from the online ones.
     pub fn target_vars(&self) -> &nn::VarStore {
         &self.target_vs
     }
 
+    /// Gradient steps taken, including those of the checkpoint resumed from.
     pub fn grad_steps(&self) -> u64 {
         self.grad_steps
     }

@@ -18,22 +18,42 @@ pub use nets::{Mode, NetInput};
 /// Why the learning core failed. Every variant names the problem and, where there is one, the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
+    /// A configuration the learning core cannot run with; the message names the setting.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// An observation or tensor whose shape, kind or values the network does not take.
     #[error("observation does not fit the network: {0}")]
     Shape(String),
+    /// A loss, gradient norm, batch or Q-value that is NaN or infinite; the step is not applied.
     #[error(
         "training stopped at gradient step {step}: the {what} is not finite ({value}); \
          the step was not applied, so the weights and the last checkpoint are the last good ones"
     )]
-    NonFinite { step: u64, what: &'static str, value: f64 },
+    NonFinite {
+        /// The gradient step it happened at (0 when acting).
+        step: u64,
+        /// Which quantity: `loss`, `gradient norm`, the batch, a Q-value.
+        what: &'static str,
+        /// Its value (NaN where a whole batch was checked).
+        value: f64,
+    },
+    /// Sampling asked for a larger batch than the replay holds.
     #[error("the replay memory holds {have} transitions, a batch needs at least {need}")]
-    NotEnoughSamples { have: usize, need: usize },
+    NotEnoughSamples {
+        /// Transitions stored.
+        have: usize,
+        /// Transitions the batch needs: its size, at least 1.
+        need: usize,
+    },
+    /// No checkpoint manifest in the folder given.
     #[error(
         "no checkpoint at {path}: expected a folder written by training, holding checkpoint.json, \
          online.safetensors and target.safetensors"
     )]
-    MissingCheckpoint { path: String },
+    MissingCheckpoint {
+        /// The folder looked in.
+        path: String,
+    },
     /// A folder with only the online network (a model shipped for evaluation, such as
     /// `models/dqgat-cpu`): it drives, but there is nothing to continue training from.
     #[error(
@@ -41,15 +61,44 @@ pub enum AgentError {
          `dqgat eval --policy dqgat --model {path}`; to continue training, resume from a training \
          run's --out folder or one of its checkpoints"
     )]
-    InferenceOnly { path: String, missing: String },
+    InferenceOnly {
+        /// The model folder.
+        path: String,
+        /// The files training resumes from that it lacks, comma-separated.
+        missing: String,
+    },
+    /// A checkpoint file that does not parse, or of a format or version this build does not read.
     #[error("checkpoint {path} is corrupt: {reason}; retrain or pass a valid file")]
-    CorruptCheckpoint { path: String, reason: String },
+    CorruptCheckpoint {
+        /// The file, or the folder's manifest.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A checkpoint whose network or tensors differ from the network being built.
     #[error("checkpoint {path} does not fit this network: {reason}")]
-    ArchitectureMismatch { path: String, reason: String },
+    ArchitectureMismatch {
+        /// The checkpoint folder or weights file.
+        path: String,
+        /// Which network, tensor or shape differs.
+        reason: String,
+    },
+    /// A replay file that fails its framing, checksum or format checks.
     #[error("replay file {path} is unreadable: {reason}")]
-    CorruptReplay { path: String, reason: String },
+    CorruptReplay {
+        /// The replay file.
+        path: String,
+        /// Which check failed, and where in the file.
+        reason: String,
+    },
+    /// An I/O error with the file or action it concerns.
     #[error("{context}: {source}")]
-    Io { context: String, source: std::io::Error },
+    Io {
+        /// What was being done, naming the file.
+        context: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
     /// Displayed as libtorch's first line only (its messages carry C++ backtraces).
     #[error("libtorch: {}", first_line(&.0.to_string()))]
     Torch(#[from] tch::TchError),
@@ -60,8 +109,11 @@ pub enum AgentError {
 /// bad value is a one-line error naming the key before anything starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutOfRange {
+    /// The setting's key within its section (`gamma`, `adam.beta1`).
     pub key: &'static str,
+    /// The allowed range, as text (`in [0, 1]`, `> 0`).
     pub allowed: &'static str,
+    /// The value given, as text.
     pub got: String,
 }
 

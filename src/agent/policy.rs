@@ -90,10 +90,12 @@ impl QPolicy {
         Ok(QPolicy { net, observation, dir: dir.to_path_buf(), error: None })
     }
 
+    /// The checkpoint folder the network was loaded from.
     pub fn model_dir(&self) -> &Path {
         &self.dir
     }
 
+    /// The loaded network's config.
     pub fn config(&self) -> &QNetConfig {
         self.net.config()
     }

@@ -8,6 +8,7 @@ use super::Mode;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
 
+/// Sizes of the ResNet BEV encoder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BevEncoderConfig {
@@ -15,7 +16,9 @@ pub struct BevEncoderConfig {
     pub in_channels: i64,
     /// Average-pool factor applied to the BEV before the stem: 2 turns 0.25 m/px into 0.5 m/px.
     pub input_pool: i64,
+    /// Output channels of the stem convolution (64 in ResNet-18).
     pub stem_channels: i64,
+    /// Kernel size of the stem convolution, px (7 in ResNet-18).
     pub stem_kernel: i64,
     /// 2 in ResNet; 4 with kernel 4 makes a "patchify" stem that skips the high-resolution layers.
     pub stem_stride: i64,
@@ -54,6 +57,7 @@ impl BevEncoderConfig {
         ((self.stem_kernel - self.stem_stride + 1) / 2).max(0)
     }
 
+    /// Checks that `widths` and `blocks` are non-empty and of equal length and every size is ≥ 1.
     pub fn validate(&self) -> Result<(), String> {
         if self.widths.is_empty() || self.widths.len() != self.blocks.len() {
             return Err(format!(
@@ -118,6 +122,7 @@ impl BasicBlock {
     }
 }
 
+/// The ResNet BEV encoder, BEV `[B, C, H, W]` → z `[B, D]`.
 #[derive(Debug)]
 pub struct BevEncoder {
     input_pool: i64,
@@ -130,6 +135,7 @@ pub struct BevEncoder {
 }
 
 impl BevEncoder {
+    /// An encoder with its variables under `p`, named as torchvision's ResNet.
     pub fn new(p: nn::Path, cfg: &BevEncoderConfig) -> BevEncoder {
         let mut blocks = Vec::new();
         let mut c_in = cfg.stem_channels;
@@ -207,16 +213,24 @@ impl BevEncoder {
 /// (μ, σ²). Computed in f64, stored f32.
 #[derive(Debug)]
 pub struct FoldedConv {
+    /// W′ `[out, in, k, k]`, f32.
     pub weight: Tensor,
+    /// b′ `[out]`, f32.
     pub bias: Tensor,
+    /// Stride, px.
     pub stride: i64,
+    /// Zero padding on each side, px.
     pub padding: i64,
 }
 
+/// A basic block's convolutions with their batch norms folded in.
 #[derive(Debug)]
 pub struct FoldedBlock {
+    /// The first 3×3 convolution, followed by ReLU.
     pub conv1: FoldedConv,
+    /// The second 3×3 convolution, added to the shortcut, then ReLU.
     pub conv2: FoldedConv,
+    /// The 1×1 projection shortcut; None for an identity shortcut.
     pub shortcut: Option<FoldedConv>,
 }
 
@@ -224,9 +238,13 @@ pub struct FoldedBlock {
 /// [`BevEncoder::forward`] in evaluation mode up to float rounding.
 #[derive(Debug)]
 pub struct FoldedEncoder {
+    /// Average-pool factor applied to the BEV before the stem.
     pub input_pool: i64,
+    /// The stem convolution, followed by ReLU.
     pub stem: FoldedConv,
+    /// Whether the stem's 3×3/2 max-pool follows it.
     pub stem_max_pool: bool,
+    /// The basic blocks, stage by stage.
     pub blocks: Vec<FoldedBlock>,
 }
 

@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+/// What one BEV plane holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum BevChannel {
@@ -26,14 +27,17 @@ pub enum BevChannel {
     HeadingSin,
 }
 
+/// The BEV the network takes: its planes in channel order, size and resolution.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BevSpec {
+    /// The planes, in channel order.
     pub channels: Vec<BevChannel>,
     /// Rows (along the ego's heading: 35 m ahead, 15 m behind at 0.25 m/px).
     pub height: i64,
     /// Columns (35 m to each side).
     pub width: i64,
+    /// Ground size of one pixel, m (0.25 in the paper).
     pub metres_per_pixel: f64,
     /// m/s that maps to ±1 on the velocity planes.
     pub velocity_scale: f64,
@@ -59,6 +63,7 @@ impl BevSpec {
         BevSpec { channels: vec![Map, Route, Occupancy, VelocityX, VelocityY], ..BevSpec::default() }
     }
 
+    /// C, the number of planes.
     pub fn channel_count(&self) -> i64 {
         self.channels.len() as i64
     }

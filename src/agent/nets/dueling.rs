@@ -5,11 +5,13 @@ use super::noisy_linear::{Noise, NoiseSource, NoisyLinear, NoisyLinearConfig};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Tensor};
 
+/// Sizes of the dueling head.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DuelingConfig {
     /// Hidden width of each stream (one hidden layer).
     pub hidden: i64,
+    /// Initialisation of the streams' noisy layers.
     pub noisy: NoisyLinearConfig,
 }
 
@@ -39,6 +41,7 @@ impl Stream {
     }
 }
 
+/// The dueling head: value and advantage streams of noisy layers, combined into Q.
 #[derive(Debug)]
 pub struct DuelingHead {
     value: Stream,
@@ -48,12 +51,16 @@ pub struct DuelingHead {
 /// The head's output with its two streams, for tests and diagnostics.
 #[derive(Debug)]
 pub struct DuelingOutput {
+    /// Q = V + A − mean_a A, `[B, actions]`.
     pub q: Tensor,
+    /// V, `[B, 1]`.
     pub value: Tensor,
+    /// A − mean_a A, `[B, actions]`.
     pub advantage: Tensor,
 }
 
 impl DuelingHead {
+    /// A head from `input` features to `actions` Q-values under `p`, its noise drawn from `noise`.
     pub fn new(p: nn::Path, input: i64, actions: i64, cfg: &DuelingConfig, noise: &NoiseSource) -> DuelingHead {
         DuelingHead {
             value: Stream::new(&p / "value", input, cfg.hidden, 1, cfg.noisy, noise),

@@ -8,13 +8,18 @@ use super::qnet::{QNetConfig, Variant};
 /// MACs per sample of each block.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ForwardMacs {
+    /// MACs of the ResNet BEV encoder.
     pub bev_encoder: f64,
+    /// MACs of the node encoder over the real nodes.
     pub node_encoder: f64,
+    /// MACs of the GAT or GCN (0 for DenseBEV).
     pub graph: f64,
+    /// MACs of the dueling head.
     pub head: f64,
 }
 
 impl ForwardMacs {
+    /// MACs of the whole forward pass.
     pub fn total(&self) -> f64 {
         self.bev_encoder + self.node_encoder + self.graph + self.head
     }

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 use tch::{nn, nn::Module, Tensor};
 
+/// Sizes of the two-layer GAT and the activation of its attention logits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GatConfig {
@@ -49,6 +50,7 @@ pub struct GatLayerOutput {
 }
 
 impl GatLayer {
+    /// A layer under `p`: `input` features → S heads of F, attention vector a Glorot-uniform.
     pub fn new(p: nn::Path, input: i64, cfg: &GatConfig) -> GatLayer {
         let bound = (6.0 / (cfg.hidden + 1) as f64).sqrt();
         let init = nn::Init::Uniform { lo: -bound, up: bound };
@@ -92,6 +94,7 @@ impl GatLayer {
         GatLayerOutput { features, attention }
     }
 
+    /// Features per output node: S·F with `concat`, F without.
     pub fn out_dim(&self, concat: bool) -> i64 {
         if concat {
             self.heads * self.hidden
@@ -111,6 +114,7 @@ pub struct Gat {
 /// h_1 `[B, F]` and both layers' attention coefficients.
 #[derive(Debug)]
 pub struct GatOutput {
+    /// h_1, the ego's aggregated feature.
     pub ego: Tensor,
     /// Layer 1: `[B, S, N, N]`.
     pub layer1: Tensor,
@@ -119,12 +123,14 @@ pub struct GatOutput {
 }
 
 impl Gat {
+    /// The two layers `gat1` and `gat2` under `p`, taking `input` features per node.
     pub fn new(p: nn::Path, input: i64, cfg: &GatConfig) -> Gat {
         let layer1 = GatLayer::new(&p / "gat1", input, cfg);
         let layer2 = GatLayer::new(&p / "gat2", layer1.out_dim(true), cfg);
         Gat { layer1, layer2 }
     }
 
+    /// F, the size of h_1.
     pub fn out_dim(&self) -> i64 {
         self.layer2.out_dim(false)
     }

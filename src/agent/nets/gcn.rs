@@ -6,18 +6,23 @@
 use serde::{Deserialize, Serialize};
 use tch::{nn, nn::Module, Tensor};
 
+/// How the GCN baselines weigh a node's neighbours.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Adjacency {
+    /// Every real node the same: GCN(U).
     Uniform,
+    /// exp(−‖p_k − p_j‖ / λ): GCN(D).
     Distance,
 }
 
+/// Sizes and adjacency of the GCN baselines.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GcnConfig {
     /// Output width of both layers (256, as the GAT's F).
     pub hidden: i64,
+    /// Uniform for GCN(U), distance-weighted for GCN(D).
     pub adjacency: Adjacency,
     /// λ of the distance weights, in the units of the node features' x and y.
     pub distance_scale: f64,
@@ -31,6 +36,7 @@ impl Default for GcnConfig {
     }
 }
 
+/// The two-layer GCN baseline; returns h_1.
 #[derive(Debug)]
 pub struct Gcn {
     layer1: nn::Linear,
@@ -41,11 +47,14 @@ pub struct Gcn {
 /// h_1 `[B, hidden]` and the adjacency used, `[B, N, N]`.
 #[derive(Debug)]
 pub struct GcnOutput {
+    /// h_1 `[B, hidden]`.
     pub ego: Tensor,
+    /// Â `[B, N, N]`, each row summing to 1 over the real nodes.
     pub adjacency: Tensor,
 }
 
 impl Gcn {
+    /// The layers `gcn1` and `gcn2` under `p`, taking `input` features per node.
     pub fn new(p: nn::Path, input: i64, cfg: &GcnConfig) -> Gcn {
         Gcn {
             layer1: nn::linear(&p / "gcn1", input, cfg.hidden, Default::default()),
@@ -54,6 +63,7 @@ impl Gcn {
         }
     }
 
+    /// The size of h_1 (`hidden`).
     pub fn out_dim(&self) -> i64 {
         self.cfg.hidden
     }

@@ -31,8 +31,10 @@ pub enum InferenceLayout {
     Fused,
 }
 
+/// How an [`InferenceNet`] runs: the encoder's layout and the network's dtype.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InferenceOptions {
+    /// Layout of the folded BEV encoder's tensors.
     pub layout: InferenceLayout,
     /// `Kind::Float` (exact up to rounding) or `Kind::BFloat16` (the whole network in bf16).
     pub kind: Kind,
@@ -224,10 +226,12 @@ impl InferenceNet {
         Ok(InferenceNet { _vars: vars, net, bev, options })
     }
 
+    /// The network's config.
     pub fn config(&self) -> &QNetConfig {
         self.net.config()
     }
 
+    /// The layout and dtype it runs in.
     pub fn options(&self) -> InferenceOptions {
         self.options
     }
@@ -241,6 +245,7 @@ impl InferenceNet {
         })
     }
 
+    /// Q-values `[B, actions]` (f32) only.
     pub fn q_values(&self, obs: &NetInput) -> Result<Tensor, AgentError> {
         Ok(self.forward(obs)?.q)
     }

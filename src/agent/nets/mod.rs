@@ -80,6 +80,7 @@ impl NetInput {
         }
     }
 
+    /// B, the number of observations in the batch.
     pub fn batch_size(&self) -> i64 {
         self.bev.size()[0]
     }
@@ -93,6 +94,7 @@ impl NetInput {
         }
     }
 
+    /// A copy of every field on `device`.
     pub fn to_device(&self, device: Device) -> NetInput {
         NetInput {
             bev: self.bev.to_device(device),

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use tch::{nn, nn::Module, Tensor};
 
+/// Sizes of the node encoder MLP.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeEncoderConfig {
@@ -21,12 +22,14 @@ impl Default for NodeEncoderConfig {
     }
 }
 
+/// The node encoder, c_k → e_k, applied to every node slot.
 #[derive(Debug)]
 pub struct NodeEncoder {
     layers: Vec<nn::Linear>,
 }
 
 impl NodeEncoder {
+    /// An MLP with its layers `fc1`, `fc2`, … under `p`.
     pub fn new(p: nn::Path, cfg: &NodeEncoderConfig) -> NodeEncoder {
         let widths: Vec<i64> =
             std::iter::once(cfg.features).chain(cfg.hidden.iter().copied()).chain([cfg.out]).collect();

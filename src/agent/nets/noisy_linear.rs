@@ -16,6 +16,7 @@ use tch::{nn, Tensor};
 pub struct NoiseSource(Arc<Mutex<ChaCha8Rng>>);
 
 impl NoiseSource {
+    /// A stream seeded with `seed`.
     pub fn new(seed: u64) -> NoiseSource {
         NoiseSource(Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(seed))))
     }
@@ -25,6 +26,7 @@ impl NoiseSource {
         self.0.lock().expect("noise source poisoned").get_word_pos()
     }
 
+    /// Moves the stream to `words`, a position from [`NoiseSource::position`].
     pub fn set_position(&self, words: u128) {
         self.0.lock().expect("noise source poisoned").set_word_pos(words)
     }
@@ -65,6 +67,7 @@ impl From<bool> for Noise {
     }
 }
 
+/// Initialisation of a noisy linear layer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoisyLinearConfig {
@@ -78,6 +81,7 @@ impl Default for NoisyLinearConfig {
     }
 }
 
+/// A factorised-Gaussian noisy linear layer, `fan_in` → `fan_out`.
 #[derive(Debug)]
 pub struct NoisyLinear {
     weight_mu: Tensor,
@@ -90,6 +94,7 @@ pub struct NoisyLinear {
 }
 
 impl NoisyLinear {
+    /// A layer under `p`: μ uniform in ±1/√fan_in, σ = σ₀/√fan_in, noise from `noise`.
     pub fn new(p: nn::Path, fan_in: i64, fan_out: i64, cfg: NoisyLinearConfig, noise: &NoiseSource) -> NoisyLinear {
         let bound = 1.0 / (fan_in as f64).sqrt();
         let sigma = cfg.sigma0 / (fan_in as f64).sqrt();

@@ -100,7 +100,9 @@ pub fn available() -> bool {
 /// What is fused after a convolution's bias.
 #[derive(Debug, Clone, Copy)]
 pub enum PostOp<'a> {
+    /// The convolution and bias only.
     None,
+    /// ReLU(conv(x) + b).
     Relu,
     /// ReLU(conv(x) + other): a residual block's second convolution with its shortcut.
     AddRelu(&'a Tensor),

@@ -14,6 +14,7 @@ use crate::agent::AgentError;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
 
+/// Which Q-network: DQ-GAT or one of the paper's baselines (Sec. V-B).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
@@ -28,6 +29,7 @@ pub enum Variant {
 }
 
 impl Variant {
+    /// The variant's name in configs and on the command line (`dq-gat`, `gcn-uniform`, …).
     pub fn name(self) -> &'static str {
         match self {
             Variant::DqGat => "dq-gat",
@@ -38,19 +40,27 @@ impl Variant {
     }
 }
 
+/// A Q-network's architecture: its variant, input shapes and every block's sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct QNetConfig {
+    /// Which network: DQ-GAT or a baseline.
     pub variant: Variant,
     /// |A|: the paper's target speeds {0, 10, 20, 30, 40} km/h.
     pub actions: i64,
+    /// The BEV the network takes: planes, rows, columns and resolution.
     pub bev_spec: BevSpec,
+    /// The ResNet BEV encoder's sizes.
     pub bev: BevEncoderConfig,
+    /// The node encoder MLP's sizes.
     pub nodes: NodeEncoderConfig,
     /// N, the node slots per observation (ego + up to N−1 vehicles).
     pub max_nodes: i64,
+    /// The GAT's heads and widths (DQ-GAT only).
     pub gat: GatConfig,
+    /// The GCN's width and adjacency (the GCN baselines only).
     pub gcn: GcnConfig,
+    /// The dueling head's width and noisy-layer initialisation.
     pub head: DuelingConfig,
 }
 
@@ -113,6 +123,7 @@ impl QNetConfig {
         cfg
     }
 
+    /// Checks that the sizes agree and are in range (`bev.in_channels` fits `bev_spec`, N ≤ 64, …).
     pub fn validate(&self) -> Result<(), AgentError> {
         let fail = |m: String| Err(AgentError::Config(m));
         self.bev.validate().map_err(AgentError::Config)?;
@@ -173,18 +184,29 @@ enum Graph {
 #[derive(Debug)]
 pub enum Attention {
     /// GAT: layer 1 `[B, S, N, N]`, layer 2's ego row `[B, S, N]`.
-    Gat { layer1: Tensor, layer2: Tensor },
+    Gat {
+        /// α of layer 1, every node attending to every node: `[B, S, N, N]`.
+        layer1: Tensor,
+        /// α of layer 2, the ego attending to every node: `[B, S, N]`.
+        layer2: Tensor,
+    },
     /// GCN: the fixed adjacency `[B, N, N]` (row 0 is the ego's weights).
-    Gcn { adjacency: Tensor },
+    Gcn {
+        /// Â `[B, N, N]`, row-normalised over the real nodes.
+        adjacency: Tensor,
+    },
 }
 
+/// What a forward pass returns.
 #[derive(Debug)]
 pub struct QOutput {
     /// `[B, actions]`.
     pub q: Tensor,
+    /// What the graph block attended to; None for DenseBEV.
     pub attention: Option<Attention>,
 }
 
+/// The Q-network of Fig. 2, in the variant its config selects.
 #[derive(Debug)]
 pub struct QNet {
     cfg: QNetConfig,
@@ -226,6 +248,7 @@ impl QNet {
         Ok(QNet { cfg: cfg.clone(), bev, nodes, graph, head, noise })
     }
 
+    /// The config the network was built from.
     pub fn config(&self) -> &QNetConfig {
         &self.cfg
     }

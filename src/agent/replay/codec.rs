@@ -15,12 +15,15 @@ pub trait ObservationCodec: Send + Sync {
     /// The compact stored form. Equality lets the replay share s′ with the next step's s.
     type Stored: PartialEq + Clone + Send + Sync;
 
+    /// The stored form of one observation, or why it does not fit.
     fn encode(&self, obs: &Self::Input) -> Result<Self::Stored, AgentError>;
     /// One batch of observations, in `items` order.
     fn decode_batch(&self, items: &[&Self::Stored]) -> NetInput;
     /// Heap bytes held by one stored observation (for the memory figures).
     fn stored_bytes(&self, item: &Self::Stored) -> usize;
+    /// Writes one stored observation as a self-delimiting record.
     fn write(&self, item: &Self::Stored, out: &mut dyn Write) -> io::Result<()>;
+    /// Reads one record written by [`ObservationCodec::write`], checking its framing.
     fn read(&self, input: &mut dyn Read) -> io::Result<Self::Stored>;
 }
 
@@ -38,11 +41,15 @@ pub struct HostInput {
 /// Shape of the observations a [`BitplaneCodec`] stores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InputShape {
+    /// C, BEV planes.
     pub channels: usize,
+    /// H, BEV rows, px.
     pub height: usize,
+    /// W, BEV columns, px.
     pub width: usize,
     /// N ≤ 64 (the mask is stored as one 64-bit word).
     pub nodes: usize,
+    /// F, features per node.
     pub features: usize,
 }
 
@@ -59,6 +66,7 @@ impl InputShape {
         }
     }
 
+    /// C·H·W, the BEV's pixels.
     pub fn pixels(&self) -> usize {
         self.channels * self.height * self.width
     }
@@ -85,6 +93,7 @@ pub enum BevLayout {
     Unpacked,
 }
 
+/// Stores binary BEVs bit-packed and lz4-compressed, and real nodes' features ([`PackedInput`]).
 #[derive(Debug, Clone)]
 pub struct BitplaneCodec {
     shape: InputShape,
@@ -94,6 +103,7 @@ pub struct BitplaneCodec {
 }
 
 impl BitplaneCodec {
+    /// A codec for `shape`: 1 to 64 nodes and C·H·W divisible by 8.
     pub fn new(shape: InputShape) -> Result<BitplaneCodec, AgentError> {
         if shape.nodes == 0 || shape.nodes > 64 || shape.pixels() % 8 != 0 {
             return Err(AgentError::Config(format!(
@@ -112,10 +122,12 @@ impl BitplaneCodec {
         BitplaneCodec { layout, ..self }
     }
 
+    /// The shape of the observations it stores.
     pub fn shape(&self) -> InputShape {
         self.shape
     }
 
+    /// How it hands sampled BEVs over.
     pub fn layout(&self) -> BevLayout {
         self.layout
     }

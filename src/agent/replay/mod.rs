@@ -16,6 +16,7 @@ use std::collections::HashMap;
 use sum_tree::SumTree;
 use tch::Tensor;
 
+/// Prioritized replay's settings (the `[replay]` section).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReplayConfig {
@@ -25,6 +26,7 @@ pub struct ReplayConfig {
     pub alpha: f64,
     /// β at the first sample; annealed linearly to 1 over `beta_anneal_samples` sample calls.
     pub beta0: f64,
+    /// Sample calls over which β rises linearly from `beta0` to 1.
     pub beta_anneal_samples: u64,
     /// ε added to |δ| so no transition becomes unsampleable.
     pub epsilon: f64,
@@ -37,6 +39,7 @@ impl Default for ReplayConfig {
 }
 
 impl ReplayConfig {
+    /// β after `samples` sample calls.
     pub fn beta(&self, samples: u64) -> f64 {
         let progress = (samples as f64 / self.beta_anneal_samples.max(1) as f64).min(1.0);
         self.beta0 + (1.0 - self.beta0) * progress
@@ -58,9 +61,13 @@ impl ReplayConfig {
 /// One environment step as handed to the replay.
 #[derive(Debug)]
 pub struct Transition<'a, I: ?Sized> {
+    /// s, the observation the action was taken in.
     pub obs: &'a I,
+    /// a, the index of the action taken.
     pub action: i64,
+    /// r, the reward for the step.
     pub reward: f32,
+    /// s′, the observation after the action.
     pub next_obs: &'a I,
     /// s′ is terminal (no bootstrap).
     pub done: bool,
@@ -100,9 +107,13 @@ pub struct SampledBatch {
     pub indices: Vec<usize>,
     /// Importance weights `[B]`, max 1.
     pub weights: Tensor,
+    /// s of every sample.
     pub obs: NetInput,
+    /// a `[B]`, int64.
     pub actions: Tensor,
+    /// r `[B]`, f32: an n-step transition's discounted sum.
     pub rewards: Tensor,
+    /// s′ of every sample.
     pub next_obs: NetInput,
     /// 1.0 where s′ is terminal, `[B]`.
     pub dones: Tensor,
@@ -132,6 +143,7 @@ impl SampledBatch {
     }
 }
 
+/// A FIFO prioritized replay memory of fixed capacity, storing observations through codec `C`.
 pub struct PrioritizedReplay<C: ObservationCodec> {
     cfg: ReplayConfig,
     codec: C,
@@ -146,6 +158,7 @@ pub struct PrioritizedReplay<C: ObservationCodec> {
 }
 
 impl<C: ObservationCodec> PrioritizedReplay<C> {
+    /// An empty replay, or the setting outside its range.
     pub fn new(cfg: ReplayConfig, codec: C) -> Result<Self, AgentError> {
         cfg.validate()?;
         Ok(PrioritizedReplay {
@@ -160,18 +173,22 @@ impl<C: ObservationCodec> PrioritizedReplay<C> {
         })
     }
 
+    /// Transitions stored, at most `capacity`.
     pub fn len(&self) -> usize {
         self.slots.len()
     }
 
+    /// True before the first push.
     pub fn is_empty(&self) -> bool {
         self.slots.is_empty()
     }
 
+    /// The settings it was built with.
     pub fn config(&self) -> &ReplayConfig {
         &self.cfg
     }
 
+    /// The codec its observations are stored with.
     pub fn codec(&self) -> &C {
         &self.codec
     }

@@ -64,6 +64,7 @@ fn invalid(msg: impl Into<String>) -> io::Error {
 }
 
 impl<C: ObservationCodec> PrioritizedReplay<C> {
+    /// Writes the whole replay (slots, priorities, counters) to `path`, atomically and durably.
     pub fn save(&self, path: &Path) -> Result<(), AgentError> {
         crate::atomic::write_with(path, |file| {
             let mut out = BufWriter::new(file);

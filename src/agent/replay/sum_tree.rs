@@ -3,6 +3,7 @@
 //! leaf where a cumulative mass falls are both O(log n). Parents are recomputed from their
 //! children on every update (not adjusted by deltas), so float error never accumulates.
 
+/// A binary sum tree over `capacity` priorities.
 #[derive(Debug, Clone)]
 pub struct SumTree {
     /// Leaves in `[leaves, 2·leaves)`, root at 1; index 0 unused.
@@ -12,11 +13,13 @@ pub struct SumTree {
 }
 
 impl SumTree {
+    /// A tree of `capacity` zero priorities.
     pub fn new(capacity: usize) -> SumTree {
         let leaves = capacity.max(1).next_power_of_two();
         SumTree { nodes: vec![0.0; 2 * leaves], leaves, capacity }
     }
 
+    /// The number of leaves in use (the replay's capacity).
     pub fn capacity(&self) -> usize {
         self.capacity
     }
@@ -26,6 +29,7 @@ impl SumTree {
         self.nodes[1]
     }
 
+    /// The priority at leaf `index`.
     pub fn get(&self, index: usize) -> f64 {
         self.nodes[self.leaves + index]
     }
