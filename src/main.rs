@@ -1,10 +1,7 @@
 //! The `dqgat` command line. Arguments are resolved into a validated plan before SUMO is started;
 //! failures print one line naming the problem and the fix, and exit non-zero.
 
-use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use dqgat::bench::traci::TraciBench;
-use dqgat::demo::Demo;
 use dqgat::scenario::Density;
 use dqgat::sim::Backend;
 use std::path::PathBuf;
@@ -240,115 +237,6 @@ enum BenchCommand {
     },
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().context("cannot start the async runtime")
-}
-
-fn demo(seed: u64, target_kmh: f64, max_steps: usize, json: Option<PathBuf>, backend: Backend) -> Result<()> {
-    backend.check().map_err(anyhow::Error::msg)?;
-    if !(target_kmh > 0.0 && target_kmh <= 200.0) {
-        bail!("--target-kmh must be in (0, 200], got {target_kmh}");
-    }
-    if max_steps == 0 {
-        bail!("--max-steps must be at least 1");
-    }
-    let plan = Demo { seed, target_speed: target_kmh / 3.6, max_steps, backend, ..Demo::default() };
-    let r = runtime()?.block_on(plan.run())?;
-    println!("dqgat demo on the bundled junction ({}, seed {})", r.sumo_version, r.seed);
-    println!("  ego: minor road south -> north across a two-lane-each-way major road, target {target_kmh} km/h");
-    println!("  outcome            {}", if r.arrived { "arrived" } else { "did not arrive (step limit)" });
-    println!("  collisions         {}", r.collisions);
-    println!("  time on road       {:.1} s (waited {:.1} s at < 0.1 m/s)", r.ego_time_s, r.ego_waited_s);
-    println!("  distance           {:.1} m, mean speed {:.1} km/h", r.ego_distance_m, r.ego_mean_speed_kmh);
-    println!("  vehicles in 50 m   mean {:.1}, max {}", r.mean_in_view, r.max_in_view);
-    println!("  nearest vehicle    {:.1} m (front bumpers)", r.nearest_vehicle_m);
-    println!("  simulation         {} steps in {:.2} s wall = {:.0} steps/s", r.steps, r.wall_s, r.steps_per_s);
-    if let Some(path) = json {
-        cli::write_atomically(&path, &serde_json::to_string_pretty(&r)?)?;
-        println!("  report             {}", path.display());
-    }
-    Ok(())
-}
-
-fn bench_bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: usize, seed: u64) -> Result<()> {
-    if frames == 0 {
-        bail!("--frames must be at least 1");
-    }
-    let cat = cli::scenarios::catalog(catalog)?;
-    let plan = dqgat::bench::bev::BevBench { frames, vehicles, seed };
-    print!("{}", plan.run(cat.get(scenario)?).markdown());
-    Ok(())
-}
-
-fn bench_env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64, backend: Backend) -> Result<()> {
-    backend.check().map_err(anyhow::Error::msg)?;
-    if episodes == 0 {
-        bail!("--episodes must be at least 1");
-    }
-    let cat = cli::scenarios::catalog(catalog)?;
-    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed, backend };
-    let report = runtime()?.block_on(plan.run(&cat.scenarios))?;
-    print!("{}", report.markdown());
-    Ok(())
-}
-
-fn bench_traci(steps: usize, warmup: f64, radius: f64, seed: u64) -> Result<()> {
-    if steps == 0 || !(warmup >= 0.0) || !(radius > 0.0) {
-        bail!("--steps must be ≥ 1, --warmup ≥ 0 and --radius > 0");
-    }
-    let plan = TraciBench { steps, warmup_s: warmup, radius, seed };
-    let report = runtime()?.block_on(plan.run())?;
-    print!("{}", report.markdown());
-    Ok(())
-}
-
-// --- agent benchmarks (issue 6) ---
-fn bench_infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>) -> Result<()> {
-    if seconds.is_nan() || seconds <= 0.0 || threads < 1 || batches.iter().any(|&b| b < 1) {
-        bail!("--seconds must be > 0, --threads ≥ 1 and every --batches entry ≥ 1");
-    }
-    if let Some(bad) = nets.iter().find(|n| !["paper", "cpu"].contains(&n.as_str())) {
-        bail!("unknown --nets entry `{bad}`: choose from paper, cpu");
-    }
-    let plan = dqgat::bench::infer::InferBench { seconds, threads, nets, batches, ..Default::default() };
-    print!("{}", plan.run()?.markdown());
-    Ok(())
-}
-
-fn bench_train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend: Option<Backend>) -> Result<()> {
-    if !(seconds > 0.0) {
-        bail!("--seconds must be positive");
-    }
-    let mut cfg = dqgat::train::TrainConfig::load(&config)?;
-    if let Some(b) = backend {
-        cfg.env.backend = b;
-    }
-    cfg.env.backend.check().map_err(anyhow::Error::msg)?;
-    let bench = dqgat::bench::train::TrainBench {
-        config: cfg,
-        config_name: config.display().to_string(),
-        catalog: cli::scenarios::catalog(catalog)?.dir,
-        seconds,
-    };
-    print!("{}", bench.run()?.markdown());
-    Ok(())
-}
-
-fn bench_learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize, threads: i32) -> Result<()> {
-    if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
-        bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
-    }
-    let plan = dqgat::bench::learner::LearnerBench {
-        paper_steps,
-        cpu_steps,
-        replay_transitions,
-        threads,
-        ..Default::default()
-    };
-    print!("{}", plan.run()?.markdown());
-    Ok(())
-}
-
 /// 2 for bad input (an unknown scenario, a missing or malformed file), 1 for everything else.
 fn exit_code(e: &anyhow::Error) -> i32 {
     let input = e.chain().any(|c| {
@@ -391,7 +279,7 @@ fn main() {
     }
     let result = match Cli::parse().command {
         Command::Demo { seed, target_kmh, max_steps, json, backend } => {
-            demo(seed, target_kmh, max_steps, json, backend.backend)
+            cli::demo::demo(seed, target_kmh, max_steps, json, backend.backend)
         }
         Command::Render {
             episode: EpisodeArgs { scenario, density, seed },
@@ -426,22 +314,22 @@ fn main() {
             cli::scenarios::nets_draw(catalog, &out, window)
         }
         Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
-            bench_bev(catalog, &scenario, frames, vehicles, seed)
+            cli::bench::bev(catalog, &scenario, frames, vehicles, seed)
         }
         Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog, backend } } => {
-            bench_env(catalog, episodes, density, seed, backend.backend)
+            cli::bench::env(catalog, episodes, density, seed, backend.backend)
         }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
-            bench_traci(steps, warmup, radius, seed)
+            cli::bench::traci(steps, warmup, radius, seed)
         }
         Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
-            bench_infer(seconds, threads, nets, batches)
+            cli::bench::infer(seconds, threads, nets, batches)
         }
         Command::Bench { what: BenchCommand::Train { config, seconds, catalog, backend } } => {
-            bench_train(config, seconds, catalog, backend)
+            cli::bench::train(config, seconds, catalog, backend)
         }
         Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
-            bench_learner(paper_steps, cpu_steps, replay_transitions, threads)
+            cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads)
         }
         Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };

@@ -1,5 +1,7 @@
 //! Command handlers of the `dqgat` binary, grouped by subject.
 
+pub mod bench;
+pub mod demo;
 pub mod eval;
 pub mod plot;
 pub mod render;
