@@ -241,6 +241,7 @@ enum BenchCommand {
 fn exit_code(e: &anyhow::Error) -> i32 {
     let input = e.chain().any(|c| {
         c.downcast_ref::<dqgat::scenario::ScenarioError>().is_some_and(|s| s.is_input_error())
+            || c.downcast_ref::<dqgat::policy::PolicyError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::eval::EvalError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::TrainError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()

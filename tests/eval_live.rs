@@ -5,7 +5,8 @@
 
 use dqgat::agent::policy::Precision;
 use dqgat::env::{FsmTtcConfig, Objective};
-use dqgat::eval::{self, EvalPlan, EvalResults, PolicySpec, RECOUNT_STRIDE};
+use dqgat::eval::{self, EvalPlan, EvalResults, RECOUNT_STRIDE};
+use dqgat::policy::PolicySpec;
 use dqgat::scenario::{Catalog, Density};
 use std::path::PathBuf;
 use std::process::Command;

@@ -4,7 +4,8 @@
 //! (`--backend libsumo`, today a worker hosting a TraCI env) gives the same results as in-process.
 
 use dqgat::env::{AnyEnv, Env, EnvConfig, EnvError, Outcome, StepResult, WorkerEnv, WorkerOptions};
-use dqgat::eval::{self, EvalPlan, PolicySpec};
+use dqgat::eval::{self, EvalPlan};
+use dqgat::policy::PolicySpec;
 use dqgat::scenario::{Catalog, Density, Scenario};
 use dqgat::sim::Backend;
 use rand::{Rng, SeedableRng};

@@ -3,7 +3,8 @@
 use anyhow::{bail, Context, Result};
 use dqgat::agent::policy::Precision;
 use dqgat::env::FsmTtcConfig;
-use dqgat::eval::{self, EvalError, EvalPlan, EvalResults, PolicySpec};
+use dqgat::eval::{self, EvalError, EvalPlan, EvalResults};
+use dqgat::policy::{PolicySpec, POLICY_NAMES};
 use dqgat::scenario::Density;
 use dqgat::sim::Backend;
 use std::path::{Path, PathBuf};
@@ -91,7 +92,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
 
 fn plan(a: &EvalArgs) -> Result<EvalPlan> {
     let Some(name) = a.policy.as_deref() else {
-        bail!(EvalError::Input(format!("--policy is required: one of {}", eval::POLICY_NAMES)));
+        bail!(EvalError::Input(format!("--policy is required: one of {POLICY_NAMES}")));
     };
     let fsm = match &a.policy_config {
         Some(path) if name == "fsm-ttc" => read_fsm_config(path)?,

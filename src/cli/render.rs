@@ -5,8 +5,8 @@
 
 use anyhow::{bail, Context, Result};
 use dqgat::env::AnyEnv;
-use dqgat::eval::PolicySpec;
 use dqgat::obs::{static_map, Bev, BevConfig, BevRenderer, Layer, Observation};
+use dqgat::policy::PolicySpec;
 use dqgat::scenario::Density;
 use image::{imageops, RgbImage};
 use serde::Serialize;

@@ -4,6 +4,7 @@
 
 use super::{EvalError, EvalPlan};
 use crate::env::{Objective, Outcome};
+use crate::policy::PolicySpec;
 use crate::scenario::{Density, Scenario, ScenarioSet};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -200,8 +201,8 @@ impl EvalResults {
             .map(|(s, density)| CellSummary::of(s, density, &records))
             .collect();
         let policy_config = match &plan.policy {
-            super::PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
-            super::PolicySpec::Dqgat { model, precision } => {
+            PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
+            PolicySpec::Dqgat { model, precision } => {
                 serde_json::json!({ "model": model.display().to_string(), "precision": precision })
             }
             _ => serde_json::Value::Null,
@@ -414,7 +415,7 @@ mod tests {
     fn plan(objective: Objective) -> EvalPlan {
         let cat = Catalog::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap();
         EvalPlan {
-            policy: super::super::PolicySpec::Constant(40.0),
+            policy: PolicySpec::Constant(40.0),
             scenarios: vec![cat.get("t-left").unwrap().clone()],
             densities: Density::ALL.to_vec(),
             trials: 3,
