@@ -32,7 +32,7 @@ pub fn env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u6
 
 /// `bench traci`: steps/s of dqgat's TraCI client against SUMO's Python client and SUMO alone.
 pub fn traci(steps: usize, warmup: f64, radius: f64, seed: u64) -> Result<()> {
-    if steps == 0 || !(warmup >= 0.0) || !(radius > 0.0) {
+    if steps == 0 || warmup.is_nan() || warmup < 0.0 || radius.is_nan() || radius <= 0.0 {
         bail!("--steps must be ≥ 1, --warmup ≥ 0 and --radius > 0");
     }
     let plan = TraciBench { steps, warmup_s: warmup, radius, seed };
@@ -58,7 +58,7 @@ pub fn infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>) -
 
 /// `bench train`: env steps/s and gradient steps/s of `dqgat train` with a config.
 pub fn train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend: Option<Backend>) -> Result<()> {
-    if !(seconds > 0.0) {
+    if seconds.is_nan() || seconds <= 0.0 {
         bail!("--seconds must be positive");
     }
     let mut cfg = dqgat::train::TrainConfig::load(&config)?;
