@@ -9,6 +9,7 @@
 //! - [`env`](mod@env): episodes (reset, step, reward, outcome), rule-based policies and env worker processes;
 //! - [`agent`]: the DQ-GAT network and its baselines, the D3QN learner, prioritized replay, checkpoints;
 //! - [`train`]: asynchronous parallel training (actors, batched inference, a learner thread);
+//! - [`policy`]: the policies `--policy` names (rule-based or a trained model), for [`eval`] and `dqgat render`;
 //! - [`eval`]: the headless benchmark (success rate and completion time per scenario and density).
 //!
 //! Beside them: the other applications ([`demo`], [`bench`](mod@bench)) and small helpers ([`atomic`] file
@@ -24,6 +25,7 @@ pub mod env;
 pub mod eval;
 pub mod obs;
 pub mod plot;
+pub mod policy;
 pub mod scenario;
 pub mod sim;
 pub mod traci;
