@@ -25,18 +25,39 @@ pub const RECOUNT_STRIDE: u64 = 1_000_000;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
+    /// A bad argument or input file, the message naming it and the fix.
     #[error("{0}")]
     Input(String),
+    /// An env (SUMO) failed in a way the evaluator could not recount.
     #[error(transparent)]
     Env(#[from] crate::env::EnvError),
+    /// The policy could not be built or refused the env (a bad name, model or observation).
     #[error(transparent)]
     Policy(#[from] crate::policy::PolicyError),
+    /// A results file could not be written.
     #[error("cannot write {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A results folder given to `--compare` is missing or unreadable.
     #[error("cannot read the results in {path}: {reason}")]
-    BadResults { path: PathBuf, reason: String },
+    BadResults {
+        /// The folder.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A plot could not be drawn.
     #[error("cannot draw {path}: {reason}")]
-    Plot { path: PathBuf, reason: String },
+    Plot {
+        /// The image file.
+        path: PathBuf,
+        /// The plotting library's message.
+        reason: String,
+    },
 }
 
 impl EvalError {
@@ -49,13 +70,21 @@ impl EvalError {
 /// A validated evaluation: everything resolved before any SUMO or tensor work.
 #[derive(Debug, Clone)]
 pub struct EvalPlan {
+    /// The policy every trial drives with.
     pub policy: PolicySpec,
+    /// The scenarios evaluated (the catalog's, checked).
     pub scenarios: Vec<Scenario>,
+    /// The traffic densities evaluated.
     pub densities: Vec<Density>,
+    /// Trials per scenario and density (the paper: 300).
     pub trials: u32,
+    /// Trial t's first seed is `seed_base + t` (inside the evaluation range unless tuning).
     pub seed_base: u64,
+    /// How often a trial whose SUMO jammed or failed is run again on a fresh seed.
     pub max_recounts: u32,
+    /// Parallel envs (each its own SUMO).
     pub jobs: usize,
+    /// The env every trial runs in (a dqgat model's observation spec included).
     pub env: EnvConfig,
     /// The training objective every trial's discounted return is computed under.
     pub objective: Objective,
