@@ -109,7 +109,11 @@ pub fn train(a: TrainArgs) -> Result<()> {
         s.env_steps_this_run as f64 / s.wall_s.max(1e-9),
         s.grad_steps_this_run as f64 / s.wall_s.max(1e-9)
     );
-    let per: Vec<String> = s.per_scenario.iter().map(|(n, r, k)| format!("{n} {:.0} % of {k}", 100.0 * r)).collect();
+    let per: Vec<String> = s
+        .per_scenario
+        .iter()
+        .map(|r| format!("{} {:.0} % of {}", r.scenario, 100.0 * r.success_rate, r.episodes))
+        .collect();
     println!(
         "last 100 episodes: success {:.1} %, mean reward {:.1}; per scenario: {}",
         100.0 * s.success_rate100,

@@ -10,16 +10,25 @@
 //! complete checkpoint; leftovers of an interrupted write are removed by the next save.
 
 use super::actor::ActorState;
-use super::TrainError;
+use super::report::EpisodeResult;
+use super::{TrainConfig, TrainError};
+use crate::agent::checkpoint::TrainingCounters;
+use crate::agent::d3qn::D3qn;
+use crate::agent::replay::{BitplaneCodec, PrioritizedReplay};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// The folder of a run's checkpoints inside its output folder.
 pub const FOLDER: &str = "checkpoints";
+/// The file in [`FOLDER`] naming the newest complete checkpoint.
 pub const LATEST: &str = "latest";
+/// A checkpoint's [`TrainState`].
 pub const STATE: &str = "train.json";
+/// A checkpoint's agent replay.
 pub const REPLAY: &str = "replay.bin";
 /// The protected demonstration replay (runs with `[demos]`).
 pub const DEMOS: &str = "demos.bin";
+/// The resolved config, in a checkpoint and in the output folder.
 pub const CONFIG: &str = "config.toml";
 const FORMAT: &str = "dqgat-training";
 const VERSION: u32 = 1;
@@ -44,11 +53,13 @@ pub struct TrainState {
     pub actors: Vec<ActorState>,
     pub sumo_restarts: u64,
     pub dropped_episodes: u64,
-    /// The last episodes per scenario (success 1/0, return), so rates continue across a resume.
-    pub recent: Vec<(String, Vec<(bool, f64)>)>,
+    /// The last episodes per scenario (stored as `[success, return]`), so rates continue across a
+    /// resume.
+    pub recent: Vec<(String, Vec<EpisodeResult>)>,
 }
 
 impl TrainState {
+    /// The state of a fresh run with `actors` actors.
     pub fn new(actors: usize) -> TrainState {
         TrainState {
             format: FORMAT.into(),
@@ -64,6 +75,47 @@ impl TrainState {
             dropped_episodes: 0,
             recent: Vec::new(),
         }
+    }
+}
+
+/// What a checkpoint holds beside the training state: the learner and its replays.
+pub struct Payload<'a> {
+    /// The learner: both networks, Adam's moments, its counters and RNG.
+    pub d3qn: &'a D3qn,
+    /// The agent's replay.
+    pub replay: &'a PrioritizedReplay<BitplaneCodec>,
+    /// The protected demonstration replay, in runs with `[demos]`.
+    pub demos: Option<&'a PrioritizedReplay<BitplaneCodec>>,
+}
+
+/// Writes one run's checkpoints: into its output folder, with its resolved config, keeping the
+/// newest `run.keep_checkpoints`.
+pub struct Checkpointer {
+    out: PathBuf,
+    config_toml: String,
+    keep: usize,
+    /// Write one when training ends, whatever stopped it (benchmarks do not).
+    pub at_end: bool,
+}
+
+impl Checkpointer {
+    /// Checkpoints of a run with `cfg` into `out`.
+    pub fn new(out: &Path, cfg: &TrainConfig, at_end: bool) -> Checkpointer {
+        Checkpointer { out: out.to_path_buf(), config_toml: cfg.to_toml(), keep: cfg.run.keep_checkpoints, at_end }
+    }
+
+    /// Writes `state` and `payload` as the newest checkpoint (see [`save`]); returns its folder.
+    pub fn save(&self, state: &TrainState, payload: Payload<'_>) -> Result<PathBuf, TrainError> {
+        let counters =
+            TrainingCounters { grad_steps: state.grad_steps, env_steps: state.env_steps, episodes: state.episodes };
+        save(&self.out, state, &self.config_toml, self.keep, |dir| {
+            crate::agent::checkpoint::save(dir, payload.d3qn, counters)?;
+            payload.replay.save(&dir.join(REPLAY))?;
+            if let Some(demos) = payload.demos {
+                demos.save(&dir.join(DEMOS))?;
+            }
+            Ok(())
+        })
     }
 }
 

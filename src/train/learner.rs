@@ -1,25 +1,21 @@
 //! The learner thread: drains the actors' transitions into the prioritized replay, takes gradient
-//! steps at the configured ratio to env steps (after the warm-up), publishes fresh weights to the
-//! inference service, logs, and writes checkpoints every K env steps and when training stops.
+//! steps at the configured ratio to env steps (after the warm-up and the demonstration
+//! pre-training) and publishes fresh weights to the inference service. What it reports (scalars,
+//! episodes, the progress bar) goes through a [`Reporter`]; checkpoints, every K env steps and when
+//! training stops, through a [`Checkpointer`].
 
 use super::actor::EpisodeRecord;
-use super::checkpoint::{self, TrainState};
+use super::checkpoint::{Checkpointer, Payload, TrainState};
 use super::inference::{snapshot, InferenceClient};
-use super::scalars::ScalarLog;
+use super::report::{Counts, Rates, Reporter, ScenarioRate};
 use super::{Shared, ToLearner, TrainConfig, TrainError};
-use crate::agent::checkpoint::TrainingCounters;
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, PrioritizedReplay};
-use std::collections::{BTreeMap, VecDeque};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// Episodes the moving success rate and mean reward average over.
-pub const WINDOW: usize = 100;
 
 /// Where the learner's time went, s.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -30,105 +26,114 @@ pub struct LearnerTimes {
     pub push_s: f64,
     /// Waiting for transitions (the update ratio allows no step yet).
     pub idle_s: f64,
+    /// Writing checkpoints.
     pub checkpoint_s: f64,
 }
 
-/// Moving windows of episode results, overall and per scenario.
-#[derive(Debug, Default)]
-struct Recent {
-    all: VecDeque<(bool, f64)>,
-    by_scenario: BTreeMap<String, VecDeque<(bool, f64)>>,
-}
-
-fn push_window(w: &mut VecDeque<(bool, f64)>, item: (bool, f64)) {
-    if w.len() == WINDOW {
-        w.pop_front();
-    }
-    w.push_back(item);
-}
-
-fn rates(w: &VecDeque<(bool, f64)>) -> (f64, f64) {
-    let n = w.len().max(1) as f64;
-    (w.iter().filter(|e| e.0).count() as f64 / n, w.iter().map(|e| e.1).sum::<f64>() / n)
-}
-
-pub struct Learner {
-    pub cfg: TrainConfig,
-    pub out: PathBuf,
+/// The learner, its replays and the counters a run starts from: fresh, or a resume checkpoint's.
+pub struct StartState {
+    /// The D3QN learner.
     pub d3qn: D3qn,
+    /// The agent's replay.
     pub replay: PrioritizedReplay<BitplaneCodec>,
     /// The protected replay of demonstrations (never overwritten), when `demos` is on.
     pub demos: Option<PrioritizedReplay<BitplaneCodec>>,
-    pub shared: Arc<Shared>,
-    pub infer: InferenceClient,
+    /// The counters, the actors' positions and the rates' windows.
     pub state: TrainState,
+}
+
+/// What [`Learner::new`] builds a learner from.
+pub struct LearnerParts {
+    /// The run's config.
+    pub cfg: TrainConfig,
+    /// The run's output folder: the logs and the checkpoints go there.
+    pub out: PathBuf,
+    /// The learner, the replays and the counters to continue from.
+    pub start: StartState,
+    /// The state shared with the actors.
+    pub shared: Arc<Shared>,
+    /// Where fresh weights are published.
+    pub infer: InferenceClient,
     /// Set by Ctrl-C / SIGTERM.
     pub signal: Arc<AtomicBool>,
+    /// The progress bar (hidden with `--quiet`).
     pub progress: indicatif::ProgressBar,
-    pub log: ScalarLog,
-    pub episodes_csv: std::io::BufWriter<std::fs::File>,
-    pub times: LearnerTimes,
     /// Write a checkpoint when training ends (benchmarks do not).
     pub final_checkpoint: bool,
-    recent: Recent,
+}
+
+/// Wall time of this run and of the runs it resumes.
+#[derive(Debug, Clone, Copy)]
+struct RunClock {
     started: Instant,
-    wall_before: f64,
-    /// Sums since the last log: loss, mean Q, gradient norm, steps, margin loss.
-    losses: (f64, f64, f64, u64, f64),
-    last_log: (Instant, u64, u64),
-    last_bar: Instant,
+    /// The resumed runs' wall time, s.
+    before_s: f64,
+}
+
+impl RunClock {
+    fn this_run_s(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    fn total_s(&self) -> f64 {
+        self.before_s + self.this_run_s()
+    }
+}
+
+/// Owns the D3QN and the replays, keeps the update ratio and the demonstration pre-training.
+pub struct Learner {
+    cfg: TrainConfig,
+    d3qn: D3qn,
+    replay: PrioritizedReplay<BitplaneCodec>,
+    /// The protected replay of demonstrations (never overwritten), when `demos` is on.
+    demos: Option<PrioritizedReplay<BitplaneCodec>>,
+    shared: Arc<Shared>,
+    infer: InferenceClient,
+    /// The counters, as the next checkpoint stores them.
+    pub state: TrainState,
+    /// Set by Ctrl-C / SIGTERM.
+    signal: Arc<AtomicBool>,
+    /// Where the learner's time went.
+    pub times: LearnerTimes,
+    clock: RunClock,
+    report: Reporter,
+    checkpoints: Checkpointer,
 }
 
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopReason {
+    /// `run.env_steps` reached.
     EnvSteps,
+    /// `run.wall_s` reached.
     WallTime,
+    /// Ctrl-C or SIGTERM.
     Signal,
 }
 
+/// Whether `now` reached `next`; if so `next` moves on to `every` past `now`.
+fn due(next: &mut u64, now: u64, every: u64) -> bool {
+    let reached = now >= *next;
+    if reached {
+        *next = now + every;
+    }
+    reached
+}
+
+fn actors_gone() -> TrainError {
+    TrainError::Actor("every actor stopped".into())
+}
+
 impl Learner {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        cfg: TrainConfig,
-        out: &Path,
-        d3qn: D3qn,
-        replay: PrioritizedReplay<BitplaneCodec>,
-        demos: Option<PrioritizedReplay<BitplaneCodec>>,
-        shared: Arc<Shared>,
-        infer: InferenceClient,
-        state: TrainState,
-        signal: Arc<AtomicBool>,
-        progress: indicatif::ProgressBar,
-    ) -> Result<Learner, TrainError> {
-        let mut log = ScalarLog::open(out)
-            .map_err(|e| TrainError::io(format!("cannot open the logs in {}", out.display()), e))?;
-        if state.env_steps > 0 {
-            log.resumed_at(state.env_steps).map_err(|e| TrainError::io("cannot write the event file", e))?;
-        }
-        let path = out.join("episodes.csv");
-        let fresh = !path.exists();
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .map_err(|e| TrainError::io(format!("cannot open {}", path.display()), e))?;
-        let mut episodes_csv = std::io::BufWriter::new(file);
-        if fresh {
-            let _ = writeln!(episodes_csv, "env_steps,actor,scenario,density,seed,outcome,steps,reward,time_s");
-        }
-        let mut recent = Recent::default();
-        for (name, items) in &state.recent {
-            for &item in items {
-                push_window(recent.by_scenario.entry(name.clone()).or_default(), item);
-            }
-        }
-        let now = Instant::now();
-        let wall_before = state.wall_s;
-        let (env, grad) = (state.env_steps, state.grad_steps);
+    /// Opens the run's logs in `parts.out` and starts where `parts.start` stands.
+    pub fn new(parts: LearnerParts) -> Result<Learner, TrainError> {
+        let LearnerParts { cfg, out, start, shared, infer, signal, progress, final_checkpoint } = parts;
+        let StartState { d3qn, replay, demos, state } = start;
+        let report = Reporter::open(&out, &state, demos.is_some(), progress)?;
+        let checkpoints = Checkpointer::new(&out, &cfg, final_checkpoint);
+        let clock = RunClock { started: Instant::now(), before_s: state.wall_s };
         Ok(Learner {
             cfg,
-            out: out.to_path_buf(),
             d3qn,
             replay,
             demos,
@@ -136,17 +141,10 @@ impl Learner {
             infer,
             state,
             signal,
-            progress,
-            log,
-            episodes_csv,
             times: LearnerTimes::default(),
-            final_checkpoint: true,
-            recent,
-            started: now,
-            wall_before,
-            losses: (0.0, 0.0, 0.0, 0, 0.0),
-            last_log: (now, env, grad),
-            last_bar: now,
+            clock,
+            report,
+            checkpoints,
         })
     }
 
@@ -155,13 +153,7 @@ impl Learner {
         let mut next_checkpoint = self.state.env_steps + self.cfg.run.checkpoint_every;
         let mut next_log = self.state.env_steps + self.cfg.run.log_every;
         let reason = loop {
-            loop {
-                match rx.try_recv() {
-                    Ok(m) => self.handle(m)?,
-                    Err(TryRecvError::Empty) => break,
-                    Err(TryRecvError::Disconnected) => return Err(TrainError::Actor("every actor stopped".into())),
-                }
-            }
+            self.drain(rx)?;
             if let Some(reason) = self.should_stop() {
                 break reason;
             }
@@ -171,24 +163,45 @@ impl Learner {
             if self.may_learn() {
                 self.learn()?;
             } else {
-                let t0 = Instant::now();
-                match rx.recv_timeout(Duration::from_millis(5)) {
-                    Ok(m) => self.handle(m)?,
-                    Err(RecvTimeoutError::Timeout) => {}
-                    Err(RecvTimeoutError::Disconnected) => return Err(TrainError::Actor("every actor stopped".into())),
-                }
-                self.times.idle_s += t0.elapsed().as_secs_f64();
+                self.wait(rx)?;
             }
-            if self.state.env_steps >= next_log {
-                next_log = self.state.env_steps + self.cfg.run.log_every;
+            if due(&mut next_log, self.state.env_steps, self.cfg.run.log_every) {
                 self.log_scalars()?;
             }
-            if self.state.env_steps >= next_checkpoint {
-                next_checkpoint = self.state.env_steps + self.cfg.run.checkpoint_every;
+            if due(&mut next_checkpoint, self.state.env_steps, self.cfg.run.checkpoint_every) {
                 self.checkpoint()?;
             }
-            self.update_bar();
+            self.report.update_bar(&self.counts());
         };
+        self.finish(rx)?;
+        Ok(reason)
+    }
+
+    /// Handles every message waiting, without blocking.
+    fn drain(&mut self, rx: &Receiver<ToLearner>) -> Result<(), TrainError> {
+        loop {
+            match rx.try_recv() {
+                Ok(m) => self.handle(m)?,
+                Err(TryRecvError::Empty) => return Ok(()),
+                Err(TryRecvError::Disconnected) => return Err(actors_gone()),
+            }
+        }
+    }
+
+    /// Waits a little for a message (the update ratio allows no step yet), counted as idle time.
+    fn wait(&mut self, rx: &Receiver<ToLearner>) -> Result<(), TrainError> {
+        let t0 = Instant::now();
+        match rx.recv_timeout(Duration::from_millis(5)) {
+            Ok(m) => self.handle(m)?,
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return Err(actors_gone()),
+        }
+        self.times.idle_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Stops the actors, stores what they still send, then logs and checkpoints a last time.
+    fn finish(&mut self, rx: &Receiver<ToLearner>) -> Result<(), TrainError> {
         self.shared.stop.store(true, Ordering::SeqCst);
         // The actors finish their step and exit; what they sent is still stored.
         loop {
@@ -199,11 +212,11 @@ impl Learner {
             }
         }
         self.log_scalars()?;
-        if self.final_checkpoint {
+        if self.checkpoints.at_end {
             self.checkpoint()?;
         }
-        self.progress.finish_and_clear();
-        Ok(reason)
+        self.report.finish();
+        Ok(())
     }
 
     fn should_stop(&self) -> Option<StopReason> {
@@ -212,7 +225,7 @@ impl Learner {
             Some(StopReason::Signal)
         } else if run.env_steps > 0 && self.state.env_steps >= run.env_steps {
             Some(StopReason::EnvSteps)
-        } else if run.wall_s > 0.0 && self.started.elapsed().as_secs_f64() >= run.wall_s {
+        } else if run.wall_s > 0.0 && self.clock.this_run_s() >= run.wall_s {
             Some(StopReason::WallTime)
         } else {
             None
@@ -240,7 +253,7 @@ impl Learner {
             if self.d3qn.grad_steps() % 250 == 0 {
                 self.log_scalars()?;
             }
-            self.update_bar();
+            self.report.update_bar(&self.counts());
         }
         Ok(())
     }
@@ -288,44 +301,17 @@ impl Learner {
                 self.state.env_steps += env_steps as u64;
                 self.times.push_s += t0.elapsed().as_secs_f64();
             }
-            ToLearner::Episode(e) => self.episode(e)?,
+            ToLearner::Episode(e) => self.episode(&e)?,
             ToLearner::Failed(why) => return Err(TrainError::Actor(why)),
         }
         Ok(())
     }
 
-    fn episode(&mut self, e: EpisodeRecord) -> Result<(), TrainError> {
-        let steps = self.state.env_steps;
-        if e.demo {
-            // Demonstrations stay out of the agent's rates and episode log.
-            let io = |e| TrainError::io("cannot write scalars.csv", e);
-            return self.log.log(steps, "demos/success", e.success() as u8 as f64).map_err(io);
+    fn episode(&mut self, e: &EpisodeRecord) -> Result<(), TrainError> {
+        if !e.demo {
+            self.state.episodes += 1;
         }
-        self.state.episodes += 1;
-        let item = (e.success(), e.reward);
-        push_window(&mut self.recent.all, item);
-        push_window(self.recent.by_scenario.entry(e.scenario.clone()).or_default(), item);
-        let _ = writeln!(
-            self.episodes_csv,
-            "{steps},{},{},{},{},{},{},{:.3},{:.1}",
-            e.actor,
-            e.scenario,
-            e.density.name(),
-            e.seed,
-            e.outcome,
-            e.steps,
-            e.reward,
-            e.time_s
-        );
-        let (rate, mean) = rates(&self.recent.all);
-        let (scenario_rate, _) = rates(&self.recent.by_scenario[&e.scenario]);
-        let io = |e| TrainError::io("cannot write scalars.csv", e);
-        self.log.log(steps, "episode/reward", e.reward).map_err(io)?;
-        self.log.log(steps, "episode/success", e.success() as u8 as f64).map_err(io)?;
-        self.log.log(steps, "episode/reward_mean100", mean).map_err(io)?;
-        self.log.log(steps, "episode/success_rate100", rate).map_err(io)?;
-        self.log.log(steps, &super::scalars::scenario_success_tag(&e.scenario), scenario_rate).map_err(io)?;
-        Ok(())
+        self.report.episode(self.state.env_steps, e)
     }
 
     fn learn(&mut self) -> Result<(), TrainError> {
@@ -337,116 +323,61 @@ impl Learner {
                 mixed_step(&mut self.d3qn, &mut self.replay, demos, &self.cfg.demos, pretraining)?
             }
         };
-        self.losses.4 += stats.margin_loss;
         self.times.learn_s += t0.elapsed().as_secs_f64();
         let grad = self.d3qn.grad_steps();
         self.shared.grad_steps.store(grad, Ordering::Relaxed);
         self.state.grad_steps = grad;
-        self.losses.0 += stats.loss;
-        self.losses.1 += stats.mean_q;
-        self.losses.2 += stats.grad_norm;
-        self.losses.3 += 1;
+        self.report.add_step(&stats);
         if grad % self.cfg.schedule.publish_every == 0 {
             self.infer.publish(snapshot(self.d3qn.online_vars()));
         }
         Ok(())
     }
 
-    fn log_scalars(&mut self) -> Result<(), TrainError> {
-        let (t, env0, grad0) = self.last_log;
-        let dt = t.elapsed().as_secs_f64().max(1e-9);
-        let steps = self.state.env_steps;
-        let mut rows: Vec<(&str, f64)> = vec![
-            ("perf/env_steps_per_s", (steps - env0) as f64 / dt),
-            ("perf/grad_steps_per_s", (self.state.grad_steps - grad0) as f64 / dt),
-            ("replay/transitions", self.replay.len() as f64),
-            (
-                "faults/sumo_restarts",
-                (self.state.sumo_restarts + self.shared.sumo_restarts.load(Ordering::Relaxed)) as f64,
-            ),
-        ];
-        if let Some(rss) = resident_mb() {
-            rows.push(("perf/rss_mb", rss));
+    /// The counters the reporter reads, the actors' SUMO restarts of this run included.
+    fn counts(&self) -> Counts {
+        Counts {
+            env_steps: self.state.env_steps,
+            grad_steps: self.state.grad_steps,
+            episodes: self.state.episodes,
+            replay_len: self.replay.len(),
+            sumo_restarts: self.state.sumo_restarts + self.shared.sumo_restarts.load(Ordering::Relaxed),
         }
-        let (loss, q, norm, n, margin) = self.losses;
-        if n > 0 {
-            rows.extend([
-                ("train/loss", loss / n as f64),
-                ("train/mean_q", q / n as f64),
-                ("train/grad_norm", norm / n as f64),
-            ]);
-            if self.demos.is_some() {
-                rows.push(("train/margin_loss", margin / n as f64));
-            }
-        }
-        for (tag, value) in rows {
-            self.log.log(steps, tag, value).map_err(|e| TrainError::io("cannot write scalars.csv", e))?;
-        }
-        self.log.flush().map_err(|e| TrainError::io("cannot write scalars.csv", e))?;
-        let _ = self.episodes_csv.flush();
-        self.losses = (0.0, 0.0, 0.0, 0, 0.0);
-        self.last_log = (Instant::now(), steps, self.state.grad_steps);
-        Ok(())
     }
 
-    fn update_bar(&mut self) {
-        if self.last_bar.elapsed() < Duration::from_millis(500) {
-            return;
-        }
-        self.last_bar = Instant::now();
-        self.progress.set_position(self.state.env_steps);
-        let (rate, _) = rates(&self.recent.all);
-        let per: Vec<String> =
-            self.recent.by_scenario.iter().map(|(name, w)| format!("{} {:.0}%", name, 100.0 * rates(w).0)).collect();
-        self.progress.set_message(format!(
-            "ep {} | SR100 {:.0}% ({}) | grad {} | loss {:.3} | {:.0} env/s",
-            self.state.episodes,
-            100.0 * rate,
-            per.join(", "),
-            self.state.grad_steps,
-            if self.losses.3 > 0 { self.losses.0 / self.losses.3 as f64 } else { f64::NAN },
-            // Since the last logged scalars: the current rate, not the whole run's.
-            (self.state.env_steps - self.last_log.1) as f64 / self.last_log.0.elapsed().as_secs_f64().max(1e-3),
-        ));
+    fn log_scalars(&mut self) -> Result<(), TrainError> {
+        self.report.log_scalars(&self.counts())
     }
 
     /// The current state, as a checkpoint stores it.
     fn snapshot_state(&self) -> TrainState {
         let mut s = self.state.clone();
-        s.wall_s = self.wall_before + self.started.elapsed().as_secs_f64();
+        s.wall_s = self.clock.total_s();
         s.actors = self.shared.actor_states();
         s.sumo_restarts += self.shared.sumo_restarts.load(Ordering::Relaxed);
         s.dropped_episodes += self.shared.dropped_episodes.load(Ordering::Relaxed);
-        s.recent = self.recent.by_scenario.iter().map(|(k, v)| (k.clone(), v.iter().copied().collect())).collect();
+        s.recent = self.report.windows_by_scenario();
         s
     }
 
+    /// Writes a checkpoint of the learner, the replays and the current state; returns its folder.
     pub fn checkpoint(&mut self) -> Result<PathBuf, TrainError> {
         let t0 = Instant::now();
-        let state = self.snapshot_state();
-        let counters =
-            TrainingCounters { grad_steps: state.grad_steps, env_steps: state.env_steps, episodes: state.episodes };
-        let (d3qn, replay, demos) = (&self.d3qn, &self.replay, &self.demos);
-        let dir = checkpoint::save(&self.out, &state, &self.cfg.to_toml(), self.cfg.run.keep_checkpoints, |dir| {
-            crate::agent::checkpoint::save(dir, d3qn, counters)?;
-            replay.save(&dir.join(checkpoint::REPLAY))?;
-            if let Some(demos) = demos {
-                demos.save(&dir.join(checkpoint::DEMOS))?;
-            }
-            Ok(())
-        })?;
+        let payload = Payload { d3qn: &self.d3qn, replay: &self.replay, demos: self.demos.as_ref() };
+        let dir = self.checkpoints.save(&self.snapshot_state(), payload)?;
         self.times.checkpoint_s += t0.elapsed().as_secs_f64();
         tracing::info!("checkpoint {} ({:.1} s)", dir.display(), t0.elapsed().as_secs_f64());
         Ok(dir)
     }
 
     /// The success rate and mean reward of the last episodes.
-    pub fn recent_rates(&self) -> (f64, f64) {
-        rates(&self.recent.all)
+    pub fn recent_rates(&self) -> Rates {
+        self.report.recent_rates()
     }
 
-    pub fn per_scenario_rates(&self) -> Vec<(String, f64, usize)> {
-        self.recent.by_scenario.iter().map(|(k, w)| (k.clone(), rates(w).0, w.len())).collect()
+    /// Each scenario's success rate over its last episodes.
+    pub fn per_scenario_rates(&self) -> Vec<ScenarioRate> {
+        self.report.per_scenario_rates()
     }
 }
 
@@ -478,11 +409,4 @@ fn mixed_step(
     demos.update_priorities(demo_rows, demo_td);
     replay.update_priorities(agent_rows, agent_td);
     Ok(stats)
-}
-
-/// This process's resident memory, MB (Linux `/proc/self/statm`).
-fn resident_mb() -> Option<f64> {
-    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096.0 / 1e6)
 }

@@ -1,8 +1,10 @@
 //! Asynchronous parallel training (paper Sec. IV-D, Fig. 3): actors ([`actor`]), each with its own
 //! SUMO, ask one batching [`inference`] service for actions and send transitions to the
 //! [`learner`] thread, which owns the prioritized replay and the D3QN learner, keeps the update
-//! ratio, publishes weights and writes [`checkpoint`]s. Scalars go to CSV and TensorBoard event
-//! files ([`scalars`], [`events`]); [`curves`] draws them. [`run`] wires it together.
+//! ratio, publishes weights and writes [`checkpoint`]s. What a run reports (scalars, episodes, the
+//! progress bar, the moving success rates) goes through [`report`]; scalars go to CSV and
+//! TensorBoard event files ([`scalars`], [`events`]); [`curves`] draws them. [`run`] wires it
+//! together.
 
 pub mod actor;
 pub mod checkpoint;
@@ -12,6 +14,7 @@ pub mod events;
 pub mod inference;
 pub mod learner;
 pub mod nstep;
+pub mod report;
 pub mod run;
 pub mod scalars;
 

@@ -19,14 +19,24 @@ pub struct NStepTransition<S> {
     pub steps: u8,
 }
 
+/// A decision whose window is still open: its state, action and one-step reward.
+#[derive(Debug, Clone)]
+struct Pending<S> {
+    obs: S,
+    action: i64,
+    reward: f64,
+}
+
+/// Turns decisions into n-step transitions (see the module's comment).
 #[derive(Debug, Clone)]
 pub struct NStep<S> {
     n: usize,
     gamma: f64,
-    pending: VecDeque<(S, i64, f64)>,
+    pending: VecDeque<Pending<S>>,
 }
 
 impl<S: Clone> NStep<S> {
+    /// Windows of `n` decisions (at least 1), discounted by `gamma`.
     pub fn new(n: u32, gamma: f64) -> NStep<S> {
         NStep { n: n.max(1) as usize, gamma, pending: VecDeque::new() }
     }
@@ -42,7 +52,7 @@ impl<S: Clone> NStep<S> {
         done: bool,
         ends: bool,
     ) -> Vec<NStepTransition<S>> {
-        self.pending.push_back((obs, action, reward));
+        self.pending.push_back(Pending { obs, action, reward });
         let mut out = Vec::new();
         if ends || done {
             while !self.pending.is_empty() {
@@ -62,8 +72,8 @@ impl<S: Clone> NStep<S> {
     /// The transition of the oldest pending decision, ending at `next`.
     fn emit(&mut self, next: &S, done: bool) -> NStepTransition<S> {
         let steps = self.pending.len();
-        let reward = self.pending.iter().rev().fold(0.0, |acc, (_, _, r)| r + self.gamma * acc);
-        let (obs, action, _) = self.pending.pop_front().expect("emit is called with pending decisions");
+        let reward = self.pending.iter().rev().fold(0.0, |acc, p| p.reward + self.gamma * acc);
+        let Pending { obs, action, .. } = self.pending.pop_front().expect("emit is called with pending decisions");
         NStepTransition { obs, action, reward, next: next.clone(), done, steps: steps as u8 }
     }
 }

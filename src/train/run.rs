@@ -5,7 +5,8 @@
 use super::actor::{self, ActorPlan, ActorTimes};
 use super::checkpoint::{self, TrainState};
 use super::inference::{snapshot, InferenceService, InferenceStats};
-use super::learner::{Learner, LearnerTimes, StopReason};
+use super::learner::{Learner, LearnerParts, LearnerTimes, StartState, StopReason};
+use super::report::ScenarioRate;
 use super::{Shared, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, InputShape, PrioritizedReplay};
@@ -124,7 +125,8 @@ pub struct TrainSummary {
     pub grad_steps_this_run: u64,
     pub success_rate100: f64,
     pub reward_mean100: f64,
-    pub per_scenario: Vec<(String, f64, usize)>,
+    /// Each scenario's success rate over its last episodes.
+    pub per_scenario: Vec<ScenarioRate>,
     pub sumo_restarts: u64,
     pub checkpoint: Option<PathBuf>,
     pub actors: Vec<ActorTimes>,
@@ -136,11 +138,8 @@ fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
     Ok(BitplaneCodec::new(InputShape::of_net(&cfg.net()))?)
 }
 
-/// The learner, the replay and the counters: fresh, or from the resume checkpoint.
 /// The learner, the replay, the demonstrations' replay and the counters: fresh, or from the
 /// resume checkpoint.
-type StartState = (D3qn, PrioritizedReplay<BitplaneCodec>, Option<PrioritizedReplay<BitplaneCodec>>, TrainState);
-
 fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
     let cfg = &plan.cfg;
     let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
@@ -154,7 +153,7 @@ fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, Tr
                 false => None,
             };
             let replay = PrioritizedReplay::new(cfg.replay.clone(), codec.clone())?;
-            Ok((d3qn, replay, demos, TrainState::new(cfg.run.actors)))
+            Ok(StartState { d3qn, replay, demos, state: TrainState::new(cfg.run.actors) })
         }
         Some(dir) => {
             crate::agent::checkpoint::load_into(dir, &mut d3qn)?;
@@ -166,7 +165,7 @@ fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, Tr
                 (true, false) => Some(PrioritizedReplay::new(demo_cfg, codec.clone())?),
             };
             let state = checkpoint::read_state(dir)?;
-            Ok((d3qn, replay, demos, state))
+            Ok(StartState { d3qn, replay, demos, state })
         }
     }
 }
@@ -197,13 +196,14 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     crate::atomic::write(&plan.out.join(checkpoint::CONFIG), cfg.to_toml().as_bytes())
         .map_err(|e| TrainError::io(format!("cannot write {}", plan.out.join(checkpoint::CONFIG).display()), e))?;
     let codec = codec_for(cfg)?;
-    let (d3qn, replay, demos, state) = start_state(plan, &codec)?;
+    let start = start_state(plan, &codec)?;
+    let state = &start.state;
     let env = cfg.env()?;
     let run = &cfg.run;
     let service = InferenceService::start(
         &cfg.net(),
         codec.clone(),
-        snapshot(d3qn.online_vars()),
+        snapshot(start.d3qn.online_vars()),
         cfg.learner.seed ^ 0x5eed,
         run.actors,
         run.inference_threads,
@@ -216,7 +216,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     // After the service set its own: this thread (the learner's) takes `torch_threads`.
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     tch::set_num_threads(if run.torch_threads > 0 { run.torch_threads } else { cores } as i32);
-    let shared = Arc::new(Shared::new(cfg, state.actors.clone(), &state));
+    let shared = Arc::new(Shared::new(cfg, state.actors.clone(), state));
     let (env0, grad0) = (state.env_steps, state.grad_steps);
     let scenarios = Arc::new(plan.scenarios.clone());
     let (tx, rx) = mpsc::channel();
@@ -245,26 +245,23 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         handles.push(handle);
     }
     drop(tx);
-    let bar = progress_bar(plan, state.env_steps);
-    let mut learner = Learner::new(
-        cfg.clone(),
-        &plan.out,
-        d3qn,
-        replay,
-        demos,
-        shared.clone(),
-        service.client(),
-        state,
-        plan.signal.clone(),
-        bar,
-    )?;
-    learner.final_checkpoint = plan.final_checkpoint;
+    let progress = progress_bar(plan, state.env_steps);
+    let mut learner = Learner::new(LearnerParts {
+        cfg: cfg.clone(),
+        out: plan.out.clone(),
+        start,
+        shared: shared.clone(),
+        infer: service.client(),
+        signal: plan.signal.clone(),
+        progress,
+        final_checkpoint: plan.final_checkpoint,
+    })?;
     let result = learner.run(&rx);
     shared.stop.store(true, std::sync::atomic::Ordering::SeqCst);
     drop(rx);
     let actors: Vec<ActorTimes> = handles.into_iter().map(|h| h.join().unwrap_or_default()).collect();
     let learner_times = learner.times;
-    let (rate, mean) = learner.recent_rates();
+    let rates = learner.recent_rates();
     let per_scenario = learner.per_scenario_rates();
     let st = learner.state.clone();
     drop(learner);
@@ -279,8 +276,8 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         wall_s: started.elapsed().as_secs_f64(),
         env_steps_this_run: st.env_steps - env0,
         grad_steps_this_run: st.grad_steps - grad0,
-        success_rate100: rate,
-        reward_mean100: mean,
+        success_rate100: rates.success_rate,
+        reward_mean100: rates.reward_mean,
         per_scenario,
         sumo_restarts: shared.sumo_restarts.load(std::sync::atomic::Ordering::Relaxed),
         checkpoint,
