@@ -3,8 +3,11 @@
 //! the middle of a checkpoint write leaves the last checkpoint loadable and no SUMO behind; bad
 //! configs and evaluation seeds are one-line errors naming the key.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 fn dqgat() -> Command {
@@ -151,87 +154,247 @@ fn sumo_children(pid: u32) -> Vec<u32> {
     found
 }
 
-fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+/// The state letter of `/proc/<pid>[/task/<tid>]/stat` (R, S, T, Z, ...), `None` once it is gone.
+fn proc_state(stat: &Path) -> Option<char> {
+    let stat = std::fs::read_to_string(stat).ok()?;
+    stat[stat.rfind(')')? + 1..].trim_start().chars().next()
 }
 
-fn wait_for(what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !ready() {
-        assert!(t0.elapsed() < timeout, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
+fn alive(pid: u32) -> bool {
+    proc_state(Path::new(&format!("/proc/{pid}/stat"))).is_some_and(|s| s != 'Z' && s != 'X')
+}
+
+/// Every thread of `pid` has stopped (a SIGSTOP took effect everywhere) or is gone.
+fn stopped(pid: u32) -> Result<(), String> {
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).map_err(|e| format!("no /proc/{pid}/task: {e}"))?;
+    let running: Vec<String> = tasks
+        .flatten()
+        .filter_map(|t| Some((t.file_name(), proc_state(&t.path().join("stat"))?)))
+        .filter(|(_, state)| !matches!(state, 'T' | 't' | 'Z' | 'X'))
+        .map(|(tid, state)| format!("{} {state}", tid.to_string_lossy()))
+        .collect();
+    if running.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("threads not stopped yet: {running:?}"))
     }
 }
 
-fn spawn_train(config: &Path, out: &Path) -> Child {
-    dqgat()
-        .args(["train", "--quiet", "--config"])
-        .arg(config)
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+/// How long a test may wait, all its waits together, before it fails with what it saw.
+const DEADLINE: Duration = Duration::from_secs(600);
+const POLL: Duration = Duration::from_millis(20);
+
+/// Polls `ready` until it holds; past `deadline` fails with what it saw last (its `Err`).
+fn wait_for<T>(what: &str, deadline: Instant, mut ready: impl FnMut() -> Result<T, String>) -> T {
+    loop {
+        match ready() {
+            Ok(v) => return v,
+            Err(seen) if Instant::now() >= deadline => panic!("timed out waiting for {what}; last seen: {seen}"),
+            Err(_) => std::thread::sleep(POLL),
+        }
+    }
+}
+
+/// `Ok` when `cond`, else `Err(seen)`: a `wait_for` condition.
+fn check(cond: bool, seen: impl FnOnce() -> String) -> Result<(), String> {
+    if cond {
+        Ok(())
+    } else {
+        Err(seen())
+    }
+}
+
+/// A pipe of the child read as it fills, so a failed wait can show what the child printed so far.
+fn capture(mut pipe: impl Read + Send + 'static) -> (Arc<Mutex<Vec<u8>>>, JoinHandle<()>) {
+    let text = Arc::new(Mutex::new(Vec::new()));
+    let sink = text.clone();
+    let reader = std::thread::spawn(move || {
+        let mut chunk = [0u8; 4096];
+        while let Ok(n @ 1..) = pipe.read(&mut chunk) {
+            sink.lock().unwrap().extend_from_slice(&chunk[..n]);
+        }
+    });
+    (text, reader)
+}
+
+/// A `dqgat train --quiet` child under the test's one deadline. Waits end on a condition, on its
+/// exit (a failure naming the exit and its output, unless the exit is what is waited for) or on
+/// the deadline (a failure naming what was seen and its output). Dropped, it is killed.
+struct Trainer {
+    child: Child,
+    deadline: Instant,
+    stdout: Arc<Mutex<Vec<u8>>>,
+    stderr: Arc<Mutex<Vec<u8>>>,
+    readers: Vec<JoinHandle<()>>,
+}
+
+impl Trainer {
+    fn spawn(config: &Path, out: &Path, deadline: Instant) -> Trainer {
+        let mut child = dqgat()
+            .args(["train", "--quiet", "--config"])
+            .arg(config)
+            .arg("--out")
+            .arg(out)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (stdout, out_reader) = capture(child.stdout.take().unwrap());
+        let (stderr, err_reader) = capture(child.stderr.take().unwrap());
+        Trainer { child, deadline, stdout, stderr, readers: vec![out_reader, err_reader] }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    fn printed(&self) -> String {
+        let out = String::from_utf8_lossy(&self.stdout.lock().unwrap()).into_owned();
+        out + &String::from_utf8_lossy(&self.stderr.lock().unwrap())
+    }
+
+    /// Polls `ready` while the trainer runs; see [`Trainer`] for how it fails.
+    fn wait_until<T>(&mut self, what: &str, mut ready: impl FnMut() -> Result<T, String>) -> T {
+        loop {
+            let seen = match ready() {
+                Ok(v) => return v,
+                Err(seen) => seen,
+            };
+            if let Some(status) = self.child.try_wait().unwrap() {
+                self.fail(&format!("the trainer exited ({status}) before {what}; last seen: {seen}"));
+            }
+            if Instant::now() >= self.deadline {
+                self.fail(&format!("timed out waiting for {what}; last seen: {seen}"));
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// Waits for the trainer to exit; its status and all it printed.
+    fn finish(&mut self) -> Output {
+        let status = loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                break status;
+            }
+            if Instant::now() >= self.deadline {
+                self.fail("timed out waiting for the trainer to exit");
+            }
+            std::thread::sleep(POLL);
+        };
+        // The pipes end with the trainer (its SUMOs are gone with it), so this ends too.
+        for reader in self.readers.drain(..) {
+            reader.join().unwrap();
+        }
+        let take = |text: &Arc<Mutex<Vec<u8>>>| std::mem::take(&mut *text.lock().unwrap());
+        Output { status, stdout: take(&self.stdout), stderr: take(&self.stderr) }
+    }
+
+    fn fail(&mut self, why: &str) -> ! {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        panic!("{why}; it printed:\n{}", self.printed())
+    }
+
+    /// kill -9, and reaped.
+    fn kill(&mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+    fn signal(&self, signal: i32) {
+        assert_eq!(unsafe { libc::kill(self.pid() as i32, signal) }, 0, "signal {signal} to the trainer");
+    }
+}
+
+impl Drop for Trainer {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// `out`'s `checkpoints/latest`, which names a complete checkpoint once it exists (it is replaced
+/// atomically, after the checkpoint is in place).
+fn latest(out: &Path) -> PathBuf {
+    out.join(dqgat::train::checkpoint::FOLDER).join(dqgat::train::checkpoint::LATEST)
+}
+
+/// Both actors' SUMOs, once training is under way: the first checkpoint is in place.
+fn two_sumos_after_a_checkpoint(trainer: &mut Trainer, out: &Path) -> Vec<u32> {
+    let pid = trainer.pid();
+    trainer.wait_until("a first checkpoint and one SUMO per actor", || {
+        let sumos = sumo_children(pid);
+        let there = latest(out).is_file();
+        check(there && sumos.len() == 2, || format!("latest there: {there}, SUMO children: {sumos:?}")).map(|()| sumos)
+    })
 }
 
 #[test]
 fn a_killed_sumo_is_restarted_and_training_goes_on() {
+    let deadline = Instant::now() + DEADLINE;
     let tmp = tempfile::tempdir().unwrap();
+    // The first checkpoint at 1000 env steps leaves 1500 to notice the kill and restart.
     let config = config_with(tmp.path(), &[("run", "env_steps", "2500")]);
     let out = tmp.path().join("run");
-    let child = spawn_train(&config, &out);
-    let pid = child.id();
-    wait_for("two SUMO instances", Duration::from_secs(60), || sumo_children(pid).len() == 2);
-    // Let it train a little, then kill one actor's SUMO.
-    wait_for("the first episodes", Duration::from_secs(90), || {
-        out.join("scalars.csv").metadata().is_ok_and(|m| m.len() > 200)
-    });
-    let victim = sumo_children(pid)[0];
-    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
-    let o = child.wait_with_output().unwrap();
+    let mut trainer = Trainer::spawn(&config, &out, deadline);
+    let pid = trainer.pid();
+    let sumos = two_sumos_after_a_checkpoint(&mut trainer, &out);
+    unsafe { libc::kill(sumos[0] as i32, libc::SIGKILL) };
+    let o = trainer.finish();
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("SUMO restarts: 1"), "{}", text(&o));
     let state = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
     assert!(state.env_steps >= 2500 && state.sumo_restarts == 1 && state.dropped_episodes == 1, "{state:?}");
     assert!(sumo_children(pid).is_empty(), "no SUMO outlives the trainer");
+    // The trainer waits for its SUMOs before it exits, so the survivor is gone already.
+    assert!(!alive(sumos[1]), "the other actor's SUMO closed with the trainer");
 }
 
 #[test]
 fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
+    let deadline = Instant::now() + DEADLINE;
     let tmp = tempfile::tempdir().unwrap();
     // A checkpoint every 100 env steps with a full replay: writes are frequent and take a while.
     let config = config_with(tmp.path(), &[("run", "checkpoint_every", "100"), ("run", "env_steps", "100000")]);
-    // The kill must land while a checkpoint is being written; a write lasts tens of ms, so the
-    // rare kill that lands just after the rename is retried with a fresh run.
-    let mut landed = None;
-    for attempt in 0..5 {
-        let out = tmp.path().join(format!("run{attempt}"));
-        let mut child = spawn_train(&config, &out);
-        let pid = child.id();
-        let folder = out.join(dqgat::train::checkpoint::FOLDER);
-        let writing = || {
-            std::fs::read_dir(&folder)
-                .into_iter()
-                .flatten()
-                .flatten()
-                .any(|e| e.file_name().to_string_lossy().starts_with(".tmp-"))
-        };
-        // Past the first complete checkpoint, then caught in the middle of a later one.
-        wait_for("a first checkpoint", Duration::from_secs(120), || folder.join("latest").is_file());
-        std::thread::sleep(Duration::from_millis(300));
-        wait_for("a checkpoint being written", Duration::from_secs(120), writing);
-        let sumos = sumo_children(pid);
-        child.kill().unwrap(); // SIGKILL
-        let _ = child.wait();
-        // SUMO dies with its parent (PR_SET_PDEATHSIG), even after a kill -9.
-        wait_for("the SUMO children to exit", Duration::from_secs(10), || sumos.iter().all(|&p| !alive(p)));
-        if writing() {
-            landed = Some(out);
-            break;
+    let out = tmp.path().join("run");
+    let mut trainer = Trainer::spawn(&config, &out, deadline);
+    let pid = trainer.pid();
+    let folder = out.join(dqgat::train::checkpoint::FOLDER);
+    // A write under way: its temporary folder (or `latest`'s temporary file) is there.
+    let writing = || {
+        let temps: Vec<String> = std::fs::read_dir(&folder)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|name| name.starts_with(".tmp-"))
+            .collect();
+        check(!temps.is_empty(), || "no temporary entry in checkpoints/".into()).map(|()| temps)
+    };
+    // Past the first complete checkpoint, so a write seen from now on is a later one.
+    trainer.wait_until("a first checkpoint", || check(latest(&out).is_file(), || "no checkpoints/latest".into()));
+    // A write seen under way is frozen with SIGSTOP, and checked again once every thread has
+    // stopped: still there, the write cannot finish before the kill. One that finished before
+    // the stop took effect is let go on (SIGCONT) and the next write is caught.
+    let temps = loop {
+        trainer.wait_until("a checkpoint being written", writing);
+        trainer.signal(libc::SIGSTOP);
+        trainer.wait_until("the trainer to stop", || stopped(pid));
+        if let Ok(temps) = writing() {
+            break temps;
         }
-    }
-    let out = landed.expect("a kill landed in the middle of a checkpoint write within 5 runs");
+        trainer.signal(libc::SIGCONT);
+    };
+    let sumos = sumo_children(pid);
+    trainer.kill();
+    assert_eq!(writing().as_ref(), Ok(&temps), "the kill left the write it interrupted");
+    // SUMO dies with its parent (PR_SET_PDEATHSIG), even after a kill -9.
+    wait_for("the SUMO children to exit", deadline, || {
+        let left: Vec<u32> = sumos.iter().copied().filter(|&p| alive(p)).collect();
+        check(left.is_empty(), || format!("still alive: {left:?}"))
+    });
     let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     let (learner, counters) = dqgat::agent::checkpoint::load(&dir, tch::Device::Cpu).unwrap();
@@ -283,18 +446,22 @@ fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
 
 #[test]
 fn sigterm_checkpoints_and_stops_cleanly() {
+    let deadline = Instant::now() + DEADLINE;
     let tmp = tempfile::tempdir().unwrap();
     let config = config_with(tmp.path(), &[("run", "env_steps", "100000")]);
     let out = tmp.path().join("run");
-    let child = spawn_train(&config, &out);
-    let pid = child.id();
-    wait_for("the first episodes", Duration::from_secs(90), || {
-        out.join("episodes.csv").metadata().is_ok_and(|m| m.len() > 100)
+    let mut trainer = Trainer::spawn(&config, &out, deadline);
+    let pid = trainer.pid();
+    let episodes = out.join("episodes.csv");
+    // A logged episode: a whole row below the header (rows reach the file whole, at a log).
+    let sumos = trainer.wait_until("a first logged episode and one SUMO per actor", || {
+        let text = std::fs::read_to_string(&episodes).unwrap_or_default();
+        let rows = text.matches('\n').count().saturating_sub(1);
+        let sumos = sumo_children(pid);
+        check(rows > 0 && sumos.len() == 2, || format!("{rows} episode rows, SUMO children: {sumos:?}")).map(|()| sumos)
     });
-    let sumos = sumo_children(pid);
-    assert_eq!(sumos.len(), 2);
-    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
-    let o = child.wait_with_output().unwrap();
+    trainer.signal(libc::SIGTERM);
+    let o = trainer.finish();
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("stopped (Signal)"), "{}", text(&o));
     let state = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
