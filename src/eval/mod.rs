@@ -23,6 +23,7 @@ pub const DEFAULT_MAX_RECOUNTS: u32 = 5;
 /// alone, so results do not depend on which worker ran what.
 pub const RECOUNT_STRIDE: u64 = 1_000_000;
 
+/// Why an evaluation failed; every message is one line naming the problem and the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     /// A bad argument or input file, the message naming it and the fix.

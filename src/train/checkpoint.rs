@@ -37,8 +37,11 @@ const VERSION: u32 = 1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainState {
+    /// `dqgat-train-state`.
     pub format: String,
+    /// The state file's format version.
     pub version: u32,
+    /// Env steps (0.1 s) taken by all runs so far.
     pub env_steps: u64,
     /// Agent transitions stored (decisions; demonstrations excluded). Older runs: env steps.
     #[serde(default)]
@@ -46,12 +49,17 @@ pub struct TrainState {
     /// The demonstration pre-training is done.
     #[serde(default)]
     pub pretrained: bool,
+    /// Gradient steps taken by all runs so far.
     pub grad_steps: u64,
+    /// Episodes finished by all runs so far.
     pub episodes: u64,
     /// Wall time of all runs so far, s.
     pub wall_s: f64,
+    /// Each actor's RNG position and episode count, by actor number.
     pub actors: Vec<ActorState>,
+    /// SUMOs (or env workers) restarted after a crash or hang.
     pub sumo_restarts: u64,
+    /// Episodes cut short by a SUMO failure and left out of the logs.
     pub dropped_episodes: u64,
     /// The last episodes per scenario (stored as `[success, return]`), so rates continue across a
     /// resume.

@@ -29,22 +29,38 @@ use std::sync::{Arc, Mutex};
 /// Why training stopped early. Every message is one line naming the problem and the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    /// A config value or key that cannot be used.
     #[error(transparent)]
     Config(#[from] config::ConfigError),
+    /// The learner, network, replay or a checkpoint failed.
     #[error(transparent)]
     Agent(#[from] crate::agent::AgentError),
+    /// The scenario catalog could not be read or a scenario is unusable.
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
     /// An actor gave up (SUMO failing repeatedly) or the inference service failed.
     #[error("{0}")]
     Actor(String),
+    /// A log, checkpoint or other file could not be written or read.
     #[error("{context}: {source}")]
-    Io { context: String, source: std::io::Error },
+    Io {
+        /// What was being done, naming the file.
+        context: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// `--resume` names no usable run or checkpoint.
     #[error("cannot resume from {path}: {reason}")]
-    Resume { path: String, reason: String },
+    Resume {
+        /// The folder given.
+        path: String,
+        /// Why it cannot be resumed.
+        reason: String,
+    },
 }
 
 impl TrainError {
+    /// An I/O error with what was being done.
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
         TrainError::Io { context: context.into(), source }
     }
@@ -65,11 +81,17 @@ impl TrainError {
 pub enum ToLearner {
     /// A transition (n-step over decisions, see [`nstep`]).
     Step {
+        /// The actor that drove it.
         actor: u32,
+        /// s, packed.
         obs: Arc<PackedInput>,
+        /// The decision taken in s (an index into the target speeds).
         action: i64,
+        /// The n-step discounted reward sum.
         reward: f32,
+        /// s′, packed (the observation n decisions later, or the last one).
         next: Arc<PackedInput>,
+        /// The episode ended (collision or goal) inside the window: no bootstrap.
         done: bool,
         /// Decisions from s to s′ (the bootstrap's power of γ).
         steps: u8,
@@ -78,6 +100,7 @@ pub enum ToLearner {
         /// FSM-TTC drove (a demonstration for the protected replay).
         demo: bool,
     },
+    /// A finished episode, for the logs and the rates.
     Episode(EpisodeRecord),
     /// An actor gave up; training stops with this message.
     Failed(String),
@@ -85,6 +108,7 @@ pub enum ToLearner {
 
 /// State the threads share: counters, the stop flag, the update-ratio gate, actor states.
 pub struct Shared {
+    /// Set to stop every thread (Ctrl-C, SIGTERM, a limit reached, an error).
     pub stop: AtomicBool,
     /// Env steps (0.1 s SUMO steps) taken, this run and the runs it resumes.
     pub env_steps: AtomicU64,
@@ -96,8 +120,11 @@ pub struct Shared {
     pub demo_actors_done: AtomicU64,
     /// Gradient steps of the pre-training, outside the update ratio.
     pretrain_steps: u64,
+    /// Gradient steps taken, this run and the runs it resumes.
     pub grad_steps: AtomicU64,
+    /// SUMOs (or env workers) restarted after a crash or hang.
     pub sumo_restarts: AtomicU64,
+    /// Episodes cut short by a SUMO failure and left out of the logs.
     pub dropped_episodes: AtomicU64,
     actor_states: Mutex<Vec<ActorState>>,
     schedule: config::ScheduleConfig,
@@ -105,6 +132,7 @@ pub struct Shared {
 }
 
 impl Shared {
+    /// The shared state of a run with `cfg`, resuming `state` (fresh: zero counters).
     pub fn new(cfg: &TrainConfig, actor_states: Vec<ActorState>, state: &checkpoint::TrainState) -> Shared {
         Shared {
             stop: AtomicBool::new(false),
@@ -134,10 +162,12 @@ impl Shared {
         env < s.warmup as f64 + grad / s.ratio() + s.max_lead as f64
     }
 
+    /// ε of ε-greedy after `env_steps` env steps (0 unless `[explore]` sets it).
     pub fn epsilon(&self, env_steps: u64) -> f64 {
         self.explore.epsilon(env_steps)
     }
 
+    /// Records actor `id`'s RNG position and episode count (for the next checkpoint).
     pub fn set_actor_state(&self, id: usize, state: ActorState) {
         let mut states = self.actor_states.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(s) = states.get_mut(id) {
@@ -145,6 +175,7 @@ impl Shared {
         }
     }
 
+    /// Every actor's recorded state, by actor number.
     pub fn actor_states(&self) -> Vec<ActorState> {
         self.actor_states.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }

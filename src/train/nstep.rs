@@ -9,11 +9,15 @@ use std::collections::VecDeque;
 /// One transition for the replay.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NStepTransition<S> {
+    /// s.
     pub obs: S,
+    /// The decision taken in s.
     pub action: i64,
     /// Σ_{i<steps} γ^i R_{t+i}.
     pub reward: f64,
+    /// s′: the observation `steps` decisions later.
     pub next: S,
+    /// The episode ended inside the window (the target does not bootstrap).
     pub done: bool,
     /// m: the target bootstraps with γ^m.
     pub steps: u8,

@@ -16,11 +16,15 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{mpsc, Arc};
 use std::time::Instant;
 
+/// A validated training run: resolved before any SUMO or tensor work.
 pub struct TrainPlan {
+    /// The config (validated).
     pub cfg: TrainConfig,
+    /// The output folder: logs, TensorBoard events, checkpoints.
     pub out: PathBuf,
     /// The checkpoint folder to continue from.
     pub resume: Option<PathBuf>,
+    /// The scenarios the actors drive (from the catalog, checked).
     pub scenarios: Vec<Scenario>,
     /// A live progress bar on stderr.
     pub progress: bool,
@@ -115,22 +119,35 @@ fn config_error(message: String) -> TrainError {
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct TrainSummary {
+    /// Why the run ended.
     pub stop: StopReason,
+    /// Env steps (0.1 s) of all runs so far.
     pub env_steps: u64,
+    /// Gradient steps of all runs so far.
     pub grad_steps: u64,
+    /// Episodes of all runs so far.
     pub episodes: u64,
     /// Of this run (not the ones it resumed), s.
     pub wall_s: f64,
+    /// Env steps of this run.
     pub env_steps_this_run: u64,
+    /// Gradient steps of this run.
     pub grad_steps_this_run: u64,
+    /// Success fraction of the last 100 episodes.
     pub success_rate100: f64,
+    /// Mean undiscounted reward of the last 100 episodes.
     pub reward_mean100: f64,
     /// Each scenario's success rate over its last episodes.
     pub per_scenario: Vec<ScenarioRate>,
+    /// SUMOs (or env workers) restarted after a crash or hang.
     pub sumo_restarts: u64,
+    /// The last checkpoint written, if any.
     pub checkpoint: Option<PathBuf>,
+    /// Where each actor's time went.
     pub actors: Vec<ActorTimes>,
+    /// Where the learner's time went.
     pub learner: LearnerTimes,
+    /// What the inference service did.
     pub inference: InferenceStats,
 }
 
