@@ -110,7 +110,7 @@ pub struct TrafficArgs {
 }
 
 pub fn traffic(dir: Option<PathBuf>, a: TrafficArgs) -> Result<()> {
-    if !(a.duration > 0.0) || a.seeds == 0 || a.warmup.is_some_and(|w| !(w >= 0.0)) {
+    if a.duration.is_nan() || a.duration <= 0.0 || a.seeds == 0 || a.warmup.is_some_and(|w| w.is_nan() || w < 0.0) {
         bail!("--duration must be > 0, --seeds >= 1 and --warmup >= 0");
     }
     let cat = catalog(dir)?;
@@ -214,7 +214,7 @@ pub fn nets_build(dir: Option<PathBuf>, check: bool) -> Result<()> {
 }
 
 pub fn nets_draw(dir: Option<PathBuf>, out: &Path, window: f64) -> Result<()> {
-    if !(window >= 0.0) {
+    if window.is_nan() || window < 0.0 {
         bail!("--window must be >= 0 (0: the whole net)");
     }
     let cat = catalog(dir)?;
