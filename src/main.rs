@@ -84,11 +84,33 @@ enum Command {
         #[command(flatten)]
         backend: BackendArg,
     },
+    /// Drive one episode with a trained model and show why it chose what it chose (Fig. 10): the
+    /// ego's attention to each neighbour in both GAT layers drawn on the BEV, the saliency of the
+    /// BEV as a heat overlay; a PNG per decision, a contact sheet, explanation.json.
+    Explain {
+        #[command(flatten)]
+        episode: EpisodeArgs,
+        /// Checkpoint or model folder (default: the shipped model, models/dqgat-cpu).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// 0.1 s steps to drive at most (the model decides every `mdp.decision_steps` of them).
+        #[arg(long, default_value_t = 600)]
+        steps: usize,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, help = cli::CATALOG_HELP)]
+        catalog: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArg,
+    },
     /// Evaluate a policy headless: S.R. and C.T. per scenario and density (the paper's Table I).
     Eval(cli::eval::EvalArgs),
     /// Train a DQ-GAT agent: parallel actors with their own SUMO, batched inference, a D3QN learner
     /// with prioritized replay; logs (CSV, TensorBoard), checkpoints, --resume.
     Train(cli::train::TrainArgs),
+    /// Behaviour cloning (the paper's IL-Conser / IL-Aggr): a scripted demonstrator drives training
+    /// scenarios, the DQ-GAT network learns its choices; writes a model folder `dqgat eval` drives.
+    Imitate(cli::imitate::ImitateArgs),
     /// Draw the learning curves of a training run (mean reward and success rate vs env steps) to SVG and PNG.
     Plot {
         /// A training output folder (holding scalars.csv).
@@ -244,6 +266,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
             || c.downcast_ref::<dqgat::policy::PolicyError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::eval::EvalError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::TrainError>().is_some_and(|s| s.is_input_error())
+            || c.downcast_ref::<dqgat::train::imitate::ImitationError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()
     });
     if input {
@@ -294,6 +317,17 @@ fn main() {
             let args = cli::render::RenderArgs { scenario, density, seed, steps, out, catalog, policy, model, backend };
             cli::render::render(args)
         }
+        Command::Explain {
+            episode: EpisodeArgs { scenario, density, seed },
+            model,
+            steps,
+            out,
+            catalog,
+            backend: BackendArg { backend },
+        } => {
+            let args = cli::explain::ExplainArgs { model, scenario, density, seed, steps, out, catalog, backend };
+            cli::explain::explain_episode(args)
+        }
         Command::Scenarios { catalog, json } => cli::scenarios::list(catalog, json),
         Command::Traffic {
             episode: EpisodeArgs { scenario, density, seed },
@@ -309,6 +343,7 @@ fn main() {
         }
         Command::Eval(args) => cli::eval::eval(args),
         Command::Train(args) => cli::train::train(args),
+        Command::Imitate(args) => cli::imitate::imitate(args),
         Command::Plot { dir } => cli::plot::plot(dir),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {

@@ -203,6 +203,38 @@ fn a_resumed_run_continues_bit_for_bit() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[test]
+fn init_starts_both_networks_from_a_models_online_weights_with_fresh_moments_and_counters() {
+    let dir = scratch("init");
+    let trained = trained(&small_net());
+    save(&dir, &trained);
+    // Only the online network is needed: what a shipped, inference-only model keeps.
+    std::fs::remove_file(dir.join("target.safetensors")).unwrap();
+    let mut fresh =
+        D3qn::new(&small_net(), dqgat::agent::d3qn::D3qnConfig { seed: 9, ..small_learner() }, Device::Cpu).unwrap();
+    let names: Vec<String> = trained.online_vars().variables().into_keys().collect();
+    let same = |a: &D3qn, b: &tch::nn::VarStore| {
+        let (x, y) = (a.online_vars().variables(), b.variables());
+        names.iter().all(|k| x[k].equal(&y[k]))
+    };
+    assert!(!same(&fresh, trained.online_vars()), "a learner of another seed starts elsewhere");
+    let manifest = checkpoint::init_from(&dir, &mut fresh).unwrap();
+    assert_eq!(manifest.counters.env_steps, 640);
+    assert!(same(&fresh, trained.online_vars()), "the online network takes the model's weights");
+    let (t, o) = (fresh.target_vars().variables(), trained.online_vars().variables());
+    assert!(names.iter().all(|k| t[k].equal(&o[k])), "so does the target network");
+    assert_eq!((fresh.grad_steps(), fresh.optimizer().steps()), (0, 0), "counters and Adam start fresh");
+    let mut replay = chain_replay();
+    fresh.train_step(&mut replay).unwrap();
+
+    // Another architecture is refused in one line naming the folder.
+    let gcn_net = QNetConfig { variant: Variant::GcnUniform, ..small_net() };
+    let mut other = D3qn::new(&gcn_net, small_learner(), Device::Cpu).unwrap();
+    let err = checkpoint::init_from(&dir, &mut other).unwrap_err().to_string();
+    assert!(err.contains(dir.to_str().unwrap()) && err.contains("gcn-uniform") && !err.contains('\n'), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 mod policy {
     use super::*;
     use dqgat::agent::nets::NetInput;

@@ -30,6 +30,7 @@ fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u
         objective: Objective::default(),
         objective_from: "the paper's MDP".into(),
         progress: false,
+        name: None,
     }
 }
 

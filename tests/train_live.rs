@@ -134,6 +134,43 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     assert!(o.status.success(), "{}", text(&o));
     let resumed = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
     assert!(resumed.pretrained && resumed.transitions > state.transitions, "{resumed:?}");
+
+    // A new run from that run's weights (--init): it collects demonstrations but skips their
+    // pre-training, and records where its weights came from.
+    let more = tmp.path().join("more");
+    let o = run(dqgat()
+        .args(["train", "--quiet", "--env-steps", "3000", "--config"])
+        .arg(&base)
+        .arg("--init")
+        .arg(&out)
+        .arg("--out")
+        .arg(&more));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("starting from the weights of"), "{}", text(&o));
+    let dir = dqgat::train::checkpoint::resolve(&more).unwrap();
+    let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
+    let from = state.initialised_from.as_deref().unwrap_or_default();
+    assert!(from.contains("checkpoints") && state.pretrained && state.grad_steps > 0, "{state:?}");
+    assert!(state.grad_steps < 40, "no pre-training steps: {state:?}");
+    let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
+    assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
+    assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are still collected");
+    // --init and --resume exclude each other; a model of another network is one line.
+    let o = run(dqgat()
+        .args(["train", "--quiet", "--config"])
+        .arg(&base)
+        .arg("--init")
+        .arg(&out)
+        .arg("--resume")
+        .arg(&out));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let o = run(dqgat()
+        .args(["train", "--quiet", "--config", "configs/smoke.toml", "--init"])
+        .arg(&out)
+        .arg("--out")
+        .arg(tmp.path().join("other")));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("cannot start from") && text(&o).trim().lines().count() == 1, "{}", text(&o));
 }
 
 /// The `sumo` processes whose parent is `pid`.

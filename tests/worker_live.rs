@@ -145,6 +145,7 @@ fn plan(backend: Backend) -> EvalPlan {
         objective: Default::default(),
         objective_from: "the paper's MDP".into(),
         progress: false,
+        name: None,
     }
 }
 

@@ -170,18 +170,36 @@ pub fn load(dir: &Path, device: Device) -> Result<(D3qn, TrainingCounters), Agen
 /// Loads a checkpoint into an existing learner, which must have the same network.
 pub fn load_into(dir: &Path, learner: &mut D3qn) -> Result<TrainingCounters, AgentError> {
     let m = read_manifest(dir)?;
-    if &m.network != learner.net_config() {
-        return Err(AgentError::ArchitectureMismatch {
-            path: dir.display().to_string(),
-            reason: format!(
-                "it holds a `{}` network, this run builds `{}`{}",
-                m.network.variant.name(),
-                learner.net_config().variant.name(),
-                if m.network.variant == learner.net_config().variant { " of another size" } else { "" }
-            ),
-        });
-    }
+    same_network(dir, &m, learner)?;
     restore(dir, &m, learner)
+}
+
+/// Refuses a checkpoint whose network is not the one `learner` trains.
+fn same_network(dir: &Path, m: &Manifest, learner: &D3qn) -> Result<(), AgentError> {
+    if &m.network == learner.net_config() {
+        return Ok(());
+    }
+    Err(AgentError::ArchitectureMismatch {
+        path: dir.display().to_string(),
+        reason: format!(
+            "it holds a `{}` network, this run builds `{}`{}",
+            m.network.variant.name(),
+            learner.net_config().variant.name(),
+            if m.network.variant == learner.net_config().variant { " of another size" } else { "" }
+        ),
+    })
+}
+
+/// Starts `learner` from the online weights of a checkpoint or shipped model (`dqgat train
+/// --init`): both of its networks take them; Adam, counters and random streams stay fresh. The
+/// model must hold the learner's network.
+pub fn init_from(dir: &Path, learner: &mut D3qn) -> Result<Manifest, AgentError> {
+    let m = read_manifest(dir)?;
+    same_network(dir, &m, learner)?;
+    let device = learner.online_vars().device();
+    let online = read_weights(&dir.join(ONLINE), learner.online_vars(), device)?;
+    learner.start_from(&online)?;
+    Ok(m)
 }
 
 /// The files a learner resumes from that `dir` lacks: none in a checkpoint written by training;

@@ -39,7 +39,12 @@ pub struct D3qnConfig {
     /// encoder"); saves one ResNet pass per step. False = a fully separate target network.
     pub target_shares_bev_encoder: bool,
     /// Forward passes in bf16 under CPU autocast ([`crate::agent::autocast`]): fp32 weights,
-    /// gradients, Adam state and loss; faster on CPUs with AVX-512-BF16 / AMX.
+    /// gradients, Adam state and loss; faster on CPUs with AVX-512-BF16 / AMX. Configs may also
+    /// say `"auto"`: on where this CPU has them ([`Precision::bf16_is_native`]), off elsewhere,
+    /// where bf16 runs slower than fp32. What a run resolved it to is what its config.toml records.
+    ///
+    /// [`Precision::bf16_is_native`]: crate::agent::policy::Precision::bf16_is_native
+    #[serde(deserialize_with = "bf16_setting")]
     pub bf16: bool,
     /// Seeds tch's generator (initialisation, noise) and the learner's replay-sampling RNG.
     pub seed: u64,
@@ -82,6 +87,21 @@ impl D3qnConfig {
             require(positive(delta), "huber_delta", "> 0", delta)?;
         }
         self.adam.check()
+    }
+}
+
+/// `learner.bf16`: `true`, `false` or `"auto"` (this CPU's native bf16 support).
+fn bf16_setting<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Setting {
+        Bool(bool),
+        Word(String),
+    }
+    match Setting::deserialize(d)? {
+        Setting::Bool(b) => Ok(b),
+        Setting::Word(w) if w == "auto" => Ok(crate::agent::policy::Precision::bf16_is_native()),
+        Setting::Word(w) => Err(serde::de::Error::custom(format!("bf16 is true, false or \"auto\", not {w:?}"))),
     }
 }
 
@@ -244,6 +264,14 @@ impl D3qn {
         Ok(())
     }
 
+    /// Starts from trained weights (`--init`): both networks become `online`'s copy; Adam's
+    /// moments, the counters and the random streams stay fresh.
+    pub(crate) fn start_from(&mut self, online: &nn::VarStore) -> Result<(), AgentError> {
+        self.online_vs.copy(online)?;
+        self.target_vs.copy(online)?;
+        Ok(())
+    }
+
     /// Greedy actions for a batch (with `Mode::EXPLORE` the noisy layers explore).
     pub fn act(&self, obs: &NetInput, mode: Mode) -> Result<Vec<i64>, AgentError> {
         let q = tch::no_grad(|| self.online.q_values(obs, mode))?;
@@ -319,6 +347,42 @@ impl D3qn {
             synced_target,
             margin_loss: margin_value,
         })
+    }
+
+    /// One behaviour-cloning step (`dqgat imitate`): cross-entropy between the online network's
+    /// Q-values, read as logits over the actions, and the demonstrator's `labels` `[B]` (int64).
+    /// Batch statistics on, noise off: the noisy layers' mean weights, which drive, learn.
+    /// Returns the batch's loss and the share of its argmax that matches the labels.
+    pub fn imitation_step(&mut self, obs: &NetInput, labels: &Tensor) -> Result<(f64, f64), AgentError> {
+        let mode = Mode { batch_stats: true, noise: false, per_sample_noise: false };
+        let logits = self.online.q_values(obs, mode)?.to_kind(Kind::Float);
+        let loss = logits.cross_entropy_for_logits(labels);
+        let value = loss.double_value(&[]);
+        self.guard_finite("loss", value)?;
+        let accuracy = logits.argmax(-1, false).eq_tensor(labels).to_kind(Kind::Float).mean(Kind::Float);
+        self.opt.zero_grad();
+        loss.backward();
+        self.clip_gradients()?;
+        self.opt.step();
+        self.grad_steps += 1;
+        Ok((value, accuracy.double_value(&[])))
+    }
+
+    /// [`D3qn::imitation_step`]'s loss and accuracy without a step, in evaluation mode (how the
+    /// network drives): for validation.
+    pub fn imitation_fit(&self, obs: &NetInput, labels: &Tensor) -> Result<(f64, f64), AgentError> {
+        tch::no_grad(|| {
+            let logits = self.online.q_values(obs, Mode::EVAL)?.to_kind(Kind::Float);
+            let loss = logits.cross_entropy_for_logits(labels).double_value(&[]);
+            let accuracy = logits.argmax(-1, false).eq_tensor(labels).to_kind(Kind::Float).mean(Kind::Float);
+            Ok((loss, accuracy.double_value(&[])))
+        })
+    }
+
+    /// Q̂ ← Q: the target network becomes a copy of the online one.
+    pub fn sync_target(&mut self) -> Result<(), AgentError> {
+        self.target_vs.copy(&self.online_vs)?;
+        Ok(())
     }
 
     /// Q̂ ← τ·Q + (1 − τ)·Q̂ for every variable (batch-norm running statistics included).

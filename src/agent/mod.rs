@@ -9,6 +9,7 @@ pub mod adam;
 pub mod autocast;
 pub mod checkpoint;
 pub mod d3qn;
+pub mod explain;
 pub mod nets;
 pub mod policy;
 pub mod replay;

@@ -21,6 +21,10 @@ pub struct EvalArgs {
     /// net on CPUs with AVX-512-BF16/AMX, |ΔQ| ≈ 1e-2).
     #[arg(long, value_enum, default_value = "fp32")]
     pub precision: Precision,
+    /// The policy's name in the results and tables (default: its own: dqgat, fsm-ttc, constant:40,
+    /// …), e.g. il-conser for an imitation model run as --policy dqgat.
+    #[arg(long)]
+    pub name: Option<String>,
     /// TOML file with the policy's settings (FSM-TTC thresholds; see configs/fsm-ttc.toml).
     #[arg(long)]
     pub policy_config: Option<PathBuf>,
@@ -71,12 +75,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         return compare(&a);
     }
     let plan = plan(&a)?;
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(plan.policy.name().replace(':', "-")));
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(plan.policy_name().replace(':', "-")));
     prepare_out(&out)?;
     let n = plan.scenarios.len() * plan.densities.len() * plan.trials as usize;
     eprintln!(
         "dqgat eval: {} on {n} trials with {} jobs on {}, {} -> {}",
-        plan.policy.name(),
+        plan.policy_name(),
         plan.jobs,
         plan.env.backend.name(),
         dqgat::traci::describe_sumo()?,
@@ -114,6 +118,13 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         std::fs::canonicalize(&dir).unwrap_or(dir)
     });
     let policy = PolicySpec::parse(name, model, fsm)?.with_precision(a.precision)?;
+    if let Some(n) = &a.name {
+        if n.trim().is_empty() || n.contains([',', '|', '\n', '\r', '"']) {
+            bail!(EvalError::Input(format!(
+                "--name {n:?}: give a non-empty name without , | or quotes (it labels table rows)"
+            )));
+        }
+    }
     if a.precision == Precision::Bf16 && !Precision::bf16_is_native() {
         tracing::warn!("--precision bf16: this CPU has no AVX-512-BF16/AMX, so bf16 runs slower than fp32 here");
     }
@@ -153,6 +164,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         objective,
         objective_from,
         progress: !a.quiet,
+        name: a.name.clone(),
     };
     plan.validate()?;
     drop(plan.policy.build(&plan.env)?); // a bad constant or a broken model fails here

@@ -3,6 +3,8 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod explain;
+pub mod imitate;
 pub mod plot;
 pub mod render;
 pub mod scenarios;

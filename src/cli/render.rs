@@ -49,8 +49,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
     let config = dqgat::env::EnvConfig { backend: a.backend, ..spec.env_config()? };
     let mut policy = spec.build(&config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let ego_layer = BevConfig { channels: vec![Layer::Ego], ..config.observation.bev.clone() };
-    let ego_only = BevRenderer::new(ego_layer.clone(), static_map(s, &ego_layer));
+    let ego_only = ego_renderer(s, &config.observation.bev);
     let mut env = AnyEnv::new(config);
     env.set_driver(policy.driver());
     let rt = super::runtime()?;
@@ -92,6 +91,12 @@ pub fn render(a: RenderArgs) -> Result<()> {
         sheet.display()
     );
     Ok(())
+}
+
+/// A renderer of the ego alone over `bev`'s region (the coloured frames paint it red).
+pub fn ego_renderer(s: &dqgat::scenario::Scenario, bev: &BevConfig) -> BevRenderer {
+    let ego_layer = BevConfig { channels: vec![Layer::Ego], ..bev.clone() };
+    BevRenderer::new(ego_layer.clone(), static_map(s, &ego_layer))
 }
 
 /// The step's BEV as PNG and its graph as JSON; returns the coloured frame.
@@ -139,7 +144,7 @@ pub fn colour(bev: &Bev, ego: &Bev) -> RgbImage {
 }
 
 /// Up to [`SHEET_FRAMES`] evenly spaced frames at half size, four to a row.
-fn contact_sheet(frames: &[RgbImage]) -> RgbImage {
+pub fn contact_sheet(frames: &[RgbImage]) -> RgbImage {
     let n = frames.len().min(SHEET_FRAMES);
     let picks: Vec<&RgbImage> = (0..n).map(|i| &frames[i * frames.len() / n]).collect();
     let (fw, fh) = (frames[0].width() / 2, frames[0].height() / 2);
@@ -155,7 +160,7 @@ fn contact_sheet(frames: &[RgbImage]) -> RgbImage {
 }
 
 /// PNG written atomically ([`dqgat::atomic`]).
-fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
+pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
     dqgat::atomic::write_via(path, |tmp| img.save(tmp)).map_err(|e| match e {
         dqgat::atomic::ViaError::Fill(e) => anyhow::anyhow!("cannot write {}: {e}", path.display()),
         dqgat::atomic::ViaError::Io(e) => anyhow::anyhow!("cannot move {} into place: {e}", path.display()),

@@ -18,6 +18,12 @@ pub struct TrainArgs {
     /// Continue the run in this folder (or from this checkpoint); its folder is the output.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Start a new run from the online weights of this checkpoint or model folder (e.g.
+    /// models/dqgat-cpu) instead of random ones: fresh optimizer, replay and counters; the
+    /// demonstrations' pre-training is skipped. The model must match the config's network and
+    /// observation.
+    #[arg(long, conflicts_with = "resume")]
+    pub init: Option<PathBuf>,
     /// Override the config's run.env_steps (stop after this many env steps in total).
     #[arg(long)]
     pub env_steps: Option<u64>,
@@ -63,6 +69,9 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
     };
     let catalog = super::scenarios::catalog(a.catalog.clone())?;
     let mut plan = TrainPlan::new(cfg, out, a.resume.as_deref(), &catalog.dir)?;
+    if let Some(model) = &a.init {
+        plan = plan.with_init(model)?;
+    }
     plan.progress = !a.quiet;
     Ok(plan)
 }
@@ -96,7 +105,11 @@ pub fn train(a: TrainArgs) -> Result<()> {
         plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
         dqgat::traci::describe_sumo()?,
         plan.out.display(),
-        plan.resume.as_ref().map_or(String::new(), |r| format!(" (resuming {})", r.display())),
+        match (&plan.resume, &plan.init) {
+            (Some(r), _) => format!(" (resuming {})", r.display()),
+            (None, Some(m)) => format!(" (starting from the weights of {})", m.display()),
+            (None, None) => String::new(),
+        },
     );
     let s = train::train(&plan)?;
     println!(

@@ -93,9 +93,17 @@ pub struct EvalPlan {
     pub objective_from: String,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// The policy's name in results and tables instead of its own (`il-conser` for an imitation
+    /// model that runs as `dqgat`).
+    pub name: Option<String>,
 }
 
 impl EvalPlan {
+    /// The name results carry: `name`, else the policy's own (`dqgat`, `constant:40`).
+    pub fn policy_name(&self) -> String {
+        self.name.clone().unwrap_or_else(|| self.policy.name())
+    }
+
     /// The seed of attempt `attempt` of trial `trial`.
     pub fn seed(&self, trial: u32, attempt: u32) -> u64 {
         self.seed_base + attempt as u64 * RECOUNT_STRIDE + trial as u64

@@ -243,7 +243,7 @@ impl EvalResults {
         };
         EvalResults {
             format: 1,
-            policy: plan.policy.name(),
+            policy: plan.policy_name(),
             policy_config,
             trials: plan.trials,
             seed_base: plan.seed_base,
@@ -462,6 +462,7 @@ mod tests {
             objective,
             objective_from: "a test".into(),
             progress: false,
+            name: None,
         }
     }
 

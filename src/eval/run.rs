@@ -98,7 +98,7 @@ fn progress_bar(plan: &EvalPlan, n: u64) -> indicatif::ProgressBar {
     )
     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
-    bar.set_prefix(format!("eval {}", plan.policy.name()));
+    bar.set_prefix(format!("eval {}", plan.policy_name()));
     bar
 }
 

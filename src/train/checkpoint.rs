@@ -64,6 +64,9 @@ pub struct TrainState {
     /// The last episodes per scenario (stored as `[success, return]`), so rates continue across a
     /// resume.
     pub recent: Vec<(String, Vec<EpisodeResult>)>,
+    /// The checkpoint or model whose weights the first run started from (`--init`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initialised_from: Option<String>,
 }
 
 impl TrainState {
@@ -82,6 +85,7 @@ impl TrainState {
             sumo_restarts: 0,
             dropped_episodes: 0,
             recent: Vec::new(),
+            initialised_from: None,
         }
     }
 }

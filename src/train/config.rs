@@ -42,6 +42,10 @@ pub struct TrainConfig {
     pub demos: DemoConfig,
     /// Which SUMO backend the actors drive.
     pub env: EnvSection,
+    /// Behaviour cloning (`dqgat imitate`): the demonstrator and the supervised training. A
+    /// config with this section is for `dqgat imitate` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub imitation: Option<super::imitate::ImitationConfig>,
 }
 
 /// The simulation the actors drive.
@@ -358,6 +362,9 @@ impl TrainConfig {
         ] {
             check(value.is_finite(), key, "a finite number", value)?;
         }
+        if let Some(il) = &self.imitation {
+            il.check().map_err(keyed("imitation"))?;
+        }
         let e = &self.explore;
         check((0.0..=1.0).contains(&e.epsilon_start), "explore.epsilon_start", "in [0, 1]", e.epsilon_start)?;
         check((0.0..=1.0).contains(&e.epsilon_end), "explore.epsilon_end", "in [0, 1]", e.epsilon_end)?;
@@ -485,6 +492,21 @@ mod tests {
         assert!(err.contains("batch_size"), "{err}");
         let err = TrainConfig::parse("[run]\nactors = 0\n").unwrap_err().0;
         assert!(err.contains("run.actors"), "{err}");
+    }
+
+    #[test]
+    fn learner_bf16_is_true_false_or_auto_which_follows_the_cpu() {
+        let parse = |v: &str| TrainConfig::parse(&format!("[learner]\nbf16 = {v}\n")).map(|c| c.learner.bf16);
+        assert!(parse("true").unwrap());
+        assert!(!parse("false").unwrap());
+        assert_eq!(parse("\"auto\"").unwrap(), crate::agent::policy::Precision::bf16_is_native());
+        let err = parse("\"fast\"").unwrap_err().0;
+        assert!(err.contains("bf16") && err.contains("auto") && err.contains("fast"), "{err}");
+        // The resolved config records what "auto" became, so a resume runs the same arithmetic.
+        let auto = TrainConfig::parse("[learner]\nbf16 = \"auto\"\n").unwrap();
+        assert!(auto.to_toml().contains(&format!("bf16 = {}", auto.learner.bf16)));
+        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        assert_eq!(cpu.learner.bf16, crate::agent::policy::Precision::bf16_is_native(), "cpu.toml says auto");
     }
 
     #[test]

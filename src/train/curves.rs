@@ -24,7 +24,7 @@ struct Curves {
 /// Appends a point, replacing any at the same step; a step before the last one means the run was resumed from an earlier
 /// checkpoint, so the points the crashed run logged from that step on are dropped (as TensorBoard
 /// purges orphaned data) instead of drawn as a zigzag.
-fn push(series: &mut Vec<(f64, f64)>, x: f64, y: f64) {
+pub(crate) fn push(series: &mut Vec<(f64, f64)>, x: f64, y: f64) {
     while series.last().is_some_and(|&(last, _)| last >= x) {
         series.pop();
     }
@@ -77,6 +77,24 @@ pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
             csv.display()
         ));
     }
+    write_figure(dir, SIZE, &curves)
+}
+
+/// A chart that can draw itself on any plotters backend (SVG and bitmap alike).
+pub trait Figure {
+    /// Draws the whole figure on `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+}
+
+impl Figure for Curves {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        panels(root, self)
+    }
+}
+
+/// Writes `figure` as `dir/curves.svg` and `dir/curves.png` (each whole or not at all, so a viewer
+/// never sees half a picture); returns their paths.
+pub fn write_figure(dir: &Path, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, String> {
     ensure_font()?;
     let svg_path = dir.join("curves.svg");
     let png_path = dir.join("curves.png");
@@ -84,19 +102,19 @@ pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
 
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        panels(&root, &curves).map_err(|e| fail(&svg_path, &e))?;
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        figure.draw(&root).map_err(|e| fail(&svg_path, &e))?;
         root.present().map_err(|e| fail(&svg_path, &e))?;
     }
-    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        panels(&root, &curves).map_err(|e| fail(&png_path, &e))?;
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        figure.draw(&root).map_err(|e| fail(&png_path, &e))?;
         root.present().map_err(|e| fail(&png_path, &e))?;
     }
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&rgb, SIZE.0, SIZE.1, image::ExtendedColorType::Rgb8)
+        .write_image(&rgb, size.0, size.1, image::ExtendedColorType::Rgb8)
         .map_err(|e| fail(&png_path, &e))?;
 
     for (path, bytes) in [(&svg_path, svg.as_bytes()), (&png_path, png.as_slice())] {
@@ -117,7 +135,8 @@ fn steps_label(x: &f64) -> String {
     }
 }
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+/// What drawing on a backend returns.
+pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Curves) -> DrawResult<DB> {
     root.fill(&WHITE)?;
@@ -128,7 +147,7 @@ fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Curves) -> Draw
 }
 
 /// One line, with a marker where it has a single point (a line needs two).
-fn line<DB: DrawingBackend>(
+pub fn line<DB: DrawingBackend>(
     chart: &mut ChartContext<
         '_,
         DB,

@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod curves;
 pub mod events;
+pub mod imitate;
 pub mod inference;
 pub mod learner;
 pub mod nstep;
@@ -57,6 +58,14 @@ pub enum TrainError {
         /// Why it cannot be resumed.
         reason: String,
     },
+    /// `--init` names no usable checkpoint or model.
+    #[error("cannot start from {path}: {reason}")]
+    Init {
+        /// The folder given.
+        path: String,
+        /// Why its weights cannot start this run.
+        reason: String,
+    },
 }
 
 impl TrainError {
@@ -67,7 +76,7 @@ impl TrainError {
 
     /// Bad arguments, config or files given by the user (exit status 2).
     pub fn is_input_error(&self) -> bool {
-        matches!(self, TrainError::Config(_) | TrainError::Resume { .. })
+        matches!(self, TrainError::Config(_) | TrainError::Resume { .. } | TrainError::Init { .. })
             || matches!(self, TrainError::Agent(e) if matches!(e,
                 crate::agent::AgentError::MissingCheckpoint { .. }
                 | crate::agent::AgentError::CorruptCheckpoint { .. }

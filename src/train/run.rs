@@ -24,6 +24,8 @@ pub struct TrainPlan {
     pub out: PathBuf,
     /// The checkpoint folder to continue from.
     pub resume: Option<PathBuf>,
+    /// The checkpoint or model whose online weights a fresh run starts from (`--init`).
+    pub init: Option<PathBuf>,
     /// The scenarios the actors drive (from the catalog, checked).
     pub scenarios: Vec<Scenario>,
     /// A live progress bar on stderr.
@@ -44,23 +46,12 @@ impl TrainPlan {
         catalog_dir: &Path,
     ) -> Result<TrainPlan, TrainError> {
         cfg.validate()?;
-        let catalog = Catalog::load(catalog_dir)?;
-        let names: Vec<String> = if cfg.run.scenarios.is_empty() {
-            catalog.scenarios.iter().filter(|s| s.set == ScenarioSet::Train).map(|s| s.name.clone()).collect()
-        } else {
-            cfg.run.scenarios.clone()
-        };
-        let mut scenarios = Vec::new();
-        for name in &names {
-            let mut s = catalog.get(name).map_err(|e| config_error(format!("key `run.scenarios`: {e}")))?.clone();
-            if cfg.run.episode_time_limit_s > 0.0 {
-                s.time_limit_s = cfg.run.episode_time_limit_s;
-            }
-            scenarios.push(s);
+        if cfg.imitation.is_some() {
+            return Err(config_error(
+                "this config has an [imitation] section: it configures `dqgat imitate`, not `dqgat train`".into(),
+            ));
         }
-        if scenarios.is_empty() {
-            return Err(config_error("key `run.scenarios`: no scenario to train on".into()));
-        }
+        let scenarios = training_scenarios(&cfg, catalog_dir)?;
         let resume = match resume {
             Some(path) => {
                 let dir = checkpoint::resolve(path)?;
@@ -104,12 +95,73 @@ impl TrainPlan {
             cfg,
             out,
             resume,
+            init: None,
             scenarios,
             progress: true,
             signal: Arc::new(AtomicBool::new(false)),
             final_checkpoint: true,
         })
     }
+}
+
+impl TrainPlan {
+    /// A fresh run that starts from the online weights of `model` (a checkpoint or a shipped
+    /// model's folder) instead of random ones: fine-tuning, or more time for a run whose resume
+    /// state was not kept. The model must hold this config's network for this config's
+    /// observation. The demonstrations are still collected (batches keep drawing from them) but
+    /// their pre-training phase is skipped: it exists to initialise weights, and these are trained.
+    pub fn with_init(mut self, model: &Path) -> Result<TrainPlan, TrainError> {
+        if self.resume.is_some() {
+            return Err(config_error("--init starts a new run and --resume continues one: pass one of them".into()));
+        }
+        let dir = checkpoint::resolve(model).map_err(|e| match e {
+            TrainError::Resume { path, reason } => TrainError::Init { path, reason },
+            other => other,
+        })?;
+        let manifest = crate::agent::checkpoint::read_manifest(&dir)?;
+        let fail = |reason: String| TrainError::Init { path: dir.display().to_string(), reason };
+        if manifest.network != self.cfg.net() {
+            return Err(fail(format!(
+                "it holds a {} network of another size or kind than this config's; train with its config {}",
+                manifest.network.variant.name(),
+                dir.join(checkpoint::CONFIG).display()
+            )));
+        }
+        if manifest.observation != self.cfg.observation {
+            return Err(fail(format!(
+                "its network observes {}, this config {}; train with its config {}",
+                manifest.observation.describe(),
+                self.cfg.observation.describe(),
+                dir.join(checkpoint::CONFIG).display()
+            )));
+        }
+        self.cfg.demos.pretrain_steps = 0;
+        self.init = Some(dir);
+        Ok(self)
+    }
+}
+
+/// The scenarios a config trains on (`run.scenarios`, default the catalog's training set), with
+/// `run.episode_time_limit_s` applied.
+pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<Scenario>, TrainError> {
+    let catalog = Catalog::load(catalog_dir)?;
+    let names: Vec<String> = if cfg.run.scenarios.is_empty() {
+        catalog.scenarios.iter().filter(|s| s.set == ScenarioSet::Train).map(|s| s.name.clone()).collect()
+    } else {
+        cfg.run.scenarios.clone()
+    };
+    let mut scenarios = Vec::new();
+    for name in &names {
+        let mut s = catalog.get(name).map_err(|e| config_error(format!("key `run.scenarios`: {e}")))?.clone();
+        if cfg.run.episode_time_limit_s > 0.0 {
+            s.time_limit_s = cfg.run.episode_time_limit_s;
+        }
+        scenarios.push(s);
+    }
+    if scenarios.is_empty() {
+        return Err(config_error("key `run.scenarios`: no scenario to train on".into()));
+    }
+    Ok(scenarios)
 }
 
 fn config_error(message: String) -> TrainError {
@@ -170,7 +222,12 @@ fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, Tr
                 false => None,
             };
             let replay = PrioritizedReplay::new(cfg.replay.clone(), codec.clone())?;
-            Ok(StartState { d3qn, replay, demos, state: TrainState::new(cfg.run.actors) })
+            let mut state = TrainState::new(cfg.run.actors);
+            if let Some(model) = &plan.init {
+                crate::agent::checkpoint::init_from(model, &mut d3qn)?;
+                state.initialised_from = Some(model.display().to_string());
+            }
+            Ok(StartState { d3qn, replay, demos, state })
         }
         Some(dir) => {
             crate::agent::checkpoint::load_into(dir, &mut d3qn)?;
