@@ -109,9 +109,12 @@ fn bad_imitation_configs_and_too_few_demonstrations_are_one_line_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let one_line = |o: &Output, says: &str| {
         assert_eq!(o.status.code(), Some(2), "{}", text(o));
+        // One error line (a run that got as far as starting printed its start line first).
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
-        assert!(err.contains(says), "{err}");
+        let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+        assert_eq!(errors.len(), 1, "one error line: {err}");
+        assert!(errors[0].contains(says) && !err.contains("panicked"), "{err}");
+        assert!(err.lines().count() <= 2, "{err}");
     };
     let out = tmp.path().join("x");
     let o = dqgat(&["imitate", "--config", "configs/smoke.toml", "--out", out.to_str().unwrap()]);
@@ -123,7 +126,7 @@ fn bad_imitation_configs_and_too_few_demonstrations_are_one_line_errors() {
     );
     let o = dqgat(&["train", "--config", "configs/il-conser.toml", "--out", out.to_str().unwrap()]);
     one_line(&o, "dqgat imitate");
-    let few = small_config(tmp.path(), &[("episodes_per_actor", "1"), ("batch_size", "100000")]);
+    let few = small_config(tmp.path(), &[("episodes_per_actor", "1"), ("batch_size", "2000")]);
     let o = dqgat(&["imitate", "--quiet", "--config", few.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     one_line(&o, "fewer than a batch");
     let o = dqgat(&["eval", "--policy", "fsm-ttc", "--name", "a,b", "--trials", "1"]);

@@ -75,7 +75,7 @@ impl DemoStats {
 
 /// Which scenario and traffic actor `actor`'s episode `index` drives: every (scenario, density)
 /// pair in turn across the whole set.
-fn cell<'a>(plan: &'a ImitationPlan, actor: usize, index: u64) -> (&'a Scenario, Density) {
+fn cell(plan: &ImitationPlan, actor: usize, index: u64) -> (&Scenario, Density) {
     let per_actor = plan.cfg.imitation().episodes_per_actor;
     let j = actor as u64 * per_actor + index;
     let (s, d) = (plan.scenarios.len() as u64, plan.cfg.run.densities.len() as u64);
@@ -99,7 +99,7 @@ pub fn collect(plan: &ImitationPlan, progress: &indicatif::ProgressBar) -> Resul
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(ImitationError::Panicked))).collect()
+        handles.into_iter().map(|h| h.join().unwrap_or(Err(ImitationError::Panicked))).collect()
     });
     let mut all = Vec::new();
     for r in results {
