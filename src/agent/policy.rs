@@ -132,12 +132,17 @@ impl QPolicy {
 
     /// argmax_a Q(s, a) (the lowest index among ties), or why the observation does not fit.
     pub fn try_act(&self, obs: &crate::obs::Observation) -> Result<usize, AgentError> {
+        Ok(self.decide(obs)?.0)
+    }
+
+    /// The greedy action and the Q-values it was chosen from, from one forward pass.
+    pub fn decide(&self, obs: &crate::obs::Observation) -> Result<(usize, Vec<f32>), AgentError> {
         let q = self.q_values(obs)?;
         let best = q.iter().enumerate().fold((0, f32::NEG_INFINITY), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
         if !best.1.is_finite() {
             return Err(AgentError::NonFinite { step: 0, what: "Q-value of the greedy action", value: best.1 as f64 });
         }
-        Ok(best.0)
+        Ok((best.0, q))
     }
 
     /// The first error [`crate::env::Policy::act`] met since the last call, if any.

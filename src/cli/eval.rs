@@ -108,15 +108,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
             bail!(EvalError::Input(format!("--model {}: no such folder (a dqgat checkpoint folder)", model.display())));
         }
     }
-    // A training run's folder stands for its latest checkpoint; absolute, so that the results
-    // say which folder ran.
-    let model = a.model.as_deref().map(|m| {
-        let dir = match m.join("checkpoint.json").is_file() {
-            true => m.to_path_buf(),
-            false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
-        };
-        std::fs::canonicalize(&dir).unwrap_or(dir)
-    });
+    let model = a.model.as_deref().map(super::model_folder);
     let policy = PolicySpec::parse(name, model, fsm)?.with_precision(a.precision)?;
     if let Some(n) = &a.name {
         if n.trim().is_empty() || n.contains([',', '|', '\n', '\r', '"']) {

@@ -80,11 +80,7 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
     dqgat::plot::ensure_font().map_err(anyhow::Error::msg)?;
     let cat = super::scenarios::catalog(a.catalog.clone())?;
     let s = cat.get(&a.scenario)?;
-    // A training run's folder stands for its latest checkpoint, as in `dqgat eval`.
-    let model = a.model.as_deref().map(|m| match m.join("checkpoint.json").is_file() {
-        true => m.to_path_buf(),
-        false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
-    });
+    let model = a.model.as_deref().map(super::model_folder);
     let spec = PolicySpec::parse("dqgat", model, dqgat::env::FsmTtcConfig::default())?;
     let PolicySpec::Dqgat { model, .. } = &spec else { unreachable!("parsed as dqgat") };
     a.backend.check().map_err(anyhow::Error::msg)?;
@@ -104,8 +100,8 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         let (mut decisions, mut frames, mut outcome, mut action) = (Vec::new(), Vec::new(), None, 0);
         for step in 0..a.steps {
             if step % every == 0 {
-                let q = policy.q_values(&obs)?;
-                action = policy.try_act(&obs)?;
+                let (greedy, q) = policy.decide(&obs)?;
+                action = greedy;
                 let e = explain(&net, &NetInput::from_env(&[&obs], net.config())?)?;
                 let image = format!("explain_{step:05}.png");
                 let frame = draw_decision(&obs, &e, &bev_cfg, &ego_only, env.elapsed(), actions_kmh[action], &q)?;

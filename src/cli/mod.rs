@@ -27,6 +27,17 @@ pub fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()
     dqgat::atomic::write(path, text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// The checkpoint folder `--model m` names: `m` itself when it holds a manifest, else a training
+/// run's latest checkpoint; absolute, so that results say which folder ran. A path that is
+/// neither stays as given, for the loader's one-line error.
+pub fn model_folder(m: &std::path::Path) -> std::path::PathBuf {
+    let dir = match m.join("checkpoint.json").is_file() {
+        true => m.to_path_buf(),
+        false => dqgat::train::checkpoint::resolve(m).unwrap_or_else(|_| m.to_path_buf()),
+    };
+    std::fs::canonicalize(&dir).unwrap_or(dir)
+}
+
 /// `dqgat --version`: dqgat's version and the SUMO it would run (SUMO_HOME first, then PATH).
 pub fn version_text() -> String {
     let sumo = dqgat::traci::describe_sumo().unwrap_or_else(|e| format!("SUMO: {e}"));
