@@ -145,26 +145,45 @@ fn dqgat_env(model: &Path, mut config: EnvConfig) -> Result<EnvConfig, PolicyErr
     Ok(config)
 }
 
-/// The model's greedy policy, checked against the env it will see.
+/// The model's greedy policy, checked against the env it will see: a hierarchical one (H-REIL)
+/// when its training config has `[options]`.
 fn dqgat_policy(model: &Path, precision: Precision, env: &EnvConfig) -> Result<Box<dyn Policy>, PolicyError> {
-    let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
-    policy.check_env(&env.observation, env.actions_kmh.len())?;
-    match model_decision_steps(model)? {
-        1 => Ok(Box::new(policy)),
-        k => Ok(Box::new(crate::env::Hold::new(Box::new(policy), k))),
+    let config = model_training_config(model)?;
+    let policy: Box<dyn Policy> = match config.as_ref().and_then(|c| c.options.as_ref()) {
+        Some(options) => {
+            let dirs =
+                options.resolve().map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))?;
+            let policy = crate::agent::options::OptionsPolicy::load(model, &dirs, precision)?;
+            policy.check_env(&env.observation, env.actions_kmh.len())?;
+            Box::new(policy)
+        }
+        None => {
+            let policy = crate::agent::policy::QPolicy::load_in(model, precision)?;
+            policy.check_env(&env.observation, env.actions_kmh.len())?;
+            Box::new(policy)
+        }
+    };
+    match config.map_or(1, |c| c.mdp.decision_steps.max(1)) {
+        1 => Ok(policy),
+        k => Ok(Box::new(crate::env::Hold::new(policy, k))),
     }
+}
+
+/// The `config.toml` beside a model's weights, if it has one.
+pub fn model_training_config(model: &Path) -> Result<Option<crate::train::TrainConfig>, PolicyError> {
+    let config = model.join(crate::train::checkpoint::CONFIG);
+    if !config.is_file() {
+        return Ok(None);
+    }
+    crate::train::TrainConfig::load(&config)
+        .map(Some)
+        .map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))
 }
 
 /// How often the model in `model` was trained to decide (`mdp.decision_steps` of the
 /// `config.toml` beside its weights; 1 without one): it drives holding each choice that long.
 pub fn model_decision_steps(model: &Path) -> Result<u32, PolicyError> {
-    let config = model.join(crate::train::checkpoint::CONFIG);
-    if !config.is_file() {
-        return Ok(1);
-    }
-    let cfg = crate::train::TrainConfig::load(&config)
-        .map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))?;
-    Ok(cfg.mdp.decision_steps.max(1))
+    Ok(model_training_config(model)?.map_or(1, |c| c.mdp.decision_steps.max(1)))
 }
 
 #[cfg(test)]

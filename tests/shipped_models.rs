@@ -143,7 +143,11 @@ fn a_shipped_model_is_inference_only_and_resuming_it_is_a_one_line_error() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{name}: one line: {err}");
-        assert!(err.contains("inference-only") && err.contains("target.safetensors"), "{name}: {err}");
+        // An imitation model's config is for `dqgat imitate`, which `dqgat train` says first.
+        let imitation = dqgat::train::TrainConfig::load(&config).unwrap().imitation.is_some();
+        let why =
+            if imitation { ["[imitation] section", "dqgat imitate"] } else { ["inference-only", "target.safetensors"] };
+        assert!(why.iter().all(|w| err.contains(w)), "{name}: {err}");
         assert!(!err.contains("dqgat train:") && !run.exists(), "{name}: nothing started: {err}");
     }
 }

@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod d3qn;
 pub mod explain;
 pub mod nets;
+pub mod options;
 pub mod policy;
 pub mod replay;
 

@@ -44,7 +44,8 @@ struct NodeInfo {
 struct Decision {
     step: usize,
     time_s: f64,
-    /// The action the policy took (what `dqgat eval` and `render` take in this state).
+    /// The network's greedy action (what `dqgat eval` and `render` take in this state): a target
+    /// speed's index, or for an H-REIL model the option, which then chose `target_kmh`.
     action: usize,
     target_kmh: f64,
     /// The policy's Q(s, ·) (its fused inference network).
@@ -86,7 +87,10 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
     a.backend.check().map_err(anyhow::Error::msg)?;
     let config = dqgat::env::EnvConfig { backend: a.backend, ..spec.env_config()? };
     let policy = QPolicy::load(model)?;
-    policy.check_env(&config.observation, config.actions_kmh.len())?;
+    // An H-REIL model's network chooses an option, which then chooses the target speed.
+    let options = option_policies(model)?;
+    let choices = if options.is_empty() { config.actions_kmh.len() } else { options.len() };
+    policy.check_env(&config.observation, choices)?;
     let (_vars, net) = dqgat::agent::checkpoint::load_network(model, tch::Device::Cpu)?;
     let every = dqgat::policy::model_decision_steps(model)? as usize;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
@@ -101,13 +105,16 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         for step in 0..a.steps {
             if step % every == 0 {
                 let (greedy, q) = policy.decide(&obs)?;
-                action = greedy;
+                action = match options.get(greedy) {
+                    Some(option) => option.try_act(&obs)?,
+                    None => greedy,
+                };
                 let e = explain(&net, &NetInput::from_env(&[&obs], net.config())?)?;
                 let image = format!("explain_{step:05}.png");
                 let frame = draw_decision(&obs, &e, &bev_cfg, &ego_only, env.elapsed(), actions_kmh[action], &q)?;
                 save_png(&frame, &a.out.join(&image))?;
                 frames.push(frame);
-                decisions.push(decision(step, env.elapsed(), action, actions_kmh[action], q, e, &obs, image));
+                decisions.push(decision(step, env.elapsed(), greedy, actions_kmh[action], q, e, &obs, image));
             }
             let r = env.step(action).await?;
             obs = r.observation;
@@ -144,6 +151,15 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         sheet.display()
     );
     Ok(())
+}
+
+/// The low-level models of an H-REIL model (`[options]` in its config), loaded; none otherwise.
+fn option_policies(model: &std::path::Path) -> Result<Vec<QPolicy>> {
+    let Some(options) = dqgat::policy::model_training_config(model)?.and_then(|c| c.options) else {
+        return Ok(Vec::new());
+    };
+    let dirs = options.resolve().map_err(|e| anyhow::anyhow!("the model's training config: {e}"))?;
+    Ok(dirs.iter().map(|d| QPolicy::load(d)).collect::<Result<Vec<_>, _>>()?)
 }
 
 #[allow(clippy::too_many_arguments)]

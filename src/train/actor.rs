@@ -94,6 +94,9 @@ pub struct ActorPlan {
     pub demo_episodes: u64,
     /// The FSM-TTC driver of its demonstrations.
     pub demo_policy: crate::env::FsmTtcConfig,
+    /// `[options]`: the network's action i hands decision to the model in `options[i]`, which
+    /// picks the target speed (empty: the action is the target speed).
+    pub options: Vec<std::path::PathBuf>,
 }
 
 /// Times one actor spent, s (for `dqgat bench train`).
@@ -156,6 +159,8 @@ struct Actor {
     times: ActorTimes,
     /// This actor counted itself in `demo_actors_done`.
     demos_reported: bool,
+    /// The loaded `plan.options`.
+    options: Vec<crate::agent::policy::QPolicy>,
 }
 
 /// How an episode ended, for the actor's loop.
@@ -171,10 +176,17 @@ impl Actor {
         let mut rng = ChaCha8Rng::seed_from_u64(plan.base_seed + plan.id as u64);
         rng.set_word_pos(plan.start.rng_position.parse().unwrap_or(0));
         let episode = plan.start.episode;
-        Actor { plan, shared, infer, tx, rng, episode, env: None, times: ActorTimes::default(), demos_reported: false }
+        let times = ActorTimes::default();
+        Actor { plan, shared, infer, tx, rng, episode, env: None, times, demos_reported: false, options: Vec::new() }
     }
 
     async fn run(&mut self) -> Result<(), String> {
+        // Each actor drives its own copy of the options (batch 1, no autograd), in its thread.
+        for dir in &self.plan.options {
+            let option =
+                crate::agent::policy::QPolicy::load(dir).map_err(|e| format!("actor {}: {e}", self.plan.id))?;
+            self.options.push(option);
+        }
         let mut failures = 0u32;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let state = ActorState { rng_position: self.rng.get_word_pos().to_string(), episode: self.episode };
@@ -253,12 +265,17 @@ impl Actor {
             if !demo && !self.wait_for_gate() {
                 return Ok(EpisodeEnd::Stopped);
             }
+            // The network's choice (what the replay stores) and the target speed it drives.
             let action = match expert.as_mut() {
                 Some(p) => crate::env::Policy::act(p, &raw) as i64,
                 None => self.explore(obs.clone())?,
             };
+            let speed = match self.options.get(action as usize) {
+                Some(option) => option.try_act(&raw).map_err(|e| EnvError::Policy(format!("option {action}: {e}")))?,
+                None => action as usize,
+            };
             let env = self.env.as_mut().expect("reset above");
-            let (step, k) = env.step_decision(action as usize, self.plan.mdp.decision_steps).await?;
+            let (step, k) = env.step_decision(speed, self.plan.mdp.decision_steps).await?;
             let (reward, outcome, last) = (step.reward, step.outcome, step.observation);
             let next = self.encode(&last)?;
             total += reward;
@@ -305,14 +322,15 @@ impl Actor {
         }
     }
 
-    /// The inference service's action for `obs`, or with probability ε a uniformly random one.
+    /// The inference service's action for `obs`, or with probability ε a uniformly random one
+    /// (of the network's actions: target speeds, or options).
     fn explore(&mut self, obs: Arc<crate::agent::replay::PackedInput>) -> Result<i64, EnvError> {
         let t0 = Instant::now();
         let mut action = self.infer.act(obs).map_err(EnvError::Policy)?;
         self.times.infer_s += t0.elapsed().as_secs_f64();
         let epsilon = self.shared.epsilon(self.shared.env_steps.load(Ordering::Relaxed));
         if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {
-            action = self.rng.gen_range(0..self.plan.env.actions_kmh.len() as i64);
+            action = self.rng.gen_range(0..self.plan.net.actions);
         }
         Ok(action)
     }

@@ -46,6 +46,10 @@ pub struct TrainConfig {
     /// config with this section is for `dqgat imitate` only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub imitation: Option<super::imitate::ImitationConfig>,
+    /// Hierarchical training (H-REIL): the network chooses which of these trained models drives
+    /// each decision instead of a target speed. Absent: the network picks target speeds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub options: Option<super::options::OptionsConfig>,
 }
 
 /// The simulation the actors drive.
@@ -291,8 +295,13 @@ impl TrainConfig {
 
     /// The network with this config's sizes, built for its observation (checked by
     /// [`TrainConfig::validate`], which every loaded config passed).
+    /// With `[options]` it chooses between them: one action per option.
     pub fn net(&self) -> QNetConfig {
-        self.network.build(&self.observation).expect("a validated training config builds its network")
+        let mut net = self.network.build(&self.observation).expect("a validated training config builds its network");
+        if let Some(options) = &self.options {
+            net.actions = options.models.len() as i64;
+        }
+        net
     }
 
     /// The environment the actors drive: this config's observation and reward.
@@ -364,6 +373,19 @@ impl TrainConfig {
         }
         if let Some(il) = &self.imitation {
             il.check().map_err(keyed("imitation"))?;
+        }
+        if let Some(options) = &self.options {
+            options.check()?;
+            if self.demos.enabled() {
+                return Err(ConfigError(
+                    "key `demos.episodes_per_actor`: must be 0 with [options] (FSM-TTC's demonstrations are target speeds, not options)".into(),
+                ));
+            }
+            if self.imitation.is_some() {
+                return Err(ConfigError(
+                    "[options] and [imitation] do not go together: imitation learns target speeds".into(),
+                ));
+            }
         }
         let e = &self.explore;
         check((0.0..=1.0).contains(&e.epsilon_start), "explore.epsilon_start", "in [0, 1]", e.epsilon_start)?;
@@ -525,5 +547,28 @@ mod tests {
         c.observation = crate::obs::ObservationSpec::cpu();
         c.run.scenarios = vec!["int-cross".into()];
         assert_eq!(TrainConfig::parse(&c.to_toml()).unwrap(), c);
+    }
+
+    #[test]
+    fn options_give_the_network_one_action_per_model_and_refuse_demonstrations() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/h-reil.toml");
+        let h = TrainConfig::load(&path).unwrap();
+        let options = h.options.as_ref().expect("h-reil.toml has [options]");
+        assert_eq!(options.models, ["models/il-conser", "models/il-aggr"]);
+        assert_eq!(h.net().actions, 2, "one Q-value per option");
+        assert_eq!(h.network.build(&h.observation).unwrap().actions, 5, "the preset still has 5 speeds");
+        // The resolved config keeps the options as written (a shipped model runs on any checkout).
+        assert_eq!(TrainConfig::parse(&h.to_toml()).unwrap(), h);
+        let demos = format!("{}\n[demos]\nepisodes_per_actor = 5\n", std::fs::read_to_string(&path).unwrap());
+        let err = TrainConfig::parse(&demos).unwrap_err().0;
+        assert!(err.starts_with("key `demos.episodes_per_actor`: must be 0 with [options]"), "{err}");
+        let one = TrainConfig::parse("[options]\nmodels = [\"models/il-aggr\"]\n").unwrap_err().0;
+        assert!(one.contains("options.models") && one.contains("2 to 8"), "{one}");
+        let typo = TrainConfig::parse("[options]\nmodel = [\"a\", \"b\"]\n").unwrap_err().0;
+        assert!(typo.contains("model"), "{typo}");
+        assert!(
+            TrainConfig::parse("").unwrap().options.is_none()
+                && !TrainConfig::default().to_toml().contains("[options]")
+        );
     }
 }

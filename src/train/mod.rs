@@ -15,6 +15,7 @@ pub mod imitate;
 pub mod inference;
 pub mod learner;
 pub mod nstep;
+pub mod options;
 pub mod report;
 pub mod run;
 pub mod scalars;

@@ -28,6 +28,8 @@ pub struct TrainPlan {
     pub init: Option<PathBuf>,
     /// The scenarios the actors drive (from the catalog, checked).
     pub scenarios: Vec<Scenario>,
+    /// `[options]`: the low-level models' folders, found and checked (empty: no options).
+    pub options: Vec<PathBuf>,
     /// A live progress bar on stderr.
     pub progress: bool,
     /// Set by Ctrl-C / SIGTERM: checkpoint and stop.
@@ -52,6 +54,7 @@ impl TrainPlan {
             ));
         }
         let scenarios = training_scenarios(&cfg, catalog_dir)?;
+        let options = option_models(&cfg)?;
         let resume = match resume {
             Some(path) => {
                 let dir = checkpoint::resolve(path)?;
@@ -97,6 +100,7 @@ impl TrainPlan {
             resume,
             init: None,
             scenarios,
+            options,
             progress: true,
             signal: Arc::new(AtomicBool::new(false)),
             final_checkpoint: true,
@@ -162,6 +166,18 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
         return Err(config_error("key `run.scenarios`: no scenario to train on".into()));
     }
     Ok(scenarios)
+}
+
+/// The folders of `[options]`, each checked from its manifest to act in this config's env.
+fn option_models(cfg: &TrainConfig) -> Result<Vec<PathBuf>, TrainError> {
+    let Some(options) = &cfg.options else { return Ok(Vec::new()) };
+    let dirs = options.resolve()?;
+    let actions = cfg.env()?.actions_kmh.len();
+    for (i, dir) in dirs.iter().enumerate() {
+        crate::agent::options::check_option(i, dir, &cfg.observation, actions)
+            .map_err(|e| config_error(format!("key `options.models[{i}]`: {e}")))?;
+    }
+    Ok(dirs)
 }
 
 fn config_error(message: String) -> TrainError {
@@ -310,6 +326,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
             gamma: cfg.learner.gamma,
             demo_episodes: cfg.demos.episodes_per_actor,
             demo_policy: crate::env::FsmTtcConfig::default(),
+            options: plan.options.clone(),
         };
         let (shared, infer, tx) = (shared.clone(), service.client(), tx.clone());
         let handle = std::thread::Builder::new()
