@@ -111,11 +111,9 @@ enum Command {
     /// Behaviour cloning (the paper's IL-Conser / IL-Aggr): a scripted demonstrator drives training
     /// scenarios, the DQ-GAT network learns its choices; writes a model folder `dqgat eval` drives.
     Imitate(cli::imitate::ImitateArgs),
-    /// Draw the learning curves of a training run (mean reward and success rate vs env steps) to SVG and PNG.
-    Plot {
-        /// A training output folder (holding scalars.csv).
-        dir: PathBuf,
-    },
+    /// Draw the learning curves of a training run (mean reward and success rate vs env steps) to SVG
+    /// and PNG; or, with --out, several runs on one figure (reward mean ± std, success rate).
+    Plot(cli::plot::PlotArgs),
     /// Build, check or draw the scenario nets.
     Nets {
         #[command(subcommand)]
@@ -344,7 +342,7 @@ fn main() {
         Command::Eval(args) => cli::eval::eval(args),
         Command::Train(args) => cli::train::train(args),
         Command::Imitate(args) => cli::imitate::imitate(args),
-        Command::Plot { dir } => cli::plot::plot(dir),
+        Command::Plot(a) => cli::plot::plot(a),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)

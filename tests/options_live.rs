@@ -40,6 +40,8 @@ fn an_options_run_learns_to_choose_between_the_il_models_and_its_checkpoint_driv
     let o = train.args(["train", "--quiet", "--env-steps", "2500", "--config"]).arg(&config).arg("--out").arg(&out);
     let o = o.output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    let start = text(&o).lines().find(|l| l.starts_with("dqgat train:")).unwrap_or_default().to_string();
+    assert!(start.contains("choosing between") && start.contains("models/il-conser and "), "{start}");
     let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     assert!(

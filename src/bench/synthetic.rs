@@ -167,6 +167,7 @@ pub fn codec_for(
         width: cfg.bev_spec.width as usize,
         nodes: NODES,
         features: FEATURES,
+        speed_planes: 0,
     })
 }
 

@@ -42,10 +42,14 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Override a config key, in TOML syntax (repeatable): `--set network.variant=gcn-distance`,
+    /// `--set run.wall_s=1200`. The run's resolved config.toml records the result.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
-    let mut cfg = TrainConfig::load(&a.config)?;
+    let mut cfg = TrainConfig::load_with(&a.config, &a.set)?;
     if let Some(n) = a.env_steps {
         cfg.run.env_steps = n;
     }
@@ -97,8 +101,14 @@ pub fn train(a: TrainArgs) -> Result<()> {
     }
     install_signal_handlers(&plan.signal)?;
     let cfg = &plan.cfg;
+    // An H-REIL run's network picks options, not speeds: say which.
+    let options: Vec<String> = plan.options.iter().map(|d| d.display().to_string()).collect();
+    let choosing = match options.is_empty() {
+        true => String::new(),
+        false => format!(" choosing between {}", options.join(" and ")),
+    };
     eprintln!(
-        "dqgat train: {} {} net, {} actors on {}, {} -> {}{}",
+        "dqgat train: {} {} net{choosing}, {} actors on {}, {} -> {}{}",
         cfg.network.variant.name(),
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
         cfg.run.actors,

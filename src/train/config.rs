@@ -272,6 +272,26 @@ impl TrainConfig {
         TrainConfig::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
     }
 
+    /// [`TrainConfig::load`] with `overrides` applied first (`dqgat train --set section.key=value`:
+    /// the value in TOML syntax, a bare word read as a string); errors name the file, the
+    /// override or the key.
+    pub fn load_with(path: &Path, overrides: &[String]) -> Result<TrainConfig, ConfigError> {
+        if overrides.is_empty() {
+            return TrainConfig::load(path);
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            ConfigError(format!("cannot read training config {}: {e}; see configs/ for examples", path.display()))
+        })?;
+        let in_file = |e: String| ConfigError(format!("{}: {e}", path.display()));
+        let mut doc: toml::Table = toml::from_str(&text).map_err(|e| in_file(one_line(&e.to_string())))?;
+        for item in overrides {
+            apply_override(&mut doc, item)?;
+        }
+        let text = toml::to_string(&doc).map_err(|e| in_file(e.to_string()))?;
+        TrainConfig::parse(&text)
+            .map_err(|e| ConfigError(format!("{} with --set {}: {}", path.display(), overrides.join(" "), e.0)))
+    }
+
     /// Parses and validates a config's TOML text; errors name the key.
     pub fn parse(text: &str) -> Result<TrainConfig, ConfigError> {
         let cfg: TrainConfig = toml::from_str(text).map_err(|e| ConfigError(one_line(&e.to_string())))?;
@@ -391,13 +411,8 @@ impl TrainConfig {
         check((0.0..=1.0).contains(&e.epsilon_start), "explore.epsilon_start", "in [0, 1]", e.epsilon_start)?;
         check((0.0..=1.0).contains(&e.epsilon_end), "explore.epsilon_end", "in [0, 1]", e.epsilon_end)?;
         self.observation.validate().map_err(|e| ConfigError(format!("observation: {e}")))?;
-        let net = self.network.build(&self.observation).map_err(|e| ConfigError(format!("network: {e}")))?;
-        if !net.bev_spec.is_binary() {
-            return Err(ConfigError(
-                "key `observation.bev.channels`: the BEV must be binary (the bit-plane replay cannot store velocity planes yet)"
-                    .into(),
-            ));
-        }
+        // Velocity planes (DenseBEV) are stored byte-wise by the replay, binary ones bit-packed.
+        self.network.build(&self.observation).map_err(|e| ConfigError(format!("network: {e}")))?;
         Ok(())
     }
 }
@@ -409,6 +424,29 @@ fn check(ok: bool, key: &str, allowed: &str, got: impl std::fmt::Display) -> Res
     } else {
         Err(ConfigError(format!("key `{key}`: must be {allowed}, got {got}")))
     }
+}
+
+/// Sets `section.key=value` in a parsed config, creating the sections on the way.
+fn apply_override(doc: &mut toml::Table, item: &str) -> Result<(), ConfigError> {
+    let fail = |why: &str| ConfigError(format!("--set {item}: {why}"));
+    let (key, value) = item.split_once('=').ok_or_else(|| fail("expected section.key=value"))?;
+    let (key, value) = (key.trim(), value.trim());
+    let mut path: Vec<&str> = key.split('.').collect();
+    if path.iter().any(|p| p.trim().is_empty()) || value.is_empty() {
+        return Err(fail("expected section.key=value"));
+    }
+    let value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t.remove("v").expect("parsed as v"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let last = path.pop().expect("split yields one part");
+    let mut table = doc;
+    for section in path {
+        let entry = table.entry(section).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        table = entry.as_table_mut().ok_or_else(|| fail(&format!("`{section}` is a value, not a section")))?;
+    }
+    table.insert(last.to_string(), value);
+    Ok(())
 }
 
 /// toml's messages span several lines (a snippet of the file); keep them on one.
@@ -463,7 +501,6 @@ mod tests {
             ("[observation.graph]\nmax_nodes = 80\n", "observation: graph.max_nodes"),
             ("[observation.graph]\nradius_m = -1.0\n", "observation: graph.radius_m"),
             ("[observation.bev]\nresolution_m = 0.0\n", "observation: bev.resolution_m"),
-            ("[observation.bev]\nchannels = [\"others-speed-x\"]\n", "observation.bev.channels"),
             ("[network]\ngraph_radius_m = 100.0\n", "graph_radius_m"),
         ] {
             let err = TrainConfig::parse(text).unwrap_err().0;
@@ -570,5 +607,32 @@ mod tests {
             TrainConfig::parse("").unwrap().options.is_none()
                 && !TrainConfig::default().to_toml().contains("[options]")
         );
+    }
+
+    #[test]
+    fn set_overrides_any_key_in_toml_syntax_and_a_bad_one_names_itself() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml");
+        let set =
+            |items: &[&str]| TrainConfig::load_with(&path, &items.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        let c = set(&["network.variant=gcn-distance", "run.wall_s=600", "learner.gamma = 0.95"]).unwrap();
+        assert_eq!((c.network.variant, c.run.wall_s, c.learner.gamma), (Variant::GcnDistance, 600.0, 0.95));
+        let dense = set(&[
+            "network.variant=dense-bev",
+            r#"observation.bev.channels=["drivable-marked", "route", "others", "others-speed-x", "others-speed-y"]"#,
+        ])
+        .unwrap();
+        assert_eq!(dense.net().bev_spec.channel_count(), 5);
+        assert_eq!(dense.net().bev_spec.signed_planes(), 0b11000, "two velocity planes, stored byte-wise");
+        assert_eq!(set(&[]).unwrap(), TrainConfig::load(&path).unwrap());
+        for (items, says) in [
+            (&["run.actorz=3"][..], "actorz"),
+            (&["run.actors"][..], "--set run.actors: expected section.key=value"),
+            (&["run..actors=2"][..], "expected section.key=value"),
+            (&["run.actors.n=2"][..], "`actors` is a value, not a section"),
+            (&["learner.gamma=1.5"][..], "learner.gamma"),
+        ] {
+            let err = set(items).unwrap_err().0;
+            assert!(err.contains(says) && !err.contains('\n'), "{items:?}: {err}");
+        }
     }
 }

@@ -95,9 +95,14 @@ impl Figure for Curves {
 /// Writes `figure` as `dir/curves.svg` and `dir/curves.png` (each whole or not at all, so a viewer
 /// never sees half a picture); returns their paths.
 pub fn write_figure(dir: &Path, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, String> {
+    write_figure_as(dir, "curves", size, figure)
+}
+
+/// [`write_figure`] as `dir/<stem>.svg` and `dir/<stem>.png`.
+pub fn write_figure_as(dir: &Path, stem: &str, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, String> {
     ensure_font()?;
-    let svg_path = dir.join("curves.svg");
-    let png_path = dir.join("curves.png");
+    let svg_path = dir.join(format!("{stem}.svg"));
+    let png_path = dir.join(format!("{stem}.png"));
     let fail = |path: &Path, e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
 
     let mut svg = String::new();

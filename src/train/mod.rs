@@ -8,6 +8,7 @@
 
 pub mod actor;
 pub mod checkpoint;
+pub mod compare;
 pub mod config;
 pub mod curves;
 pub mod events;

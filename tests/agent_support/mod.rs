@@ -62,7 +62,15 @@ pub fn small_learner() -> D3qnConfig {
 }
 
 pub fn codec() -> BitplaneCodec {
-    BitplaneCodec::new(InputShape { channels: 3, height: SIDE, width: SIDE, nodes: NODES, features: FEATURES }).unwrap()
+    BitplaneCodec::new(InputShape {
+        channels: 3,
+        height: SIDE,
+        width: SIDE,
+        nodes: NODES,
+        features: FEATURES,
+        speed_planes: 0,
+    })
+    .unwrap()
 }
 
 /// The chain: states 0..5; action 0 ("go") moves one state right (reward 1 and the end past the

@@ -27,6 +27,15 @@ pub enum BevChannel {
     HeadingSin,
 }
 
+impl BevChannel {
+    /// Velocity and heading planes hold values in [−1, 1] (bytes 128 ± 127, 0 outside
+    /// footprints); the others are 0/1.
+    pub fn is_signed(self) -> bool {
+        use BevChannel::*;
+        matches!(self, VelocityX | VelocityY | HeadingCos | HeadingSin)
+    }
+}
+
 /// The BEV the network takes: its planes in channel order, size and resolution.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -70,7 +79,11 @@ impl BevSpec {
 
     /// True when every plane is 0/1 (so the replay can store it bit-packed).
     pub fn is_binary(&self) -> bool {
-        use BevChannel::*;
-        self.channels.iter().all(|c| matches!(c, Map | Route | Vehicles | Occupancy))
+        self.signed_planes() == 0
+    }
+
+    /// Bit c set when plane c holds signed values ([`BevChannel::is_signed`]).
+    pub fn signed_planes(&self) -> u64 {
+        self.channels.iter().enumerate().filter(|(_, c)| c.is_signed()).fold(0, |m, (i, _)| m | 1 << i)
     }
 }

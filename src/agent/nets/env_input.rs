@@ -171,11 +171,13 @@ fn graph_rows(graph: &VehicleGraph, cfg: &QNetConfig, nodes: &mut [f32], mask: &
 }
 
 /// A rasterizer byte of a velocity plane (0 off vehicles, else 128 + 127·v/scale) → v/scale.
-fn speed_value(byte: u8) -> f32 {
-    if byte == 0 {
-        0.0
-    } else {
-        ((byte as f32 - 128.0) / 127.0).clamp(-1.0, 1.0)
+/// A BEV byte as the network reads it: a signed plane's 128 ± 127 as ±1 (0 stays 0: no vehicle),
+/// a binary plane's 0/1 as 0/1.
+pub fn plane_value(byte: u8, signed: bool) -> f32 {
+    match (signed, byte) {
+        (_, 0) => 0.0,
+        (true, b) => ((b as f32 - 128.0) / 127.0).clamp(-1.0, 1.0),
+        (false, _) => 1.0,
     }
 }
 
@@ -212,10 +214,8 @@ impl NetInput {
                 for (c, channel) in cfg.bev_spec.channels.iter().enumerate() {
                     let src = &obs.bev.data[c * plane..(c + 1) * plane];
                     let dst = &mut out[c * plane..(c + 1) * plane];
-                    let speed = matches!(channel, BevChannel::VelocityX | BevChannel::VelocityY);
-                    for (d, &s) in dst.iter_mut().zip(src) {
-                        *d = if speed { speed_value(s) } else { (s != 0) as u8 as f32 };
-                    }
+                    let signed = channel.is_signed();
+                    dst.iter_mut().zip(src).for_each(|(d, &s)| *d = plane_value(s, signed));
                 }
             }
             Tensor::from_slice(&data).view(dims)
@@ -232,8 +232,12 @@ impl HostInput {
     /// One environment observation in the form the bit-plane replay stores (binary BEVs only).
     pub fn from_env(obs: &crate::obs::Observation, cfg: &QNetConfig) -> Result<HostInput, AgentError> {
         check_bev(&obs.bev, cfg)?;
-        if !cfg.bev_spec.is_binary() || obs.bev.data.iter().any(|&p| p > 1) {
-            return Err(AgentError::Shape("the bit-plane replay stores binary BEVs only (pixels 0 or 1)".into()));
+        // Signed planes (DenseBEV's velocities) keep their bytes; binary ones must be 0/1.
+        let signed = cfg.bev_spec.signed_planes();
+        let plane = (cfg.bev_spec.height * cfg.bev_spec.width) as usize;
+        let bad = obs.bev.data.chunks(plane).enumerate().any(|(c, p)| signed >> c & 1 == 0 && p.iter().any(|&v| v > 1));
+        if bad {
+            return Err(AgentError::Shape("a binary BEV plane holds values other than 0 and 1".into()));
         }
         let n = cfg.max_nodes as usize;
         let mut nodes = vec![0f32; n * FEATURES];

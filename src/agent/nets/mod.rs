@@ -16,7 +16,7 @@ pub mod noisy_linear;
 pub mod onednn;
 pub mod qnet;
 
-pub use env_input::{legacy_observation, plane_for};
+pub use env_input::{legacy_observation, plane_for, plane_value};
 pub use inference::{InferenceLayout, InferenceNet, InferenceOptions};
 pub use qnet::{Attention, QNet, QNetConfig, QOutput, Variant};
 use tch::{Device, Kind, Tensor};

@@ -51,6 +51,10 @@ pub struct InputShape {
     pub nodes: usize,
     /// F, features per node.
     pub features: usize,
+    /// Bit c set: plane c holds signed values (DenseBEV's velocity or heading planes: byte
+    /// 128 ± 127 ↔ ±1, 0 outside footprints), so the BEV is stored byte-wise instead of
+    /// bit-packed and handed over as float planes. 0: a binary BEV.
+    pub speed_planes: u64,
 }
 
 impl InputShape {
@@ -63,12 +67,18 @@ impl InputShape {
             width: planes[2] as usize,
             nodes: nodes as usize,
             features: features as usize,
+            speed_planes: cfg.bev_spec.signed_planes(),
         }
     }
 
     /// C·H·W, the BEV's pixels.
     pub fn pixels(&self) -> usize {
         self.channels * self.height * self.width
+    }
+
+    /// Every plane is 0/1: stored bit-packed.
+    pub fn is_binary(&self) -> bool {
+        self.speed_planes == 0
     }
 }
 
@@ -103,11 +113,12 @@ pub struct BitplaneCodec {
 }
 
 impl BitplaneCodec {
-    /// A codec for `shape`: 1 to 64 nodes and C·H·W divisible by 8.
+    /// A codec for `shape`: 1 to 64 nodes, C ≤ 64, and for a binary BEV C·H·W divisible by 8.
     pub fn new(shape: InputShape) -> Result<BitplaneCodec, AgentError> {
-        if shape.nodes == 0 || shape.nodes > 64 || shape.pixels() % 8 != 0 {
+        let packs = !shape.is_binary() || shape.pixels() % 8 == 0;
+        if shape.nodes == 0 || shape.nodes > 64 || shape.channels > 64 || !packs {
             return Err(AgentError::Config(format!(
-                "bit-plane replay needs 1..=64 nodes and C·H·W divisible by 8, got {shape:?}"
+                "bit-plane replay needs 1..=64 nodes, at most 64 planes and C·H·W divisible by 8, got {shape:?}"
             )));
         }
         let mut unpack = Box::new([0u64; 256]);
@@ -132,8 +143,12 @@ impl BitplaneCodec {
         self.layout
     }
 
+    /// Bytes of one BEV before compression: bit-packed, or one per pixel with signed planes.
     fn packed_len(&self) -> usize {
-        self.shape.pixels() / 8
+        match self.shape.is_binary() {
+            true => self.shape.pixels() / 8,
+            false => self.shape.pixels(),
+        }
     }
 
     fn unpack_into(&self, packed: &[u8], out: &mut [u8]) {
@@ -144,6 +159,9 @@ impl BitplaneCodec {
 
     fn decode_bev(&self, items: &[&PackedInput]) -> Tensor {
         let s = self.shape;
+        if !s.is_binary() {
+            return self.decode_signed_bev(items);
+        }
         let per_item = match self.layout {
             BevLayout::Packed => self.packed_len(),
             BevLayout::Unpacked => s.pixels(),
@@ -176,6 +194,29 @@ impl BitplaneCodec {
     }
 }
 
+impl BitplaneCodec {
+    /// `[B, C, H, W]` f32 planes of a BEV with signed planes (DenseBEV): binary planes 0/1, signed
+    /// ones decoded as the network's input does ([`crate::agent::nets::plane_value`]).
+    fn decode_signed_bev(&self, items: &[&PackedInput]) -> Tensor {
+        let s = self.shape;
+        let plane = s.height * s.width;
+        let mut bytes = vec![0u8; s.pixels()];
+        let mut out = vec![0f32; items.len() * s.pixels()];
+        for (item, out) in items.iter().zip(out.chunks_exact_mut(s.pixels())) {
+            // Records come from `encode` or from `read`, which checked that they decompress.
+            if lz4_flex::block::decompress_into(&item.bev, &mut bytes).ok() != Some(bytes.len()) {
+                bytes.fill(0);
+            }
+            for (c, (src, dst)) in bytes.chunks_exact(plane).zip(out.chunks_exact_mut(plane)).enumerate() {
+                let signed = s.speed_planes >> c & 1 == 1;
+                dst.iter_mut().zip(src).for_each(|(d, &b)| *d = crate::agent::nets::plane_value(b, signed));
+            }
+        }
+        let dims = [items.len() as i64, s.channels as i64, s.height as i64, s.width as i64];
+        Tensor::from_slice(&out).view(dims)
+    }
+}
+
 impl ObservationCodec for BitplaneCodec {
     type Input = HostInput;
     type Stored = PackedInput;
@@ -190,13 +231,22 @@ impl ObservationCodec for BitplaneCodec {
                 obs.mask.len()
             )));
         }
-        if obs.bev.iter().any(|&p| p > 1) {
-            return Err(AgentError::Shape("the bit-plane replay stores binary BEVs only (pixels 0 or 1)".into()));
-        }
-        let mut packed = vec![0u8; self.packed_len()];
-        for (byte, pixels) in packed.iter_mut().zip(obs.bev.chunks_exact(8)) {
-            *byte = pixels.iter().enumerate().fold(0u8, |b, (bit, &p)| b | (p << bit));
-        }
+        let packed = match s.is_binary() {
+            true => {
+                if obs.bev.iter().any(|&p| p > 1) {
+                    return Err(AgentError::Shape(
+                        "the bit-plane replay stores binary BEVs bit-packed (pixels 0 or 1)".into(),
+                    ));
+                }
+                let mut packed = vec![0u8; self.packed_len()];
+                for (byte, pixels) in packed.iter_mut().zip(obs.bev.chunks_exact(8)) {
+                    *byte = pixels.iter().enumerate().fold(0u8, |b, (bit, &p)| b | (p << bit));
+                }
+                packed
+            }
+            // Velocity planes are mostly 0 outside footprints: lz4 alone keeps them small.
+            false => obs.bev.clone(),
+        };
         let mask = obs.mask.iter().enumerate().fold(0u64, |m, (i, &real)| m | ((real as u64) << i));
         let nodes = obs.nodes.chunks_exact(s.features).zip(&obs.mask).filter(|(_, &real)| real).flat_map(|(f, _)| f);
         Ok(PackedInput {
@@ -273,7 +323,7 @@ mod tests {
     use super::*;
 
     fn shape() -> InputShape {
-        InputShape { channels: 3, height: 8, width: 16, nodes: 5, features: 3 }
+        InputShape { channels: 3, height: 8, width: 16, nodes: 5, features: 3, speed_planes: 0 }
     }
 
     fn sample(seed: u8) -> HostInput {
@@ -298,6 +348,38 @@ mod tests {
         let from_packed = crate::agent::nets::unpack_bev(&packed, planes, Kind::Float).unwrap();
         assert!(from_packed.equal(&unpacked.to_kind(Kind::Float)));
         assert!(crate::agent::nets::pack_bev(&unpacked).unwrap().equal(&packed));
+    }
+
+    /// DenseBEV's velocity planes: stored byte-wise, handed over as the float planes
+    /// `NetInput::from_env` makes of the same bytes; records round-trip through write/read.
+    #[test]
+    fn signed_planes_are_stored_bytewise_and_decode_to_the_networks_floats() {
+        let s = InputShape { speed_planes: 0b100, ..shape() };
+        let codec = BitplaneCodec::new(s).unwrap();
+        let plane = s.height * s.width;
+        let mut host = sample(3);
+        for (i, p) in host.bev[2 * plane..].iter_mut().enumerate() {
+            *p = [0u8, 1, 128, 255, 200][i % 5];
+        }
+        let stored = codec.encode(&host).unwrap();
+        let mut bytes = Vec::new();
+        codec.write(&stored, &mut bytes).unwrap();
+        let read = codec.read(&mut bytes.as_slice()).unwrap();
+        assert_eq!(read, stored);
+        let bev = codec.decode_batch(&[&read]).bev;
+        assert_eq!((bev.size(), bev.kind()), (vec![1, 3, s.height as i64, s.width as i64], Kind::Float));
+        let got = Vec::<f32>::try_from(bev.flatten(0, -1)).unwrap();
+        for (i, (&g, &b)) in got.iter().zip(&host.bev).enumerate() {
+            let want = crate::agent::nets::plane_value(b, i >= 2 * plane);
+            assert_eq!(g, want, "pixel {i} (byte {b})");
+        }
+        assert_eq!(got[2 * plane + 3], 1.0, "255 is +1");
+        assert_eq!(got[2 * plane + 1], -1.0, "1 is −1");
+        // A binary plane with a byte above 1 is still refused, named.
+        let mut bad = host.clone();
+        bad.bev[0] = 7;
+        let err = BitplaneCodec::new(shape()).unwrap().encode(&bad).unwrap_err().to_string();
+        assert!(err.contains("0 or 1"), "{err}");
     }
 
     #[test]

@@ -3,7 +3,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn shape() -> InputShape {
-    InputShape { channels: 2, height: 4, width: 8, nodes: 3, features: 2 }
+    InputShape { channels: 2, height: 4, width: 8, nodes: 3, features: 2, speed_planes: 0 }
 }
 
 /// NetInput number `t`: distinct per t, with a varying number of real nodes.

@@ -213,6 +213,7 @@ mod tests {
             width: 8,
             nodes: 2,
             features: 10,
+            speed_planes: 0,
         })
         .unwrap();
         let host = HostInput { bev: vec![0; 64], nodes: vec![0.0; 20], mask: vec![true, false] };
