@@ -1,6 +1,8 @@
 //! What every chart shares: the font (DejaVu Sans, registered once from the system's fonts) and a
 //! palette. plotters needs a registered font before it can write any label.
 
+use plotters::coord::CoordTranslate;
+use plotters::prelude::*;
 use std::sync::OnceLock;
 
 /// Where Debian's `fonts-dejavu-core` (installed by `.ci/setup`) puts the font.
@@ -23,6 +25,20 @@ pub fn ensure_font() -> Result<(), String> {
             .map_err(|_| format!("{path} is not a usable TrueType font"))
     })
     .clone()
+}
+
+/// The legend every chart draws: labelled series on a translucent white box with a black border.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(position)
+        .draw()
 }
 
 /// Distinct colours for series (Tableau 10).

@@ -149,10 +149,8 @@ fn dqgat_env(model: &Path, mut config: EnvConfig) -> Result<EnvConfig, PolicyErr
 /// when its training config has `[options]`.
 fn dqgat_policy(model: &Path, precision: Precision, env: &EnvConfig) -> Result<Box<dyn Policy>, PolicyError> {
     let config = model_training_config(model)?;
-    let policy: Box<dyn Policy> = match config.as_ref().and_then(|c| c.options.as_ref()) {
-        Some(options) => {
-            let dirs =
-                options.resolve().map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))?;
+    let policy: Box<dyn Policy> = match option_models(config.as_ref())? {
+        Some(dirs) => {
             let policy = crate::agent::options::OptionsPolicy::load(model, &dirs, precision)?;
             policy.check_env(&env.observation, env.actions_kmh.len())?;
             Box::new(policy)
@@ -178,6 +176,14 @@ pub fn model_training_config(model: &Path) -> Result<Option<crate::train::TrainC
     crate::train::TrainConfig::load(&config)
         .map(Some)
         .map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))
+}
+
+/// The option models' folders of a model trained with `[options]` (H-REIL), found; `None` for a
+/// model that picks target speeds itself.
+pub fn option_models(config: Option<&crate::train::TrainConfig>) -> Result<Option<Vec<PathBuf>>, PolicyError> {
+    let Some(options) = config.and_then(|c| c.options.as_ref()) else { return Ok(None) };
+    let dirs = options.resolve().map_err(|e| PolicyError::Input(format!("the model's training config: {e}")))?;
+    Ok(Some(dirs))
 }
 
 /// How often the model in `model` was trained to decide (`mdp.decision_steps` of the

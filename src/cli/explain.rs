@@ -155,10 +155,8 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
 
 /// The low-level models of an H-REIL model (`[options]` in its config), loaded; none otherwise.
 fn option_policies(model: &std::path::Path) -> Result<Vec<QPolicy>> {
-    let Some(options) = dqgat::policy::model_training_config(model)?.and_then(|c| c.options) else {
-        return Ok(Vec::new());
-    };
-    let dirs = options.resolve().map_err(|e| anyhow::anyhow!("the model's training config: {e}"))?;
+    let config = dqgat::policy::model_training_config(model)?;
+    let dirs = dqgat::policy::option_models(config.as_ref())?.unwrap_or_default();
     Ok(dirs.iter().map(|d| QPolicy::load(d)).collect::<Result<Vec<_>, _>>()?)
 }
 

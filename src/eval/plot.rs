@@ -113,13 +113,7 @@ fn panel<DB: DrawingBackend>(
             .legend(move |(x, y)| Circle::new((x, y), 5, color.filled()));
     }
     if !points.is_empty() {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()?;
+        crate::plot::draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     }
     Ok(())
 }

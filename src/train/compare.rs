@@ -178,13 +178,7 @@ impl Comparison {
             let mean: Vec<(f64, f64)> = run.reward.iter().map(|p| (p.0, p.1)).collect();
             line(&mut chart, &mean, colour, Some(&run.label))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
+        crate::plot::draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
 
     fn success_panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, x_max: f64) -> DrawResult<DB> {
@@ -203,13 +197,7 @@ impl Comparison {
         for (i, run) in self.runs.iter().enumerate() {
             line(&mut chart, &run.success, Self::colour(i), Some(&run.label))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
+        crate::plot::draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
 }
 

@@ -220,13 +220,7 @@ fn success_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Curves, 
     }
     // Drawn last, so the overall line lies on top of the scenarios'.
     line(&mut chart, &c.success, BLACK, Some("all scenarios"))?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
+    crate::plot::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }
 
 #[cfg(test)]

@@ -81,13 +81,7 @@ fn panel<DB: DrawingBackend>(
         let (r, g, b) = crate::plot::PALETTE[0];
         line(&mut chart, held_out, RGBColor(r, g, b), Some("held-out episodes"))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
+    crate::plot::draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 #[cfg(test)]
