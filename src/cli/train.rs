@@ -46,6 +46,10 @@ pub struct TrainArgs {
     /// `--set run.wall_s=1200`. The run's resolved config.toml records the result.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Run under `mpirun -np N` (N ≥ 2): rank 0 learns, writes the logs and checkpoints; ranks
+    /// 1..N−1 share `run.actors` between them (docs/TRAINING.md, "On several machines").
+    #[arg(long)]
+    pub distributed: bool,
 }
 
 pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
@@ -91,7 +95,92 @@ fn run_folder_of(resume: &std::path::Path) -> PathBuf {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
+    if a.distributed {
+        return distributed(a);
+    }
     let plan = plan(&a)?;
+    warn_bf16(&plan);
+    install_signal_handlers(&plan.signal)?;
+    start_line(&plan, None)?;
+    let s = train::train(&plan)?;
+    report(&plan, &s);
+    Ok(())
+}
+
+/// `--distributed` on a build without MPI.
+#[cfg(not(feature = "mpi"))]
+fn distributed(_: TrainArgs) -> Result<()> {
+    anyhow::bail!(
+        "this dqgat was built without MPI (cargo feature `mpi`): run `.ci/setup` (it installs OpenMPI) and build \
+         with the default features"
+    )
+}
+
+/// Rank 0 learns and reports; every other rank acts and prints one line of what it sent.
+#[cfg(feature = "mpi")]
+fn distributed(a: TrainArgs) -> Result<()> {
+    use dqgat::train::distributed::{act, lead, transport::Mpi};
+    let mpi = Mpi::init().map_err(anyhow::Error::msg)?;
+    if mpi.rank() != 0 {
+        let catalog = super::scenarios::catalog(a.catalog.clone()).map_err(|e| format!("{e:#}"));
+        let result = act::act(&mpi, catalog.as_ref().map(|c| c.dir.as_path()).map_err(Clone::clone));
+        drop(mpi);
+        return match result? {
+            Some(s) => {
+                say(format!(
+                    "rank {}: actors {}..{}, sent {} transitions, {} episodes, {} env steps, {} bytes",
+                    s.rank, s.actors.start, s.actors.end, s.transitions, s.episodes, s.env_steps, s.bytes
+                ));
+                Ok(())
+            }
+            // Rank 0 printed why it could not start.
+            None => std::process::exit(2),
+        };
+    }
+    let plan = match plan(&a).and_then(|p| {
+        dqgat::train::distributed::Partition::new(p.cfg.run.actors, mpi.size())
+            .map_err(dqgat::train::config::ConfigError)?;
+        Ok(p)
+    }) {
+        Ok(p) => p,
+        Err(e) => {
+            lead::refuse(&mpi);
+            return Err(e);
+        }
+    };
+    warn_bf16(&plan);
+    install_signal_handlers(&plan.signal)?;
+    start_line(&plan, Some(mpi.size()))?;
+    let s = lead::lead(&plan, &mpi)?;
+    for (i, r) in s.ranks.iter().enumerate() {
+        say(format!(
+            "rank 0: from rank {}: {} transitions, {} episodes, {} env steps, {} bytes ({:.0} bytes per transition)",
+            i + 1,
+            r.transitions,
+            r.episodes,
+            r.env_steps,
+            r.bytes,
+            r.bytes as f64 / (r.transitions + r.demo_transitions).max(1) as f64
+        ));
+    }
+    let transitions: u64 = s.ranks.iter().map(|r| r.transitions + r.demo_transitions).sum();
+    say(format!(
+        "rank 0: {:.1} s handling updates ({:.0} µs per transition)",
+        s.busy_s,
+        1e6 * s.busy_s / transitions.max(1) as f64
+    ));
+    report(&plan, &s.train);
+    Ok(())
+}
+
+/// One line to stderr in one write: mpirun interleaves the ranks' output at write boundaries.
+#[cfg(feature = "mpi")]
+fn say(line: String) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
+}
+
+fn warn_bf16(plan: &TrainPlan) {
     if plan.cfg.learner.bf16 && !dqgat::agent::policy::Precision::bf16_is_native() {
         // Measured on a Xeon without them: 1.43 s against 0.82 s per CPU-net step (docs/BENCHMARKS.md).
         tracing::warn!(
@@ -99,7 +188,10 @@ pub fn train(a: TrainArgs) -> Result<()> {
              fp32 here; set `learner.bf16 = false` in the config"
         );
     }
-    install_signal_handlers(&plan.signal)?;
+}
+
+/// What runs where: the network, the actors (and ranks), the scenarios, SUMO, the output.
+fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
     let cfg = &plan.cfg;
     // An H-REIL run's network picks options, not speeds: say which.
     let options: Vec<String> = plan.options.iter().map(|d| d.display().to_string()).collect();
@@ -108,10 +200,11 @@ pub fn train(a: TrainArgs) -> Result<()> {
         false => format!(" choosing between {}", options.join(" and ")),
     };
     eprintln!(
-        "dqgat train: {} {} net{choosing}, {} actors on {}, {} -> {}{}",
+        "dqgat train: {} {} net{choosing}, {} actors{} on {}, {} -> {}{}",
         cfg.network.variant.name(),
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
         cfg.run.actors,
+        ranks.map_or(String::new(), |n| format!(" on MPI ranks 1..{} (rank 0 learns)", n - 1)),
         plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
         dqgat::traci::describe_sumo()?,
         plan.out.display(),
@@ -121,7 +214,11 @@ pub fn train(a: TrainArgs) -> Result<()> {
             (None, None) => String::new(),
         },
     );
-    let s = train::train(&plan)?;
+    Ok(())
+}
+
+/// The end of a run: counters, rates, curves, the checkpoint.
+fn report(plan: &TrainPlan, s: &train::TrainSummary) {
     println!(
         "stopped ({:?}) at {} env steps, {} gradient steps, {} episodes; this run: {:.0} s, {:.0} env steps/s, {:.2} gradient steps/s",
         s.stop,
@@ -156,7 +253,6 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if let Some(c) = &s.checkpoint {
         println!("checkpoint: {} (evaluate: dqgat eval --policy dqgat --model {})", c.display(), c.display());
     }
-    Ok(())
 }
 
 /// First Ctrl-C / SIGTERM: set the flag (the learner checkpoints and stops). Second: exit now.

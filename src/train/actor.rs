@@ -328,7 +328,7 @@ impl Actor {
         let t0 = Instant::now();
         let mut action = self.infer.act(obs).map_err(EnvError::Policy)?;
         self.times.infer_s += t0.elapsed().as_secs_f64();
-        let epsilon = self.shared.epsilon(self.shared.env_steps.load(Ordering::Relaxed));
+        let epsilon = self.shared.epsilon();
         if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {
             action = self.rng.gen_range(0..self.plan.net.actions);
         }

@@ -61,6 +61,42 @@ impl InferenceClient {
     }
 }
 
+/// Where a learner's fresh weights go.
+#[derive(Clone)]
+pub enum Publisher {
+    /// This process's inference service.
+    Local(InferenceClient),
+    /// The actor ranks of a distributed run: the newest weights, encoded once, which rank 0's MPI
+    /// thread hands to each rank with its next reply.
+    Remote(Arc<std::sync::Mutex<Published>>),
+}
+
+/// The newest weights of a distributed run, as they go over the wire.
+#[derive(Debug, Clone, Default)]
+pub struct Published {
+    /// Counts publishes from 1 (0: none yet).
+    pub version: u64,
+    /// [`super::distributed::wire::encode_weights`] bytes.
+    pub bytes: Arc<Vec<u8>>,
+}
+
+impl Publisher {
+    /// Replaces the acting weights with `weights`.
+    pub fn publish(&self, weights: Weights) {
+        match self {
+            Publisher::Local(client) => client.publish(weights),
+            Publisher::Remote(slot) => match super::distributed::wire::encode_weights(&weights) {
+                Ok(bytes) => {
+                    let mut slot = slot.lock().unwrap_or_else(|e| e.into_inner());
+                    slot.version += 1;
+                    slot.bytes = Arc::new(bytes);
+                }
+                Err(e) => tracing::error!("cannot encode the weights for the actor ranks: {e}"),
+            },
+        }
+    }
+}
+
 /// The batched inference thread: the actors' observations in, greedy/noisy actions out, the learner's weights published in.
 pub struct InferenceService {
     thread: Option<JoinHandle<InferenceStats>>,

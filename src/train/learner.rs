@@ -6,7 +6,7 @@
 
 use super::actor::EpisodeRecord;
 use super::checkpoint::{Checkpointer, Payload, TrainState};
-use super::inference::{snapshot, InferenceClient};
+use super::inference::{snapshot, Publisher};
 use super::report::{Counts, Rates, Reporter, ScenarioRate};
 use super::{Shared, ToLearner, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
@@ -53,7 +53,7 @@ pub struct LearnerParts {
     /// The state shared with the actors.
     pub shared: Arc<Shared>,
     /// Where fresh weights are published.
-    pub infer: InferenceClient,
+    pub infer: Publisher,
     /// Set by Ctrl-C / SIGTERM.
     pub signal: Arc<AtomicBool>,
     /// The progress bar (hidden with `--quiet`).
@@ -88,7 +88,7 @@ pub struct Learner {
     /// The protected replay of demonstrations (never overwritten), when `demos` is on.
     demos: Option<PrioritizedReplay<BitplaneCodec>>,
     shared: Arc<Shared>,
-    infer: InferenceClient,
+    infer: Publisher,
     /// The counters, as the next checkpoint stores them.
     pub state: TrainState,
     /// Set by Ctrl-C / SIGTERM.
@@ -98,6 +98,18 @@ pub struct Learner {
     clock: RunClock,
     report: Reporter,
     checkpoints: Checkpointer,
+}
+
+/// What a learner leaves when its run ends, for the run's summary.
+pub struct LearnerEnd {
+    /// Where its time went.
+    pub times: LearnerTimes,
+    /// The last episodes' success rate and mean reward.
+    pub rates: Rates,
+    /// Each scenario's success rate over its last episodes.
+    pub per_scenario: Vec<ScenarioRate>,
+    /// The counters.
+    pub state: TrainState,
 }
 
 /// Why the loop ended.
@@ -378,6 +390,16 @@ impl Learner {
     /// Each scenario's success rate over its last episodes.
     pub fn per_scenario_rates(&self) -> Vec<ScenarioRate> {
         self.report.per_scenario_rates()
+    }
+
+    /// What the run's summary reports of this learner.
+    pub fn end(&self) -> LearnerEnd {
+        LearnerEnd {
+            times: self.times,
+            rates: self.recent_rates(),
+            per_scenario: self.per_scenario_rates(),
+            state: self.state.clone(),
+        }
     }
 }
 

@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod compare;
 pub mod config;
 pub mod curves;
+pub mod distributed;
 pub mod events;
 pub mod imitate;
 pub mod inference;
@@ -125,6 +126,11 @@ pub struct Shared {
     pub env_steps: AtomicU64,
     /// Agent transitions (decisions) sent, demonstrations excluded: the update ratio counts these.
     pub transitions: AtomicU64,
+    /// On an actor rank of a distributed run: the other ranks' env steps, as rank 0 last
+    /// reported them (0 otherwise).
+    pub env_steps_elsewhere: AtomicU64,
+    /// On an actor rank: the transitions rank 0 holds from the other ranks (0 otherwise).
+    pub transitions_elsewhere: AtomicU64,
     /// The demonstration pre-training is done (or there is none): actors may start learning.
     pub pretrained: AtomicBool,
     /// Actors that drove all their demonstration episodes (the pre-training starts at all).
@@ -149,6 +155,8 @@ impl Shared {
             stop: AtomicBool::new(false),
             env_steps: AtomicU64::new(state.env_steps),
             transitions: AtomicU64::new(state.transitions),
+            env_steps_elsewhere: AtomicU64::new(0),
+            transitions_elsewhere: AtomicU64::new(0),
             pretrained: AtomicBool::new(!cfg.demos.enabled() || state.pretrained),
             demo_actors_done: AtomicU64::new(0),
             pretrain_steps: if cfg.demos.enabled() { cfg.demos.pretrain_steps } else { 0 },
@@ -168,13 +176,15 @@ impl Shared {
         if s.max_lead == 0 || s.updates == 0 {
             return true;
         }
-        let env = self.transitions.load(Ordering::Relaxed) as f64;
+        let env =
+            (self.transitions.load(Ordering::Relaxed) + self.transitions_elsewhere.load(Ordering::Relaxed)) as f64;
         let grad = self.grad_steps.load(Ordering::Relaxed).saturating_sub(self.pretrain_steps) as f64;
         env < s.warmup as f64 + grad / s.ratio() + s.max_lead as f64
     }
 
-    /// ε of ε-greedy after `env_steps` env steps (0 unless `[explore]` sets it).
-    pub fn epsilon(&self, env_steps: u64) -> f64 {
+    /// ε of ε-greedy now (0 unless `[explore]` sets it): its schedule counts every rank's env steps.
+    pub fn epsilon(&self) -> f64 {
+        let env_steps = self.env_steps.load(Ordering::Relaxed) + self.env_steps_elsewhere.load(Ordering::Relaxed);
         self.explore.epsilon(env_steps)
     }
 

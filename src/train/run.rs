@@ -5,7 +5,7 @@
 use super::actor::{self, ActorPlan, ActorTimes};
 use super::checkpoint::{self, TrainState};
 use super::inference::{snapshot, InferenceService, InferenceStats};
-use super::learner::{Learner, LearnerParts, LearnerTimes, StartState, StopReason};
+use super::learner::{Learner, LearnerEnd, LearnerParts, LearnerTimes, StartState, StopReason};
 use super::report::ScenarioRate;
 use super::{Shared, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
@@ -169,7 +169,7 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
 }
 
 /// The folders of `[options]`, each checked from its manifest to act in this config's env.
-fn option_models(cfg: &TrainConfig) -> Result<Vec<PathBuf>, TrainError> {
+pub(crate) fn option_models(cfg: &TrainConfig) -> Result<Vec<PathBuf>, TrainError> {
     let Some(options) = &cfg.options else { return Ok(Vec::new()) };
     let dirs = options.resolve()?;
     let actions = cfg.env()?.actions_kmh.len();
@@ -219,13 +219,13 @@ pub struct TrainSummary {
     pub inference: InferenceStats,
 }
 
-fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
+pub(crate) fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> {
     Ok(BitplaneCodec::new(InputShape::of_net(&cfg.net()))?)
 }
 
 /// The learner, the replay, the demonstrations' replay and the counters: fresh, or from the
 /// resume checkpoint.
-fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
+pub(crate) fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
     let cfg = &plan.cfg;
     let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
     // Room for every demonstration: a protected replay is never overwritten.
@@ -260,7 +260,7 @@ fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, Tr
     }
 }
 
-fn progress_bar(plan: &TrainPlan, position: u64) -> indicatif::ProgressBar {
+pub(crate) fn progress_bar(plan: &TrainPlan, position: u64) -> indicatif::ProgressBar {
     if !plan.progress {
         return indicatif::ProgressBar::hidden();
     }
@@ -278,17 +278,73 @@ fn progress_bar(plan: &TrainPlan, position: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// Creates the output folder and writes the resolved config into it.
+pub(crate) fn write_config(plan: &TrainPlan) -> Result<(), TrainError> {
+    std::fs::create_dir_all(&plan.out)
+        .map_err(|e| TrainError::io(format!("cannot create {}", plan.out.display()), e))?;
+    let path = plan.out.join(checkpoint::CONFIG);
+    crate::atomic::write(&path, plan.cfg.to_toml().as_bytes())
+        .map_err(|e| TrainError::io(format!("cannot write {}", path.display()), e))
+}
+
+/// Starts actors `ids` (global numbers), each from its state in `starts`, asking `service` for
+/// actions and sending to `tx`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn spawn_actors(
+    cfg: &TrainConfig,
+    scenarios: &Arc<Vec<Scenario>>,
+    options: &[PathBuf],
+    codec: &BitplaneCodec,
+    ids: std::ops::Range<usize>,
+    starts: &[actor::ActorState],
+    shared: &Arc<Shared>,
+    service: &InferenceService,
+    tx: &mpsc::Sender<super::ToLearner>,
+) -> Result<Vec<std::thread::JoinHandle<ActorTimes>>, TrainError> {
+    let env = cfg.env()?;
+    let mut handles = Vec::new();
+    for id in ids {
+        let actor_plan = ActorPlan {
+            id,
+            base_seed: cfg.run.base_seed,
+            scenarios: scenarios.clone(),
+            densities: cfg.run.densities.clone(),
+            env: env.clone(),
+            net: cfg.net(),
+            codec: codec.clone(),
+            start: starts.get(id).cloned().unwrap_or_else(actor::ActorState::fresh),
+            mdp: cfg.mdp.clone(),
+            gamma: cfg.learner.gamma,
+            demo_episodes: cfg.demos.episodes_per_actor,
+            demo_policy: crate::env::FsmTtcConfig::default(),
+            options: options.to_vec(),
+        };
+        let (shared, infer, tx) = (shared.clone(), service.client(), tx.clone());
+        let handle = std::thread::Builder::new()
+            .name(format!("actor-{id}"))
+            .spawn(move || actor::run(actor_plan, shared, infer, tx))
+            .map_err(|e| TrainError::io("cannot start an actor thread", e))?;
+        handles.push(handle);
+    }
+    Ok(handles)
+}
+
+/// The acting mode of a config's inference service.
+pub(crate) fn acting_mode(cfg: &TrainConfig) -> crate::agent::nets::Mode {
+    if cfg.explore.noise_per_actor {
+        crate::agent::nets::Mode::EXPLORE_PER_SAMPLE
+    } else {
+        crate::agent::nets::Mode::EXPLORE
+    }
+}
+
 /// Runs training to its stop condition (env steps, wall time, or the signal flag).
 pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     let cfg = &plan.cfg;
-    std::fs::create_dir_all(&plan.out)
-        .map_err(|e| TrainError::io(format!("cannot create {}", plan.out.display()), e))?;
-    crate::atomic::write(&plan.out.join(checkpoint::CONFIG), cfg.to_toml().as_bytes())
-        .map_err(|e| TrainError::io(format!("cannot write {}", plan.out.join(checkpoint::CONFIG).display()), e))?;
+    write_config(plan)?;
     let codec = codec_for(cfg)?;
     let start = start_state(plan, &codec)?;
     let state = &start.state;
-    let env = cfg.env()?;
     let run = &cfg.run;
     let service = InferenceService::start(
         &cfg.net(),
@@ -297,11 +353,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         cfg.learner.seed ^ 0x5eed,
         run.actors,
         run.inference_threads,
-        if cfg.explore.noise_per_actor {
-            crate::agent::nets::Mode::EXPLORE_PER_SAMPLE
-        } else {
-            crate::agent::nets::Mode::EXPLORE
-        },
+        acting_mode(cfg),
     )?;
     // After the service set its own: this thread (the learner's) takes `torch_threads`.
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
@@ -311,30 +363,8 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     let scenarios = Arc::new(plan.scenarios.clone());
     let (tx, rx) = mpsc::channel();
     let started = Instant::now();
-    let mut handles = Vec::new();
-    for id in 0..cfg.run.actors {
-        let actor_plan = ActorPlan {
-            id,
-            base_seed: cfg.run.base_seed,
-            scenarios: scenarios.clone(),
-            densities: cfg.run.densities.clone(),
-            env: env.clone(),
-            net: cfg.net(),
-            codec: codec.clone(),
-            start: state.actors[id].clone(),
-            mdp: cfg.mdp.clone(),
-            gamma: cfg.learner.gamma,
-            demo_episodes: cfg.demos.episodes_per_actor,
-            demo_policy: crate::env::FsmTtcConfig::default(),
-            options: plan.options.clone(),
-        };
-        let (shared, infer, tx) = (shared.clone(), service.client(), tx.clone());
-        let handle = std::thread::Builder::new()
-            .name(format!("actor-{id}"))
-            .spawn(move || actor::run(actor_plan, shared, infer, tx))
-            .map_err(|e| TrainError::io("cannot start an actor thread", e))?;
-        handles.push(handle);
-    }
+    let ids = 0..cfg.run.actors;
+    let handles = spawn_actors(cfg, &scenarios, &plan.options, &codec, ids, &state.actors, &shared, &service, &tx)?;
     drop(tx);
     let progress = progress_bar(plan, state.env_steps);
     let mut learner = Learner::new(LearnerParts {
@@ -342,7 +372,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         out: plan.out.clone(),
         start,
         shared: shared.clone(),
-        infer: service.client(),
+        infer: super::inference::Publisher::Local(service.client()),
         signal: plan.signal.clone(),
         progress,
         final_checkpoint: plan.final_checkpoint,
@@ -351,29 +381,59 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     shared.stop.store(true, std::sync::atomic::Ordering::SeqCst);
     drop(rx);
     let actors: Vec<ActorTimes> = handles.into_iter().map(|h| h.join().unwrap_or_default()).collect();
-    let learner_times = learner.times;
-    let rates = learner.recent_rates();
-    let per_scenario = learner.per_scenario_rates();
-    let st = learner.state.clone();
+    let end = learner.end();
     drop(learner);
     let inference = service.stop();
     let stop = result?;
+    let restarts = shared.sumo_restarts.load(std::sync::atomic::Ordering::Relaxed);
+    Ok(summarize(
+        plan,
+        stop,
+        end,
+        RunStart { at: started, env_steps: env0, grad_steps: grad0 },
+        restarts,
+        actors,
+        inference,
+    ))
+}
+
+/// Where a run started, for its summary.
+pub(crate) struct RunStart {
+    /// When.
+    pub at: Instant,
+    /// The env steps of the runs it resumes.
+    pub env_steps: u64,
+    /// Their gradient steps.
+    pub grad_steps: u64,
+}
+
+/// The summary of a run that ended in `stop` with the learner's `end`.
+pub(crate) fn summarize(
+    plan: &TrainPlan,
+    stop: StopReason,
+    end: LearnerEnd,
+    start: RunStart,
+    sumo_restarts: u64,
+    actors: Vec<ActorTimes>,
+    inference: InferenceStats,
+) -> TrainSummary {
+    let (st, rates) = (end.state, end.rates);
     let checkpoint = plan.final_checkpoint.then(|| checkpoint::resolve(&plan.out).ok()).flatten();
-    Ok(TrainSummary {
+    TrainSummary {
         stop,
         env_steps: st.env_steps,
         grad_steps: st.grad_steps,
         episodes: st.episodes,
-        wall_s: started.elapsed().as_secs_f64(),
-        env_steps_this_run: st.env_steps - env0,
-        grad_steps_this_run: st.grad_steps - grad0,
+        wall_s: start.at.elapsed().as_secs_f64(),
+        env_steps_this_run: st.env_steps - start.env_steps,
+        grad_steps_this_run: st.grad_steps - start.grad_steps,
         success_rate100: rates.success_rate,
         reward_mean100: rates.reward_mean,
-        per_scenario,
-        sumo_restarts: shared.sumo_restarts.load(std::sync::atomic::Ordering::Relaxed),
+        per_scenario: end.per_scenario,
+        sumo_restarts,
         checkpoint,
         actors,
-        learner: learner_times,
+        learner: end.times,
         inference,
-    })
+    }
 }
