@@ -12,8 +12,9 @@ use std::time::{Duration, Instant};
 /// `mpirun -np N dqgat train --config configs/smoke.toml --distributed --quiet …`.
 fn mpirun(ranks: usize) -> Command {
     let mut c = Command::new("mpirun");
-    // Root in CI containers; more ranks than the 2 cores; shared memory and loopback only.
-    c.args(["--allow-run-as-root", "--oversubscribe", "--mca", "btl", "self,vader,tcp", "-np"])
+    // Root in CI containers; more ranks than the 2 cores; no core binding (a rank's SUMOs would
+    // inherit it); shared memory and loopback only.
+    c.args(["--allow-run-as-root", "--oversubscribe", "--bind-to", "none", "--mca", "btl", "self,vader,tcp", "-np"])
         .arg(ranks.to_string())
         .arg(env!("CARGO_BIN_EXE_dqgat"))
         .args(["train", "--config", "configs/smoke.toml", "--distributed", "--quiet"])

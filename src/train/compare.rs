@@ -30,6 +30,14 @@ impl XAxis {
             XAxis::WallMin => "wall time (min)",
         }
     }
+
+    /// A tick label: env steps as 20k, 1.5M; minutes as whole numbers.
+    fn tick(self, x: &f64) -> String {
+        match self {
+            XAxis::EnvSteps => super::curves::steps_label(x),
+            XAxis::WallMin => format!("{x:.0}"),
+        }
+    }
 }
 
 /// One run's curves: per finished episode, (x, mean, std) of the reward and (x, success %) over
@@ -168,7 +176,13 @@ impl Comparison {
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..x_max, lo..hi)?;
-        chart.configure_mesh().x_desc(self.x.label()).y_desc("reward").label_style(("sans-serif", 14)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x.label())
+            .x_label_formatter(&|x| self.x.tick(x))
+            .y_desc("reward")
+            .label_style(("sans-serif", 14))
+            .draw()?;
         for (i, run) in self.runs.iter().enumerate() {
             let colour = Self::colour(i);
             let upper = run.reward.iter().map(|p| (p.0, p.1 + p.2));
@@ -191,6 +205,8 @@ impl Comparison {
         chart
             .configure_mesh()
             .x_desc(self.x.label())
+            .x_label_formatter(&|x| self.x.tick(x))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .y_desc("success rate (%)")
             .label_style(("sans-serif", 14))
             .draw()?;

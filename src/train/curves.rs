@@ -129,7 +129,7 @@ pub fn write_figure_as(dir: &Path, stem: &str, size: (u32, u32), figure: &impl F
 }
 
 /// Env steps as axis labels: 250k, 1.5M.
-fn steps_label(x: &f64) -> String {
+pub(crate) fn steps_label(x: &f64) -> String {
     let trim = |s: String| s.trim_end_matches('0').trim_end_matches('.').to_string();
     if x.abs() >= 1e6 {
         format!("{}M", trim(format!("{:.2}", x / 1e6)))

@@ -60,6 +60,21 @@ pub fn act(mpi: &Mpi, catalog_dir: Result<&Path, String>) -> Result<Option<ActSu
     Ok(Some(rank_.summary))
 }
 
+/// mpirun binds each rank to a core by default when it starts at most 2 (to a socket above), and
+/// the rank's SUMOs inherit the binding: six actors on one core collect at about half speed
+/// (docs/TRAINING.md). Say so when it happens.
+fn warn_if_bound(rank: usize, actors: usize) {
+    let usable = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // SAFETY: sysconf has no preconditions.
+    let online = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
+    if usable < online && usable < actors {
+        tracing::warn!(
+            "rank {rank}: bound to {usable} of this machine's {online} cores, which its {actors} actors' SUMOs share \
+             (mpirun binds ranks by default); launch with `mpirun --bind-to none`"
+        );
+    }
+}
+
 /// A running actor rank.
 struct Rank {
     parts: Option<Parts>,
@@ -86,6 +101,7 @@ impl Rank {
         let cfg = TrainConfig::parse(config)?;
         let partition = Partition::new(cfg.run.actors, mpi.size()).map_err(TrainError::Actor)?;
         let ids = partition.actors_of(mpi.rank());
+        warn_if_bound(mpi.rank(), ids.len());
         let catalog_dir = catalog_dir.map_err(TrainError::Actor)?;
         let scenarios = Arc::new(run::training_scenarios(&cfg, catalog_dir)?);
         let options = run::option_models(&cfg)?;
