@@ -13,8 +13,10 @@ use std::time::{Duration, Instant};
 fn mpirun(ranks: usize) -> Command {
     let mut c = Command::new("mpirun");
     // Root in CI containers; more ranks than the 2 cores; no core binding (a rank's SUMOs would
-    // inherit it); shared memory and loopback only.
-    c.args(["--allow-run-as-root", "--oversubscribe", "--bind-to", "none", "--mca", "btl", "self,vader,tcp", "-np"])
+    // inherit it); shared memory and loopback only, without the cross-memory-attach copies that
+    // containers forbid.
+    c.args(["--allow-run-as-root", "--oversubscribe", "--bind-to", "none", "--mca", "btl", "self,vader,tcp"])
+        .args(["--mca", "btl_vader_single_copy_mechanism", "none", "-np"])
         .arg(ranks.to_string())
         .arg(env!("CARGO_BIN_EXE_dqgat"))
         .args(["train", "--config", "configs/smoke.toml", "--distributed", "--quiet"])
