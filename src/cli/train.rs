@@ -137,10 +137,10 @@ fn distributed(a: TrainArgs) -> Result<()> {
             None => std::process::exit(2),
         };
     }
-    let plan = match plan(&a).and_then(|p| {
-        dqgat::train::distributed::Partition::new(p.cfg.run.actors, mpi.size())
+    let (plan, partition) = match plan(&a).and_then(|p| {
+        let partition = dqgat::train::distributed::Partition::new(p.cfg.run.actors, mpi.size())
             .map_err(dqgat::train::config::ConfigError)?;
-        Ok(p)
+        Ok((p, partition))
     }) {
         Ok(p) => p,
         Err(e) => {
@@ -151,7 +151,7 @@ fn distributed(a: TrainArgs) -> Result<()> {
     warn_bf16(&plan);
     install_signal_handlers(&plan.signal)?;
     start_line(&plan, Some(mpi.size()))?;
-    let s = lead::lead(&plan, &mpi)?;
+    let s = lead::lead(&plan, partition, &mpi)?;
     for (i, r) in s.ranks.iter().enumerate() {
         say(format!(
             "rank 0: from rank {}: {} transitions, {} episodes, {} env steps, {} bytes ({:.0} bytes per transition)",

@@ -366,6 +366,9 @@ impl Actor {
     }
 }
 
+/// Every name [`outcome_name`] gives.
+pub const OUTCOME_NAMES: [&str; 5] = ["success", "collision", "timeout", "jam", "error"];
+
 /// An episode outcome's name in logs (`success`, `collision`, `timeout`, `jam`, `error`).
 pub fn outcome_name(outcome: &Outcome) -> &'static str {
     match outcome {

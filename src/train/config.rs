@@ -162,6 +162,22 @@ impl Default for RunConfig {
     }
 }
 
+impl RunConfig {
+    /// libtorch threads of the learner's thread: `torch_threads`, or every core when it is 0.
+    pub fn learner_threads(&self) -> usize {
+        if self.torch_threads > 0 {
+            self.torch_threads
+        } else {
+            cores()
+        }
+    }
+}
+
+/// The cores this process may run on.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(2, |n| n.get())
+}
+
 /// Which network to train: a preset size and a variant, built for the config's observation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

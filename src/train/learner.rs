@@ -281,11 +281,9 @@ impl Learner {
         let n = self.demos.as_ref().map_or(0, |d| d.len());
         tracing::info!("pre-training on {n} demonstration transitions for {} steps", self.cfg.demos.pretrain_steps);
         // The actors wait meanwhile: the learner may take every core.
-        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-        tch::set_num_threads(cores as i32);
+        tch::set_num_threads(super::config::cores() as i32);
         let result = self.pretrain_steps(n);
-        let threads = if self.cfg.run.torch_threads > 0 { self.cfg.run.torch_threads } else { cores };
-        tch::set_num_threads(threads as i32);
+        tch::set_num_threads(self.cfg.run.learner_threads() as i32);
         result?;
         if self.signal.load(Ordering::Relaxed) {
             return Ok(());
@@ -382,22 +380,12 @@ impl Learner {
         Ok(dir)
     }
 
-    /// The success rate and mean reward of the last episodes.
-    pub fn recent_rates(&self) -> Rates {
-        self.report.recent_rates()
-    }
-
-    /// Each scenario's success rate over its last episodes.
-    pub fn per_scenario_rates(&self) -> Vec<ScenarioRate> {
-        self.report.per_scenario_rates()
-    }
-
     /// What the run's summary reports of this learner.
     pub fn end(&self) -> LearnerEnd {
         LearnerEnd {
             times: self.times,
-            rates: self.recent_rates(),
-            per_scenario: self.per_scenario_rates(),
+            rates: self.report.recent_rates(),
+            per_scenario: self.report.per_scenario_rates(),
             state: self.state.clone(),
         }
     }

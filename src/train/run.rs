@@ -356,8 +356,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         acting_mode(cfg),
     )?;
     // After the service set its own: this thread (the learner's) takes `torch_threads`.
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    tch::set_num_threads(if run.torch_threads > 0 { run.torch_threads } else { cores } as i32);
+    tch::set_num_threads(run.learner_threads() as i32);
     let shared = Arc::new(Shared::new(cfg, state.actors.clone(), state));
     let (env0, grad0) = (state.env_steps, state.grad_steps);
     let scenarios = Arc::new(plan.scenarios.clone());

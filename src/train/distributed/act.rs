@@ -64,7 +64,7 @@ pub fn act(mpi: &Mpi, catalog_dir: Result<&Path, String>) -> Result<Option<ActSu
 /// the rank's SUMOs inherit the binding: six actors on one core collect at about half speed
 /// (docs/TRAINING.md). Say so when it happens.
 fn warn_if_bound(rank: usize, actors: usize) {
-    let usable = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let usable = crate::train::config::cores();
     // SAFETY: sysconf has no preconditions.
     let online = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
     if usable < online && usable < actors {
@@ -128,10 +128,10 @@ impl Rank {
         let actors =
             run::spawn_actors(&cfg, &scenarios, &options, &codec, ids.clone(), states, &shared, &service, &tx)?;
         let summary = ActSummary { rank: mpi.rank(), actors: ids, ..ActSummary::default() };
-        let mut rank =
+        let rank =
             Rank { parts: Some(Parts { codec, shared, service, actors, rx }), summary, weights_version: version };
         // The weights are in the service already.
-        rank.apply(&Reply { weights: None, ..reply.clone() });
+        rank.apply_counters(reply);
         Ok(rank)
     }
 
@@ -200,23 +200,26 @@ impl Rank {
 
     /// Rank 0's counters into the gate, its stop flag to the actors, its weights to the service.
     fn apply(&mut self, reply: &Reply) {
-        let parts = self.parts.as_ref().expect("started");
-        let s = &parts.shared;
+        self.apply_counters(reply);
+        let Some((version, bytes)) = &reply.weights else { return };
+        match wire::decode_weights(bytes) {
+            Ok(weights) => {
+                self.parts.as_ref().expect("started").service.client().publish(weights);
+                self.weights_version = *version;
+            }
+            Err(e) => tracing::error!("rank {}: cannot read rank 0's weights: {e}", self.summary.rank),
+        }
+    }
+
+    /// Rank 0's counters into the gate and its stop flag to the actors.
+    fn apply_counters(&self, reply: &Reply) {
+        let s = &self.parts.as_ref().expect("started").shared;
         s.grad_steps.store(reply.grad_steps, Ordering::Relaxed);
         s.transitions_elsewhere.store(reply.transitions.saturating_sub(reply.acked), Ordering::Relaxed);
         s.env_steps_elsewhere.store(reply.env_steps.saturating_sub(self.summary.env_steps), Ordering::Relaxed);
         s.pretrained.store(reply.pretrained, Ordering::SeqCst);
         if reply.stop {
             s.stop.store(true, Ordering::SeqCst);
-        }
-        if let Some((version, bytes)) = &reply.weights {
-            match wire::decode_weights(bytes) {
-                Ok(weights) => {
-                    parts.service.client().publish(weights);
-                    self.weights_version = *version;
-                }
-                Err(e) => tracing::error!("rank {}: cannot read rank 0's weights: {e}", self.summary.rank),
-            }
         }
     }
 }

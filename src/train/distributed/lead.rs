@@ -29,7 +29,7 @@ pub struct RankTally {
     pub env_steps: u64,
     /// Bytes of its updates.
     pub bytes: u64,
-    /// Its last SUMO restart and dropped-episode counts, and its actors done with demonstrations.
+    /// SUMOs it restarted, as its last update said.
     pub sumo_restarts: u64,
     /// Episodes it dropped after a SUMO failure.
     pub dropped_episodes: u64,
@@ -58,17 +58,17 @@ pub fn refuse(mpi: &Mpi) {
     }
 }
 
-/// Runs the learner of `plan` for the job's actor ranks, to its stop condition. A failure before
-/// the ranks are welcomed refuses them (they exit); one while they act, that they cannot be told
-/// of, is printed and aborts the job.
-pub fn lead(plan: &TrainPlan, mpi: &Mpi) -> Result<LeadSummary, TrainError> {
+/// Runs the learner of `plan` for the job's actor ranks (`partition`, checked against the job's
+/// size before the start line), to its stop condition. A failure before the ranks are welcomed
+/// refuses them (they exit); one while they act, that they cannot be told of, is printed and
+/// aborts the job.
+pub fn lead(plan: &TrainPlan, partition: Partition, mpi: &Mpi) -> Result<LeadSummary, TrainError> {
     let cfg = &plan.cfg;
-    let ready = Partition::new(cfg.run.actors, mpi.size()).map_err(config_error).and_then(|partition| {
-        run::write_config(plan)?;
+    let ready = run::write_config(plan).and_then(|()| {
         let codec = run::codec_for(cfg)?;
-        Ok((partition, codec.clone(), run::start_state(plan, &codec)?))
+        Ok((codec.clone(), run::start_state(plan, &codec)?))
     });
-    let (partition, codec, start) = match ready {
+    let (codec, start) = match ready {
         Ok(r) => r,
         Err(e) => {
             refuse(mpi);
@@ -85,7 +85,7 @@ pub fn lead(plan: &TrainPlan, mpi: &Mpi) -> Result<LeadSummary, TrainError> {
     // Every rank says hello first; it starts from the run's config, its actors' states and the weights.
     for rank in 1..partition.ranks {
         let _ = mpi.receive_from(rank);
-        let reply = desk.reply(rank, 0, false);
+        let reply = desk.reply(rank, 0);
         let welcome = Welcome::Start { config: cfg.to_toml(), actors: state.actors.clone(), reply };
         mpi.send(rank, &wire::encode(&welcome));
     }
@@ -127,9 +127,7 @@ type LearnResult = (Result<StopReason, TrainError>, Option<LearnerEnd>);
 /// The learner thread: as in a one-machine run, then it says the run is stopping.
 fn learn(parts: LearnerParts, rx: mpsc::Receiver<ToLearner>) -> LearnResult {
     let shared = parts.shared.clone();
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let threads = if parts.cfg.run.torch_threads > 0 { parts.cfg.run.torch_threads } else { cores };
-    tch::set_num_threads(threads as i32);
+    tch::set_num_threads(parts.cfg.run.learner_threads() as i32);
     let mut learner = match Learner::new(parts) {
         Ok(l) => l,
         Err(e) => {
@@ -140,10 +138,6 @@ fn learn(parts: LearnerParts, rx: mpsc::Receiver<ToLearner>) -> LearnResult {
     let result = learner.run(&rx);
     shared.stop.store(true, Ordering::SeqCst);
     (result, Some(learner.end()))
-}
-
-fn config_error(message: String) -> TrainError {
-    TrainError::Config(crate::train::config::ConfigError(message))
 }
 
 /// Rank 0's MPI side: the counters it reports and what it received.
@@ -179,7 +173,7 @@ impl Desk {
             let (version, last) = (update.weights_version, update.last);
             self.tallies[rank - 1].bytes += bytes.len() as u64;
             self.take(rank, update, &tx)?;
-            let reply = self.reply(rank, version, true);
+            let reply = self.reply(rank, version);
             mpi.send(rank, &wire::encode(&reply));
             self.tallies[rank - 1].done |= last;
             self.busy_s += t0.elapsed().as_secs_f64();
@@ -226,7 +220,7 @@ impl Desk {
     }
 
     /// The counters now, the stop flag, and the weights when the rank's are older than the newest.
-    fn reply(&self, rank: usize, weights_version: u64, counted: bool) -> Reply {
+    fn reply(&self, rank: usize, weights_version: u64) -> Reply {
         let s = &self.shared;
         let published = self.published.lock().unwrap_or_else(|e| e.into_inner()).clone();
         let weights = (published.version > weights_version)
@@ -234,7 +228,7 @@ impl Desk {
         Reply {
             grad_steps: s.grad_steps.load(Ordering::Relaxed),
             transitions: s.transitions.load(Ordering::Relaxed),
-            acked: if counted { self.tallies[rank - 1].transitions } else { 0 },
+            acked: self.tallies[rank - 1].transitions,
             env_steps: s.env_steps.load(Ordering::Relaxed),
             pretrained: s.pretrained.load(Ordering::Relaxed),
             stop: s.stop.load(Ordering::Relaxed),

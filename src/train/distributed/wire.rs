@@ -197,7 +197,7 @@ impl WireEpisode {
 
     /// The record it carries.
     pub fn into_record(self) -> Result<EpisodeRecord, WireError> {
-        let outcome = ["success", "collision", "timeout", "jam", "error"]
+        let outcome = crate::train::actor::OUTCOME_NAMES
             .into_iter()
             .find(|o| *o == self.outcome)
             .ok_or_else(|| WireError(format!("unknown episode outcome {:?}", self.outcome)))?;
