@@ -254,7 +254,14 @@ enum BenchCommand {
         replay_transitions: usize,
         #[arg(long, default_value_t = 2)]
         threads: i32,
+        /// Where the learner runs: cpu, cuda, cuda:N or auto (learner.device of a training config).
+        #[arg(long, default_value = "cpu", value_parser = parse_device)]
+        device: dqgat::agent::device::LearnerDevice,
     },
+}
+
+fn parse_device(s: &str) -> Result<dqgat::agent::device::LearnerDevice, String> {
+    dqgat::agent::device::LearnerDevice::try_from(s.to_string())
 }
 
 /// 2 for bad input (an unknown scenario, a missing or malformed file), 1 for everything else.
@@ -362,9 +369,9 @@ fn main() {
         Command::Bench { what: BenchCommand::Train { config, seconds, catalog, backend } } => {
             cli::bench::train(config, seconds, catalog, backend)
         }
-        Command::Bench { what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads } } => {
-            cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads)
-        }
+        Command::Bench {
+            what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads, device },
+        } => cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads, device),
         Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };
     if let Err(e) = result {

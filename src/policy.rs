@@ -75,6 +75,11 @@ impl PolicySpec {
     /// The network's arithmetic (`--precision`); only a dqgat policy has one.
     pub fn with_precision(self, precision: Precision) -> Result<PolicySpec, PolicyError> {
         match self {
+            PolicySpec::Dqgat { .. }
+                if precision == Precision::Bf16 && !crate::agent::nets::bf16_kernels_available() =>
+            {
+                Err(PolicyError::Input(format!("--precision bf16: {}", crate::agent::nets::BF16_UNSUPPORTED)))
+            }
             PolicySpec::Dqgat { model, .. } => Ok(PolicySpec::Dqgat { model, precision }),
             other if precision == Precision::Fp32 => Ok(other),
             other => Err(PolicyError::Input(format!("--precision is only for --policy dqgat, not `{}`", other.name()))),
@@ -205,8 +210,13 @@ mod tests {
         let model = PathBuf::from("/some/model");
         let dqgat = PolicySpec::parse("dqgat", Some(model.clone()), fsm.clone()).unwrap();
         assert_eq!(dqgat, PolicySpec::Dqgat { model: model.clone(), precision: Precision::Fp32 });
-        let bf16 = dqgat.with_precision(Precision::Bf16).unwrap();
-        assert_eq!(bf16, PolicySpec::Dqgat { model: model.clone(), precision: Precision::Bf16 });
+        match dqgat.with_precision(Precision::Bf16) {
+            Ok(bf16) => assert_eq!(bf16, PolicySpec::Dqgat { model: model.clone(), precision: Precision::Bf16 }),
+            Err(e) => assert!(
+                !crate::agent::nets::bf16_kernels_available() && e.is_input_error() && e.to_string().contains("fp32"),
+                "{e}"
+            ),
+        }
 
         let unknown = PolicySpec::parse("constant:fast", None, fsm.clone()).unwrap_err();
         assert!(unknown.is_input_error() && unknown.to_string().contains(POLICY_NAMES), "{unknown}");

@@ -1,81 +1,18 @@
 //! `dqgat eval` on live SUMO: every policy on every scenario, results independent of the number
 //! of workers, jammed timeouts recounted with the trial's next seeds, the files it writes, and
-//! one-line errors for bad arguments, and the objective audit (each cell's mean discounted return
-//! under a training config's MDP).
+//! one-line errors for bad arguments. tests/sumo_1_28.rs runs these against SUMO 1.28 too; the
+//! objective audit is in tests/objective_audit_live.rs.
+
+#[path = "common/eval_plan.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
+mod eval_plan;
 
 use dqgat::agent::policy::Precision;
-use dqgat::env::{FsmTtcConfig, Objective};
-use dqgat::eval::{self, EvalPlan, EvalResults, RECOUNT_STRIDE};
+use dqgat::env::FsmTtcConfig;
+use dqgat::eval::{self, EvalResults, RECOUNT_STRIDE};
 use dqgat::policy::PolicySpec;
-use dqgat::scenario::{Catalog, Density};
-use std::path::PathBuf;
+use dqgat::scenario::Density;
+use eval_plan::{catalog, objective_of, plan, untrained_model};
 use std::process::Command;
-
-fn catalog() -> Catalog {
-    Catalog::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
-}
-
-fn plan(policy: PolicySpec, scenarios: &[&str], densities: &[Density], trials: u32, seed_base: u64) -> EvalPlan {
-    let cat = catalog();
-    let env = policy.env_config().unwrap();
-    EvalPlan {
-        policy,
-        scenarios: scenarios.iter().map(|n| cat.get(n).unwrap().clone()).collect(),
-        densities: densities.to_vec(),
-        trials,
-        seed_base,
-        max_recounts: eval::DEFAULT_MAX_RECOUNTS,
-        jobs: 2,
-        env,
-        objective: Objective::default(),
-        objective_from: "the paper's MDP".into(),
-        progress: false,
-        name: None,
-    }
-}
-
-/// The objective of a training config in configs/.
-fn objective_of(config: &str) -> Objective {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs").join(config);
-    dqgat::train::TrainConfig::load(&path).unwrap().objective()
-}
-
-/// Each cell's mean discounted return of `policy` under `objective`, on training seeds from 1
-/// (`--tuning`), both densities; checks that a cell's mean is its trials'.
-fn returns_per_cell(policy: PolicySpec, objective: &Objective, scenarios: &[&str], trials: u32) -> Vec<(String, f64)> {
-    let mut p = plan(policy, scenarios, &Density::ALL, trials, 1);
-    (p.objective, p.objective_from) = (objective.clone(), "a test objective".into());
-    assert!(!p.uses_evaluation_seeds());
-    let r = eval::run(&p).unwrap();
-    assert_eq!(r.objective.as_ref(), Some(objective));
-    r.cells
-        .iter()
-        .map(|c| {
-            let rs: Vec<f64> = r
-                .records
-                .iter()
-                .filter(|t| t.scenario == c.scenario && t.density == c.density)
-                .map(|t| t.discounted_return)
-                .collect();
-            let mean = c.return_mean.unwrap();
-            assert!((mean - rs.iter().sum::<f64>() / rs.len() as f64).abs() < 1e-9, "{c:?}");
-            (format!("{} {}", c.scenario, c.density.name()), mean)
-        })
-        .collect()
-}
-
-const TRAINING: [&str; 4] = ["int-cross", "int-left", "t-left", "t-merge"];
-
-/// A freshly initialised CPU-sized DQ-GAT saved as a checkpoint (untrained: it tests the plumbing).
-fn untrained_model(dir: &std::path::Path) {
-    use dqgat::agent::checkpoint::{save, TrainingCounters};
-    use dqgat::agent::d3qn::{D3qn, D3qnConfig};
-    use dqgat::agent::nets::{QNetConfig, Variant};
-    let observation = dqgat::obs::ObservationSpec::cpu();
-    let net = QNetConfig::cpu(Variant::DqGat).with_observation(&observation).unwrap();
-    let learner = D3qn::new(&net, D3qnConfig::default(), tch::Device::Cpu).unwrap();
-    save(dir, &learner, &observation, TrainingCounters::default()).unwrap();
-}
 
 const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way", "roundabout"];
 const OUTCOMES: [&str; 5] = ["success", "collision", "timeout", "error", "unstarted"];
@@ -85,13 +22,21 @@ fn a_bf16_model_drives_and_its_results_say_so() {
     let model = tempfile::tempdir().unwrap();
     untrained_model(model.path());
     let spec = PolicySpec::parse("dqgat", Some(model.path().to_path_buf()), FsmTtcConfig::default()).unwrap();
-    let spec = spec.with_precision(Precision::Bf16).unwrap();
+    let not_a_network = PolicySpec::Sumo.with_precision(Precision::Bf16).unwrap_err();
+    assert!(not_a_network.to_string().contains("--precision is only for --policy dqgat"), "{not_a_network}");
+    let spec = match spec.with_precision(Precision::Bf16) {
+        Ok(spec) => spec,
+        Err(e) if !dqgat::agent::nets::bf16_kernels_available() => {
+            // This CPU cannot run libtorch's bf16 kernels: the plan refuses it in one line, before any SUMO.
+            assert_eq!(e.to_string(), format!("--precision bf16: {}", dqgat::agent::nets::BF16_UNSUPPORTED));
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
     let r = eval::run(&plan(spec, &["int-cross"], &[Density::Regular], 2, dqgat::env::seeds::EVALUATION_BASE)).unwrap();
     assert_eq!(r.records.len(), 2);
     assert!(r.records.iter().all(|t| t.outcome != "error" && t.steps > 0), "{:?}", r.records);
     assert_eq!(r.policy_config["precision"], "bf16");
-    let not_a_network = PolicySpec::Sumo.with_precision(Precision::Bf16).unwrap_err();
-    assert!(not_a_network.to_string().contains("--precision is only for --policy dqgat"), "{not_a_network}");
 }
 
 #[test]
@@ -267,38 +212,4 @@ fn bad_eval_arguments_are_one_line_and_exit_2() {
         assert_eq!(stderr.trim().lines().count(), 1, "one line, got {stderr}");
         assert!(stderr.contains(dir.to_str().unwrap()), "names the folder: {stderr}");
     }
-}
-
-#[test]
-fn the_default_training_objective_prefers_fsm_ttc_to_constant_40() {
-    let objective = objective_of("cpu.toml");
-    let fsm = returns_per_cell(PolicySpec::FsmTtc(FsmTtcConfig::default()), &objective, &TRAINING, 8);
-    let blind = returns_per_cell(PolicySpec::Constant(40.0), &objective, &TRAINING, 8);
-    eprintln!("mean discounted return, 8 training-seed trials per cell, under configs/cpu.toml: {objective:?}");
-    eprintln!("{:<20} {:>10} {:>12}", "cell", "fsm-ttc", "constant:40");
-    let mut worse = Vec::new();
-    for ((cell, f), (_, c)) in fsm.iter().zip(&blind) {
-        eprintln!("{cell:<20} {f:>10.3} {c:>12.3}");
-        if f <= c {
-            worse.push(cell.clone());
-        }
-    }
-    assert!(worse.is_empty(), "FSM-TTC's return does not beat constant:40's in {worse:?}");
-}
-
-#[test]
-fn returns_are_computed_under_the_paper_objective() {
-    let objective = objective_of("paper.toml");
-    assert_eq!(objective, Objective::default());
-    let mut p = plan(PolicySpec::Constant(40.0), &["int-cross"], &[Density::Regular], 2, 1);
-    p.objective = objective;
-    let r = eval::run(&p).unwrap();
-    for t in &r.records {
-        // At most 1 per step (40 km/h / 40), so below Σ 0.99^i = 100; a collision costs 50.
-        let g = t.discounted_return;
-        assert!(g.is_finite() && g != 0.0 && g > -50.0 && g < 100.0, "{t:?}");
-        assert!(t.outcome != "success" || g > 0.0, "{t:?}");
-    }
-    let mean = r.records.iter().map(|t| t.discounted_return).sum::<f64>() / 2.0;
-    assert!((r.cells[0].return_mean.unwrap() - mean).abs() < 1e-9);
 }

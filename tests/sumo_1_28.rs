@@ -8,12 +8,16 @@
 //! `this_suite_runs_sumo_1_28` fails loudly when it is not.
 //!
 //! Left out: worker_orphans (it makes this process a child subreaper, which would change the
-//! process tree of every other test here) and scenarios_live (108 s of traffic measurement; the
-//! nets' equality and loading under 1.28 are in scenarios_catalog).
+//! process tree of every other test here), scenarios_live (108 s of traffic measurement; the
+//! nets' equality and loading under 1.28 are in scenarios_catalog), and the suites whose subject
+//! does not depend on the SUMO version: objective_audit_live (the audit's arithmetic; every
+//! policy's returns under 1.28 come from eval_live's runs) and train_config_live (config options
+//! and errors; training, resume, restarts and signals under 1.28 are train_live's).
 
-// Deliberate: each suite included below must also build as a test crate of its own, so the four
-// that use tests/common declare it themselves (`#[path = "common/mod.rs"] mod common;`), and this
-// crate holds one copy of those few helpers per suite, each private to it.
+// Deliberate: each suite included below must also build as a test crate of its own, so the suites
+// that use a helper module of tests/common declare it themselves (`#[path = "common/mod.rs"] mod
+// common;`, `common/eval_plan.rs`, `common/train_cli.rs`), and this crate holds one copy of those
+// few helpers per suite, each private to it.
 #![allow(clippy::duplicate_mod)]
 
 use std::path::PathBuf;

@@ -1,51 +1,20 @@
 //! `dqgat train` end to end on live SUMO: the smoke run trains, checkpoints, resumes and its
 //! checkpoint evaluates; a killed `sumo` child is restarted and training goes on; a kill -9 in
-//! the middle of a checkpoint write leaves the last checkpoint loadable and no SUMO behind; bad
-//! configs and evaluation seeds are one-line errors naming the key.
+//! the middle of a checkpoint write leaves the last checkpoint loadable and no SUMO behind;
+//! SIGTERM checkpoints and stops. tests/sumo_1_28.rs runs these against SUMO 1.28 too; the smoke
+//! run of the config options and the config errors, which do not depend on the SUMO version, are
+//! in tests/train_config_live.rs.
+
+#[path = "common/train_cli.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
+mod train_cli;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-
-fn dqgat() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_dqgat"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn smoke_config() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")).unwrap()
-}
-
-/// The smoke config with `key = value` lines replaced or added in `[section]`.
-fn config_with(dir: &Path, edits: &[(&str, &str, &str)]) -> PathBuf {
-    let mut text = smoke_config();
-    for (section, key, value) in edits {
-        let header = format!("[{section}]\n");
-        let start = text.find(&header).expect("section in smoke.toml") + header.len();
-        let end = text[start..].find("\n[").map_or(text.len(), |i| start + i);
-        let body: String = text[start..end]
-            .lines()
-            .filter(|l| !l.starts_with(&format!("{key} ")) && !l.starts_with(&format!("{key}=")))
-            .map(|l| format!("{l}\n"))
-            .collect();
-        text = format!("{}{key} = {value}\n{body}{}", &text[..start], &text[end..]);
-    }
-    let path = dir.join("config.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn run(cmd: &mut Command) -> Output {
-    cmd.output().expect("dqgat runs")
-}
+use train_cli::{config_with, dqgat, run, text};
 
 #[test]
 fn smoke_run_trains_checkpoints_resumes_and_evaluates() {
@@ -101,76 +70,6 @@ fn smoke_run_trains_checkpoints_resumes_and_evaluates() {
     assert!(o.status.success(), "{}", text(&o));
     let r = dqgat::eval::EvalResults::read(&results).unwrap();
     assert_eq!(r.records.len(), 2);
-}
-
-/// The issue-14 options together: decisions every 5 steps, 3-step returns, soft targets, bf16
-/// forward passes, per-actor noise, a 100 m graph and FSM-TTC demonstrations with pre-training.
-#[test]
-fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
-    let tmp = tempfile::tempdir().unwrap();
-    let base = config_with(tmp.path(), &[("learner", "target_tau", "0.01"), ("learner", "bf16", "true")]);
-    let extra = "\n[mdp]\ndecision_steps = 5\nn_step = 3\n\n[explore]\nnoise_per_actor = true\n\n\
-                 [demos]\nepisodes_per_actor = 2\npretrain_steps = 40\n\n\
-                 [observation.graph]\nradius_m = 100.0\nmax_nodes = 48\n";
-    let config = std::fs::read_to_string(&base).unwrap() + extra;
-    std::fs::write(&base, config).unwrap();
-    let out = tmp.path().join("run");
-    let o =
-        run(dqgat().args(["train", "--quiet", "--env-steps", "2500", "--config"]).arg(&base).arg("--out").arg(&out));
-    assert!(o.status.success(), "{}", text(&o));
-    let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
-    let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
-    assert!(state.pretrained && state.grad_steps > 40, "pre-trained, then learned: {state:?}");
-    // One transition per decision of 5 steps (the demonstrations' steps count as env steps only).
-    assert!(state.transitions > 0 && state.transitions * 5 <= state.env_steps + 5, "{state:?}");
-    assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are checkpointed");
-    let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
-    for tag in ["demos/success", "train/margin_loss", "perf/rss_mb"] {
-        assert!(rows.iter().any(|r| r.tag == tag && r.value.is_finite()), "{tag} logged");
-    }
-    // Resuming keeps the demonstrations and does not pre-train again.
-    let o =
-        run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--config"]).arg(&base).arg("--resume").arg(&out));
-    assert!(o.status.success(), "{}", text(&o));
-    let resumed = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&out).unwrap()).unwrap();
-    assert!(resumed.pretrained && resumed.transitions > state.transitions, "{resumed:?}");
-
-    // A new run from that run's weights (--init): it collects demonstrations but skips their
-    // pre-training, and records where its weights came from.
-    let more = tmp.path().join("more");
-    let o = run(dqgat()
-        .args(["train", "--quiet", "--env-steps", "3000", "--config"])
-        .arg(&base)
-        .arg("--init")
-        .arg(&out)
-        .arg("--out")
-        .arg(&more));
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("starting from the weights of"), "{}", text(&o));
-    let dir = dqgat::train::checkpoint::resolve(&more).unwrap();
-    let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
-    let from = state.initialised_from.as_deref().unwrap_or_default();
-    assert!(from.contains("checkpoints") && state.pretrained && state.grad_steps > 0, "{state:?}");
-    assert!(state.grad_steps < 40, "no pre-training steps: {state:?}");
-    let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
-    assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
-    assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are still collected");
-    // --init and --resume exclude each other; a model of another network is one line.
-    let o = run(dqgat()
-        .args(["train", "--quiet", "--config"])
-        .arg(&base)
-        .arg("--init")
-        .arg(&out)
-        .arg("--resume")
-        .arg(&out));
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    let o = run(dqgat()
-        .args(["train", "--quiet", "--config", "configs/smoke.toml", "--init"])
-        .arg(&out)
-        .arg("--out")
-        .arg(tmp.path().join("other")));
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("cannot start from") && text(&o).trim().lines().count() == 1, "{}", text(&o));
 }
 
 /// The `sumo` processes whose parent is `pid`.
@@ -448,36 +347,6 @@ fn kill_9_during_a_checkpoint_write_leaves_the_last_checkpoint_loadable() {
         .arg("--resume")
         .arg(&out));
     assert!(o.status.success(), "{}", text(&o));
-}
-
-#[test]
-fn bad_configs_and_evaluation_seeds_are_one_line_errors() {
-    let tmp = tempfile::tempdir().unwrap();
-    type Edits<'a> = &'a [(&'a str, &'a str, &'a str)];
-    // Out-of-range values used to pass the check, print the start line and fail in the learner
-    // with exit 1 and a Debug dump of the section; now they are refused like unknown keys.
-    let cases: [(Edits, &str); 7] = [
-        (&[("run", "actorz", "2")], "actorz"),
-        (&[("learner", "batch_size", "\"big\"")], "batch_size"),
-        (&[("run", "base_seed", "1000000000")], "run.base_seed"),
-        (&[("run", "scenarios", "[\"no-such-junction\"]")], "no-such-junction"),
-        (&[("learner", "gamma", "1.5")], "key `learner.gamma`: must be in [0, 1], got 1.5"),
-        (&[("learner", "batch_size", "0")], "key `learner.batch_size`: must be ≥ 1, got 0"),
-        (&[("replay", "alpha", "-0.1")], "key `replay.alpha`: must be in [0, 1], got -0.1"),
-    ];
-    for (edits, key) in cases {
-        let config = config_with(tmp.path(), edits);
-        let o =
-            run(dqgat().args(["train", "--quiet", "--config"]).arg(&config).arg("--out").arg(tmp.path().join("never")));
-        let err = String::from_utf8_lossy(&o.stderr).to_string();
-        assert_eq!(o.status.code(), Some(2), "{err}");
-        assert!(err.contains(key) && err.trim().lines().count() == 1, "{key}: {err}");
-        assert!(!err.contains("dqgat train:") && !err.contains("D3qnConfig {"), "nothing started: {err}");
-        assert!(!tmp.path().join("never").exists());
-    }
-    let o = run(dqgat().args(["train", "--config", "configs/no-such.toml"]));
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("configs/no-such.toml"));
 }
 
 #[test]

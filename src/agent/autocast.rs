@@ -1,8 +1,9 @@
-//! CPU autocast to bf16 for the learner's forward passes: libtorch then runs convolutions, linear
-//! layers and matrix products in bf16 (AVX-512-BF16 / AMX kernels through oneDNN) with fp32
-//! master weights, fp32 gradients into them and an fp32 Adam state, while reductions and the loss
-//! stay fp32. tch only switches CUDA autocast, so the CPU switches are libtorch's own C++
-//! functions, looked up with `dlsym` (a libtorch without them gives an error, never a crash).
+//! Autocast to bf16 for the learner's forward passes: libtorch then runs convolutions, linear
+//! layers and matrix products in bf16 (on the CPU AVX-512-BF16 / AMX kernels through oneDNN; on a
+//! GPU its tensor cores) with fp32 master weights, fp32 gradients into them and an fp32 Adam
+//! state, while reductions and the loss stay fp32. tch only switches CUDA autocast, and to fp16,
+//! so the switches are libtorch's own C++ functions, looked up with `dlsym` (a libtorch without
+//! them gives an error, never a crash).
 //! Their arguments are `c10::DeviceType` and `c10::ScalarType` (both `enum class : int8_t`) and
 //! `bool`, passed as the C ABI passes `int8_t` and `bool`.
 
@@ -15,8 +16,9 @@ type SetEnabled = unsafe extern "C" fn(i8, bool);
 type SetDtype = unsafe extern "C" fn(i8, i8);
 type ClearCache = unsafe extern "C" fn();
 
-/// `c10::DeviceType::CPU`, `c10::ScalarType::BFloat16`.
+/// `c10::DeviceType::CPU`, `c10::DeviceType::CUDA`, `c10::ScalarType::BFloat16`.
 const CPU: i8 = 0;
+const CUDA: i8 = 1;
 const BFLOAT16: i8 = 15;
 
 struct Switches {
@@ -51,30 +53,36 @@ pub fn available() -> bool {
     switches().is_some()
 }
 
-/// Runs `f` with CPU autocast to bf16 on this thread (autocast state is per thread), then turns
-/// it off and drops the bf16 weight copies it cached (they are stale after the next optimiser
-/// step).
-pub fn cpu_bf16<T>(f: impl FnOnce() -> T) -> Result<T, AgentError> {
+/// Runs `f` with autocast to bf16 for `device`'s kind (CPU or CUDA) on this thread (autocast
+/// state is per thread), then turns it off and drops the bf16 weight copies it cached (they are
+/// stale after the next optimiser step).
+pub fn bf16_on<T>(device: tch::Device, f: impl FnOnce() -> T) -> Result<T, AgentError> {
     let s = switches().ok_or_else(|| {
-        AgentError::Config("this libtorch has no CPU autocast (at::autocast::set_autocast_enabled): use fp32".into())
+        AgentError::Config("this libtorch has no autocast switch (at::autocast::set_autocast_enabled): use fp32".into())
     })?;
-    struct Off(&'static Switches);
+    let kind = if device.is_cuda() { CUDA } else { CPU };
+    struct Off(&'static Switches, i8);
     impl Drop for Off {
         fn drop(&mut self) {
             // SAFETY: libtorch's switches, called on the thread that turned autocast on.
             unsafe {
-                (self.0.set_enabled)(CPU, false);
+                (self.0.set_enabled)(self.1, false);
                 (self.0.clear_cache)();
             }
         }
     }
     // SAFETY: as above.
     unsafe {
-        (s.set_dtype)(CPU, BFLOAT16);
-        (s.set_enabled)(CPU, true);
+        (s.set_dtype)(kind, BFLOAT16);
+        (s.set_enabled)(kind, true);
     }
-    let _off = Off(s);
+    let _off = Off(s, kind);
     Ok(f())
+}
+
+/// [`bf16_on`] the CPU.
+pub fn cpu_bf16<T>(f: impl FnOnce() -> T) -> Result<T, AgentError> {
+    bf16_on(tch::Device::Cpu, f)
 }
 
 #[cfg(test)]

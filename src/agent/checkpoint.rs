@@ -77,7 +77,9 @@ fn shapes(vs: &nn::VarStore) -> BTreeMap<String, Vec<i64>> {
 /// convolution kernels (and with them Adam's moments) channels-last, so each is made contiguous
 /// (a no-op for the others).
 fn write_row_major(tensors: &[(String, Tensor)], path: &Path) -> Result<(), AgentError> {
-    let plain: Vec<(&str, Tensor)> = tensors.iter().map(|(n, t)| (n.as_str(), t.contiguous())).collect();
+    // One copy to host memory per tensor of a GPU learner (a no-op on the CPU).
+    let plain: Vec<(&str, Tensor)> =
+        tensors.iter().map(|(n, t)| (n.as_str(), t.to_device(Device::Cpu).contiguous())).collect();
     Ok(Tensor::write_safetensors(&plain, path)?)
 }
 

@@ -16,6 +16,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use tch::{nn, Device, Kind, Tensor};
 
+use crate::agent::device::LearnerDevice;
+
 /// The learner's hyperparameters (the `[learner]` section of a training config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -38,14 +40,19 @@ pub struct D3qnConfig {
     /// Q̂ reuses the online network's BEV features z(s′) (the paper: "Q and Q̂ share the same CNN
     /// encoder"); saves one ResNet pass per step. False = a fully separate target network.
     pub target_shares_bev_encoder: bool,
-    /// Forward passes in bf16 under CPU autocast ([`crate::agent::autocast`]): fp32 weights,
+    /// Forward passes in bf16 under autocast ([`crate::agent::autocast`]): fp32 weights,
     /// gradients, Adam state and loss; faster on CPUs with AVX-512-BF16 / AMX. Configs may also
     /// say `"auto"`: on where this CPU has them ([`Precision::bf16_is_native`]), off elsewhere,
     /// where bf16 runs slower than fp32. What a run resolved it to is what its config.toml records.
+    /// On a CUDA learner the same switch is CUDA autocast.
     ///
     /// [`Precision::bf16_is_native`]: crate::agent::policy::Precision::bf16_is_native
     #[serde(deserialize_with = "bf16_setting")]
     pub bf16: bool,
+    /// Where training puts the networks, Adam's state and each sampled batch: `"cpu"` (the
+    /// default), `"cuda"`, `"cuda:N"` or `"auto"` ([`LearnerDevice`]). The caller of [`D3qn::new`]
+    /// resolves it; acting stays on the CPU.
+    pub device: LearnerDevice,
     /// Seeds tch's generator (initialisation, noise) and the learner's replay-sampling RNG.
     pub seed: u64,
     /// Adam's β₁, β₂, ε (PyTorch's defaults).
@@ -64,6 +71,7 @@ impl Default for D3qnConfig {
             huber_delta: None,
             target_shares_bev_encoder: true,
             bf16: false,
+            device: LearnerDevice::Cpu,
             seed: 0,
             adam: AdamConfig::default(),
         }
@@ -274,7 +282,8 @@ impl D3qn {
 
     /// Greedy actions for a batch (with `Mode::EXPLORE` the noisy layers explore).
     pub fn act(&self, obs: &NetInput, mode: Mode) -> Result<Vec<i64>, AgentError> {
-        let q = tch::no_grad(|| self.online.q_values(obs, mode))?;
+        let obs = obs.to_device(self.online_vs.device());
+        let q = tch::no_grad(|| self.online.q_values(&obs, mode))?;
         Ok(Vec::<i64>::try_from(q.argmax(-1, false))?)
     }
 
@@ -300,8 +309,18 @@ impl D3qn {
     /// One gradient step, with the margin loss on the batch's leading demonstration rows.
     pub fn learn_with(&mut self, b: &SampledBatch, demos: Option<MarginLoss>) -> Result<StepStats, AgentError> {
         self.guard_finite_batch(b)?;
+        // Batches are sampled (and checked) in host memory; a GPU learner takes them over, the BEV
+        // still packed to bits (the unpacking runs on the GPU).
+        let device = self.online_vs.device();
+        let moved;
+        let b = if device == Device::Cpu {
+            b
+        } else {
+            moved = b.to_device(device);
+            &moved
+        };
         let (y, q) = if self.cfg.bf16 {
-            crate::agent::autocast::cpu_bf16(|| {
+            crate::agent::autocast::bf16_on(device, || {
                 Ok::<_, AgentError>((self.targets(b)?, self.online.q_values(&b.obs, Mode::TRAIN)?))
             })??
         } else {

@@ -12,7 +12,7 @@ use super::synthetic::{self, Episode};
 use super::BenchError;
 use crate::agent::nets::bev_encoder::{channels_last, convert_to_channels_last};
 use crate::agent::nets::flops::forward_macs;
-use crate::agent::nets::inference::FusedBevEncoder;
+use crate::agent::nets::inference::{bf16_kernels_available, FusedBevEncoder};
 use crate::agent::nets::{
     parameter_count, unpack_bev, InferenceLayout, InferenceNet, InferenceOptions, Mode, NetInput, QNet, QNetConfig,
     Variant,
@@ -174,6 +174,8 @@ pub struct InferReport {
     pub rows: Vec<InferRow>,
     /// The paper net's BEV encoder alone, per fused execution (empty unless batch 1 and `paper` ran).
     pub encoder_rows: Vec<EncoderRow>,
+    /// Executions not measured because this CPU cannot run them (bf16 oneDNN without AVX-512).
+    pub left_out: Vec<Execution>,
 }
 
 /// The two sizes every agent benchmark measures.
@@ -232,8 +234,16 @@ impl InferBench {
     pub fn run(&self) -> Result<InferReport, BenchError> {
         crate::agent::tune_allocator();
         tch::set_num_threads(self.threads);
-        let mut report =
-            InferReport { threads: self.threads, nets: Vec::new(), rows: Vec::new(), encoder_rows: Vec::new() };
+        let runs = |e: &Execution| e.fused().is_none_or(|o| o.kind != Kind::BFloat16 || bf16_kernels_available());
+        let (executions, left_out) = self.executions.iter().copied().partition(runs);
+        let plan = InferBench { executions, ..self.clone() };
+        let mut report = InferReport {
+            threads: self.threads,
+            nets: Vec::new(),
+            rows: Vec::new(),
+            encoder_rows: Vec::new(),
+            left_out,
+        };
         for (name, cfg) in bench_nets().into_iter().filter(|(n, _)| self.nets.iter().any(|m| m == n)) {
             tch::manual_seed(0);
             let vs = nn::VarStore::new(Device::Cpu);
@@ -241,10 +251,10 @@ impl InferBench {
             let gflops = 2.0 * forward_macs(&cfg, cfg.max_nodes).total() / 1e9;
             report.nets.push(NetSummary { net: name, parameters: parameter_count(&vs), gflops_per_sample: gflops });
             for &batch in &self.batches {
-                self.measure(name, &cfg, &vs, &net, batch, &mut report.rows)?;
+                plan.measure(name, &cfg, &vs, &net, batch, &mut report.rows)?;
             }
             if name == "paper" && self.batches.contains(&1) {
-                report.encoder_rows = self.encoder_alone(&cfg, &net)?;
+                report.encoder_rows = plan.encoder_alone(&cfg, &net)?;
             }
         }
         Ok(report)
@@ -346,6 +356,10 @@ impl InferReport {
             for r in &self.encoder_rows {
                 s += &format!("| {} | {:.1} | {:.1} |\n", r.execution.label(), r.calls_per_s, r.best_calls_per_s);
             }
+        }
+        if !self.left_out.is_empty() {
+            let names: Vec<_> = self.left_out.iter().map(|e| e.label()).collect();
+            s += &format!("\nleft out ({}): {}\n", names.join("; "), crate::agent::nets::BF16_UNSUPPORTED);
         }
         s
     }

@@ -31,6 +31,8 @@ pub struct LearnerBench {
     pub replay_transitions: usize,
     /// Steps per synthetic episode (consecutive steps share s′).
     pub episode_steps: usize,
+    /// Where the learner runs (batches are sampled in host memory and moved there).
+    pub device: Device,
 }
 
 impl Default for LearnerBench {
@@ -42,6 +44,7 @@ impl Default for LearnerBench {
             cpu_steps: 20,
             replay_transitions: 20_000,
             episode_steps: 100,
+            device: Device::Cpu,
         }
     }
 }
@@ -53,7 +56,7 @@ pub struct LearnerRow {
     pub net: &'static str,
     /// The target network reuses the online BEV features z(s′) (`D3qnConfig::target_shares_bev_encoder`).
     pub target_shares_bev_encoder: bool,
-    /// Forward passes under CPU autocast to bf16.
+    /// Forward passes under autocast to bf16 (the learner's device's).
     pub bf16: bool,
     /// Gradient steps timed.
     pub steps: usize,
@@ -102,6 +105,8 @@ pub struct LearnerReport {
     pub threads: i32,
     /// Transitions per gradient step.
     pub batch: usize,
+    /// Where the learner ran ([`crate::agent::device::describe`]).
+    pub device: String,
     /// One row per network × configuration.
     pub rows: Vec<LearnerRow>,
     /// Replay figures per network size.
@@ -160,7 +165,8 @@ impl LearnerBench {
                 rows.push(self.measure(name, &net, shares, bf16, steps, &mut memory)?);
             }
         }
-        Ok(LearnerReport { threads: self.threads, batch: self.batch, rows, replay })
+        let device = crate::agent::device::describe(self.device);
+        Ok(LearnerReport { threads: self.threads, batch: self.batch, device, rows, replay })
     }
 
     fn measure(
@@ -174,7 +180,7 @@ impl LearnerBench {
     ) -> Result<LearnerRow, BenchError> {
         let cfg =
             D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, bf16, ..D3qnConfig::default() };
-        let mut learner = D3qn::new(net, cfg, Device::Cpu)?;
+        let mut learner = D3qn::new(net, cfg, self.device)?;
         // Warm-up: the first steps pay for oneDNN kernel generation and for growing the heap; in
         // the first learner of a process the CPU-sized net's steps stay several times slower for
         // tens of steps (measured), so it gets 40 warm-up steps (about 10 s).
@@ -277,8 +283,8 @@ impl LearnerReport {
     /// The report as Markdown tables.
     pub fn markdown(&self) -> String {
         let mut s = format!(
-            "torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | forward | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---|---:|---:|---:|---:|\n",
-            self.threads, self.batch
+            "learner on {}, torch threads: {}, batch {}\n\n| net | Q̂ shares the BEV encoder | forward | steps timed | median s/step | steps/s | of which sampling, ms |\n|---|---|---|---:|---:|---:|---:|\n",
+            self.device, self.threads, self.batch
         );
         for r in &self.rows {
             s += &format!(

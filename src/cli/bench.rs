@@ -77,7 +77,13 @@ pub fn train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend: O
 }
 
 /// `bench learner`: gradient steps/s of the D3QN learner and the replay memory's figures.
-pub fn learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize, threads: i32) -> Result<()> {
+pub fn learner(
+    paper_steps: usize,
+    cpu_steps: usize,
+    replay_transitions: usize,
+    threads: i32,
+    device: dqgat::agent::device::LearnerDevice,
+) -> Result<()> {
     if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
         bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
     }
@@ -86,6 +92,7 @@ pub fn learner(paper_steps: usize, cpu_steps: usize, replay_transitions: usize, 
         cpu_steps,
         replay_transitions,
         threads,
+        device: device.resolve().map_err(|e| dqgat::train::config::ConfigError(e.to_string()))?,
         ..Default::default()
     };
     print!("{}", plan.run()?.markdown());

@@ -67,6 +67,8 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
         cfg.env.backend = b;
     }
     cfg.env.backend.check().map_err(anyhow::Error::msg)?;
+    // A GPU that is not there is refused before anything starts.
+    cfg.learner.device.resolve().map_err(|e| train::config::ConfigError(e.to_string()))?;
     let out = match (&a.out, &a.resume) {
         (Some(out), _) => out.clone(),
         (None, Some(resume)) => run_folder_of(resume),
@@ -150,7 +152,10 @@ fn distributed(a: TrainArgs) -> Result<()> {
     };
     warn_bf16(&plan);
     install_signal_handlers(&plan.signal)?;
-    start_line(&plan, Some(mpi.size()))?;
+    if let Err(e) = start_line(&plan, Some(mpi.size())) {
+        lead::refuse(&mpi);
+        return Err(e);
+    }
     let s = lead::lead(&plan, partition, &mpi)?;
     for (i, r) in s.ranks.iter().enumerate() {
         say(format!(
@@ -199,8 +204,9 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
         true => String::new(),
         false => format!(" choosing between {}", options.join(" and ")),
     };
+    let device = dqgat::agent::device::describe(cfg.learner.device.resolve()?);
     eprintln!(
-        "dqgat train: {} {} net{choosing}, {} actors{} on {}, {} -> {}{}",
+        "dqgat train: {} {} net{choosing}, {} actors{} on {}, learner on {device}, {} -> {}{}",
         cfg.network.variant.name(),
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
         cfg.run.actors,

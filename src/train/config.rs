@@ -26,7 +26,7 @@ pub struct TrainConfig {
     pub observation: crate::obs::ObservationSpec,
     /// The Q-network: a preset size and variant, built for `observation`.
     pub network: NetworkConfig,
-    /// The D3QN learner: optimiser, γ, batch, target updates, bf16.
+    /// The D3QN learner: optimiser, γ, batch, target updates, bf16, and its device.
     pub learner: D3qnConfig,
     /// The prioritized replay: capacity, α, β and its annealing.
     pub replay: ReplayConfig,
@@ -505,6 +505,21 @@ mod tests {
         assert!(!c.explore.noise_per_actor && c.explore.epsilon_start == 0.0, "noisy nets alone, one draw per batch");
         assert!(!c.demos.enabled(), "no demonstrations");
         assert_eq!(c.objective(), crate::env::Objective::default());
+    }
+
+    #[test]
+    fn learner_device_is_cpu_cuda_or_auto_and_the_shipped_configs_say_auto() {
+        use crate::agent::device::LearnerDevice;
+        let parse = |v: &str| TrainConfig::parse(&format!("[learner]\ndevice = {v}\n")).map(|c| c.learner.device);
+        assert_eq!(parse("\"cuda:1\"").unwrap(), LearnerDevice::Cuda(1));
+        let err = parse("\"gpu\"").unwrap_err().0;
+        assert!(err.contains("device") && err.contains("gpu"), "{err}");
+        assert_eq!(TrainConfig::parse("").unwrap().learner.device, LearnerDevice::Cpu, "the library default");
+        for name in ["cpu.toml", "paper.toml"] {
+            let c = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap();
+            assert_eq!(c.learner.device, LearnerDevice::Auto, "{name}");
+            assert!(c.to_toml().contains("device = \"auto\""), "{name}: kept as written, resolved per machine");
+        }
     }
 
     #[test]

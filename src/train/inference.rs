@@ -103,9 +103,11 @@ pub struct InferenceService {
     client: Option<InferenceClient>,
 }
 
-/// Copies of `vs`'s variables, to publish.
+/// Copies of `vs`'s variables in host memory (a GPU learner's too), to publish.
 pub fn snapshot(vs: &nn::VarStore) -> Weights {
-    tch::no_grad(|| vs.variables().into_iter().map(|(k, v)| (k, v.detach().copy())).collect())
+    tch::no_grad(|| {
+        vs.variables().into_iter().map(|(k, v)| (k, crate::agent::device::host_copy(&v.detach()))).collect()
+    })
 }
 
 impl InferenceService {

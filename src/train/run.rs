@@ -227,7 +227,7 @@ pub(crate) fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> 
 /// resume checkpoint.
 pub(crate) fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
     let cfg = &plan.cfg;
-    let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
+    let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), cfg.learner.device.resolve()?)?;
     // Room for every demonstration: a protected replay is never overwritten.
     let demo_capacity = cfg.demos.episodes_per_actor as usize * cfg.run.actors * 2000;
     let demo_cfg = crate::agent::replay::ReplayConfig { capacity: demo_capacity.max(1), ..cfg.replay.clone() };

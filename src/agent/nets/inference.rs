@@ -74,6 +74,25 @@ impl InferenceOptions {
     }
 }
 
+/// Whether libtorch's oneDNN bf16 kernels run on this CPU: they need AVX-512 BW, VL and DQ, or
+/// AVX-NE-CONVERT (libtorch's `mkldnn_check_low_precision`); without them [`InferenceNet`] in
+/// bf16 is refused with [`BF16_UNSUPPORTED`] (the AMD EPYC of some developer VMs has neither).
+pub fn bf16_kernels_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        (has!("avx512bw") && has!("avx512vl") && has!("avx512dq")) || has!("avxneconvert")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Why bf16 inference is refused on a CPU without [`bf16_kernels_available`].
+pub const BF16_UNSUPPORTED: &str = "bf16 inference needs a CPU with AVX-512 (BW, VL, DQ) or AVX-NE-CONVERT for \
+     libtorch's oneDNN bf16 kernels, and this one has neither: use fp32 (--precision fp32)";
+
 /// BEV encoder multiply-adds per call from which [`InferenceLayout::Fused`] is the faster fp32
 /// execution (between the CPU net at batch 1, 0.016 G, and at batch 6, 0.1 G).
 pub const FUSED_MIN_MACS: f64 = 0.05e9;
@@ -154,6 +173,9 @@ impl FusedBevEncoder {
     pub fn new(encoder: &BevEncoder, options: InferenceOptions) -> Result<FusedBevEncoder, AgentError> {
         if !matches!(options.kind, Kind::Float | Kind::BFloat16) {
             return Err(AgentError::Config(format!("inference runs in Float or BFloat16, not {:?}", options.kind)));
+        }
+        if options.kind == Kind::BFloat16 && !bf16_kernels_available() {
+            return Err(AgentError::Config(BF16_UNSUPPORTED.into()));
         }
         let folded = encoder.folded();
         let blocks = folded
@@ -311,8 +333,12 @@ mod tests {
         let reference = tch::no_grad(|| net.q_values(&obs, Mode::EVAL)).unwrap();
         let bf16 =
             InferenceNet::new(vs, net, InferenceOptions { layout: InferenceLayout::Mkldnn, kind: Kind::BFloat16 });
-        let err = (bf16.unwrap().q_values(&obs).unwrap() - reference).abs().max().double_value(&[]);
-        assert!(err < 0.1, "bf16 |ΔQ| = {err}");
+        if bf16_kernels_available() {
+            let err = (bf16.unwrap().q_values(&obs).unwrap() - reference).abs().max().double_value(&[]);
+            assert!(err < 0.1, "bf16 |ΔQ| = {err}");
+        } else {
+            assert_eq!(bf16.unwrap_err().to_string(), format!("invalid configuration: {BF16_UNSUPPORTED}"));
+        }
     }
 
     #[test]

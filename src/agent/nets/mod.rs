@@ -17,7 +17,7 @@ pub mod onednn;
 pub mod qnet;
 
 pub use env_input::{legacy_observation, plane_for, plane_value};
-pub use inference::{InferenceLayout, InferenceNet, InferenceOptions};
+pub use inference::{bf16_kernels_available, InferenceLayout, InferenceNet, InferenceOptions, BF16_UNSUPPORTED};
 pub use qnet::{Attention, QNet, QNetConfig, QOutput, Variant};
 use tch::{Device, Kind, Tensor};
 

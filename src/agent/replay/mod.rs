@@ -122,6 +122,20 @@ pub struct SampledBatch {
 }
 
 impl SampledBatch {
+    /// A copy of every tensor on `device` (a GPU learner's batch).
+    pub fn to_device(&self, device: tch::Device) -> SampledBatch {
+        SampledBatch {
+            indices: self.indices.clone(),
+            weights: self.weights.to_device(device),
+            obs: self.obs.to_device(device),
+            actions: self.actions.to_device(device),
+            rewards: self.rewards.to_device(device),
+            next_obs: self.next_obs.to_device(device),
+            dones: self.dones.to_device(device),
+            steps: self.steps.to_device(device),
+        }
+    }
+
     /// `self` then `other`, as one batch (`indices` keep each replay's own slots).
     pub fn cat(&self, other: &SampledBatch) -> SampledBatch {
         let both = |a: &Tensor, b: &Tensor| Tensor::cat(&[a, b], 0);
