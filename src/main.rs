@@ -273,6 +273,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
             || c.downcast_ref::<dqgat::train::TrainError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::imitate::ImitationError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()
+            || c.downcast_ref::<cli::UsageError>().is_some()
     });
     if input {
         2

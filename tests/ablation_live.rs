@@ -79,9 +79,14 @@ fn every_network_variant_trains_through_set_evaluates_and_plots_on_one_figure() 
     // Several runs without --out, or labels that do not match, are one line.
     let o = dqgat().arg("plot").args(&runs).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success() && err.contains("--out DIR") && err.trim().lines().count() == 1, "{err}");
+    assert!(o.status.code() == Some(2) && err.contains("--out DIR") && err.trim().lines().count() == 1, "{err}");
     let o = dqgat().arg("plot").args(&runs).args(["--labels", "a,b", "--out"]).arg(&fig).output().unwrap();
-    assert!(!o.status.success() && text(&o).contains("one label per run"), "{}", text(&o));
+    assert!(o.status.code() == Some(2) && text(&o).contains("one label per run"), "{}", text(&o));
+    // A folder that is not a training run is bad input too (exit 2, it used to be 1), one line naming it.
+    let o = dqgat().arg("plot").arg(tmp.path().join("no-such-run")).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no-such-run") && err.contains("scalars.csv") && err.trim().lines().count() == 1, "{err}");
 }
 
 #[test]

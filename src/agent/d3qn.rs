@@ -33,7 +33,9 @@ pub struct D3qnConfig {
     /// Soft target updates instead: Q̂ ← τ·Q + (1 − τ)·Q̂ after every gradient step (None: the
     /// paper's hard copy every T steps).
     pub target_tau: Option<f64>,
-    /// Global L2 norm the gradient is clipped to; None = no clipping.
+    /// Global L2 norm the gradient is clipped to; None = no clipping (`max_grad_norm = "off"` in a
+    /// config: TOML has no null, and a missing key means the default, 10).
+    #[serde(with = "number_or_off")]
     pub max_grad_norm: Option<f64>,
     /// Huber loss with this δ instead of the paper's squared TD error.
     pub huber_delta: Option<f64>,
@@ -89,7 +91,7 @@ impl D3qnConfig {
             require(tau > 0.0 && tau <= 1.0, "target_tau", "in (0, 1]", tau)?;
         }
         if let Some(norm) = self.max_grad_norm {
-            require(positive(norm), "max_grad_norm", "> 0", norm)?;
+            require(positive(norm), "max_grad_norm", "> 0 (or \"off\": no clipping)", norm)?;
         }
         if let Some(delta) = self.huber_delta {
             require(positive(delta), "huber_delta", "> 0", delta)?;
@@ -110,6 +112,32 @@ fn bf16_setting<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error
         Setting::Bool(b) => Ok(b),
         Setting::Word(w) if w == "auto" => Ok(crate::agent::policy::Precision::bf16_is_native()),
         Setting::Word(w) => Err(serde::de::Error::custom(format!("bf16 is true, false or \"auto\", not {w:?}"))),
+    }
+}
+
+/// An optional number whose default is `Some`: written and read as the number or `"off"`.
+mod number_or_off {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(x) => s.serialize_f64(*x),
+            None => s.serialize_str("off"),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Setting {
+            Number(f64),
+            Word(String),
+        }
+        match Setting::deserialize(d)? {
+            Setting::Number(x) => Ok(Some(x)),
+            Setting::Word(w) if w == "off" => Ok(None),
+            Setting::Word(w) => Err(serde::de::Error::custom(format!("a number or \"off\", not {w:?}"))),
+        }
     }
 }
 

@@ -10,6 +10,17 @@ pub mod render;
 pub mod scenarios;
 pub mod train;
 
+/// A bad argument or input file that only the binary checks (exit status 2, as the library's
+/// input errors).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// `actors` with its count: `1 actor`, `6 actors`.
+pub fn count(n: usize, noun: &str) -> String {
+    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
+}
+
 /// `--catalog`'s help, the same on every command that reads scenarios.
 pub const CATALOG_HELP: &str =
     "Scenario catalog directory: scenario folders with scenario.toml and nets, and their routes/ beside it \

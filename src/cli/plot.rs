@@ -2,7 +2,8 @@
 //! episodes against env steps) from its `scalars.csv`, during or after the run. `dqgat plot RUN…
 //! --out DIR`: several runs on one figure (the paper's Figs. 5 and 6), each labelled.
 
-use anyhow::{bail, Result};
+use super::UsageError;
+use anyhow::Result;
 use dqgat::train::compare::XAxis;
 use std::path::PathBuf;
 
@@ -25,21 +26,35 @@ pub struct PlotArgs {
     name: String,
 }
 
+/// A bad argument: exit status 2.
+macro_rules! usage {
+    ($($t:tt)*) => { return Err(UsageError(format!($($t)*)).into()) };
+}
+
 /// Draws the curves and prints the paths written.
 pub fn plot(a: PlotArgs) -> Result<()> {
+    for run in &a.runs {
+        if !run.join(dqgat::train::scalars::CSV_NAME).is_file() {
+            usage!(
+                "no {} in {}: point `dqgat plot` at a training output folder (what `dqgat train --out` wrote)",
+                dqgat::train::scalars::CSV_NAME,
+                run.display()
+            );
+        }
+    }
     let written = match &a.out {
         None => {
             if a.runs.len() > 1 || !a.labels.is_empty() || a.x != XAxis::EnvSteps {
-                bail!("several runs, --labels and --x draw one figure of the runs: give it a folder with --out DIR");
+                usage!("several runs, --labels and --x draw one figure of the runs: give it a folder with --out DIR");
             }
             dqgat::train::curves::plot_dir(&a.runs[0]).map_err(anyhow::Error::msg)?
         }
         Some(out) => {
             if !a.labels.is_empty() && a.labels.len() != a.runs.len() {
-                bail!("--labels names {} runs, {} are given: one label per run", a.labels.len(), a.runs.len());
+                usage!("--labels names {} runs, {} are given: one label per run", a.labels.len(), a.runs.len());
             }
             if a.name.is_empty() || a.name.contains(['/', '\\']) {
-                bail!("--name `{}` is a file name without a folder or extension, e.g. learning_curves", a.name);
+                usage!("--name `{}` is a file name without a folder or extension, e.g. learning_curves", a.name);
             }
             let runs: Vec<(String, PathBuf)> = a
                 .runs

@@ -206,10 +206,10 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
     };
     let device = dqgat::agent::device::describe(cfg.learner.device.resolve()?);
     eprintln!(
-        "dqgat train: {} {} net{choosing}, {} actors{} on {}, learner on {device}, {} -> {}{}",
+        "dqgat train: {} {} net{choosing}, {}{} on {}, learner on {device}, {} -> {}{}",
         cfg.network.variant.name(),
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
-        cfg.run.actors,
+        super::count(cfg.run.actors, "actor"),
         ranks.map_or(String::new(), |n| format!(" on MPI ranks 1..{} (rank 0 learns)", n - 1)),
         plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
         dqgat::traci::describe_sumo()?,

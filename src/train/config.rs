@@ -552,7 +552,7 @@ mod tests {
             ("[learner]\nbatch_size = 0\n", "key `learner.batch_size`: must be ≥ 1, got 0"),
             ("[learner]\nlearning_rate = -1e-4\n", "key `learner.learning_rate`: must be > 0, got -0.0001"),
             ("[learner]\ntarget_sync_every = 0\n", "key `learner.target_sync_every`: must be ≥ 1, got 0"),
-            ("[learner]\nmax_grad_norm = 0.0\n", "key `learner.max_grad_norm`: must be > 0, got 0"),
+            ("[learner]\nmax_grad_norm = 0.0\n", "key `learner.max_grad_norm`: must be > 0 (or \"off\": no clipping), got 0"),
             ("[learner.adam]\nbeta2 = 1.0\n", "key `learner.adam.beta2`: must be in [0, 1), got 1"),
             ("[replay]\ncapacity = 0\n", "key `replay.capacity`: must be ≥ 1, got 0"),
             ("[replay]\nalpha = nan\n", "key `replay.alpha`: must be in [0, 1], got NaN"),
@@ -606,6 +606,20 @@ mod tests {
         // Actor 5's traffic seeds would reach into the evaluation range.
         let err = TrainConfig::parse("[run]\nbase_seed = 960000000\n").unwrap_err().0;
         assert!(err.contains("overlap"), "{err}");
+    }
+
+    /// What broke: `max_grad_norm` is optional, but TOML has no null and a missing key means 10,
+    /// so no config could turn clipping off.
+    #[test]
+    fn max_grad_norm_off_turns_clipping_off_and_survives_the_resolved_config() {
+        let cfg = TrainConfig::parse("[learner]\nmax_grad_norm = \"off\"\n").unwrap();
+        assert_eq!(cfg.learner.max_grad_norm, None);
+        assert_eq!(TrainConfig::parse(&cfg.to_toml()).unwrap().learner.max_grad_norm, None);
+        let clipped = TrainConfig::parse("[learner]\nmax_grad_norm = 5.0\n").unwrap();
+        assert_eq!(TrainConfig::parse(&clipped.to_toml()).unwrap().learner.max_grad_norm, Some(5.0));
+        assert_eq!(TrainConfig::parse("").unwrap().learner.max_grad_norm, Some(10.0));
+        let err = TrainConfig::parse("[learner]\nmax_grad_norm = \"none\"\n").unwrap_err().0;
+        assert!(err.contains("max_grad_norm") && err.contains("\"off\"") && !err.contains('\n'), "{err}");
     }
 
     #[test]
