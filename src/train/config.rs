@@ -552,7 +552,10 @@ mod tests {
             ("[learner]\nbatch_size = 0\n", "key `learner.batch_size`: must be ≥ 1, got 0"),
             ("[learner]\nlearning_rate = -1e-4\n", "key `learner.learning_rate`: must be > 0, got -0.0001"),
             ("[learner]\ntarget_sync_every = 0\n", "key `learner.target_sync_every`: must be ≥ 1, got 0"),
-            ("[learner]\nmax_grad_norm = 0.0\n", "key `learner.max_grad_norm`: must be > 0 (or \"off\": no clipping), got 0"),
+            (
+                "[learner]\nmax_grad_norm = 0.0\n",
+                "key `learner.max_grad_norm`: must be > 0 (or \"off\": no clipping), got 0",
+            ),
             ("[learner.adam]\nbeta2 = 1.0\n", "key `learner.adam.beta2`: must be in [0, 1), got 1"),
             ("[replay]\ncapacity = 0\n", "key `replay.capacity`: must be ≥ 1, got 0"),
             ("[replay]\nalpha = nan\n", "key `replay.alpha`: must be in [0, 1], got NaN"),
