@@ -80,11 +80,6 @@ pub fn bf16_on<T>(device: tch::Device, f: impl FnOnce() -> T) -> Result<T, Agent
     Ok(f())
 }
 
-/// [`bf16_on`] the CPU.
-pub fn cpu_bf16<T>(f: impl FnOnce() -> T) -> Result<T, AgentError> {
-    bf16_on(tch::Device::Cpu, f)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,7 +88,7 @@ mod tests {
     #[test]
     fn matmuls_run_in_bf16_inside_and_fp32_outside() {
         let a = Tensor::randn([8, 8], (Kind::Float, Device::Cpu));
-        let inside = cpu_bf16(|| a.matmul(&a)).unwrap();
+        let inside = bf16_on(tch::Device::Cpu, || a.matmul(&a)).unwrap();
         assert_eq!(inside.kind(), Kind::BFloat16);
         assert_eq!(a.matmul(&a).kind(), Kind::Float, "autocast is off again");
         let diff = (inside.to_kind(Kind::Float) - a.matmul(&a)).abs().max().double_value(&[]);

@@ -340,13 +340,7 @@ impl D3qn {
         // Batches are sampled (and checked) in host memory; a GPU learner takes them over, the BEV
         // still packed to bits (the unpacking runs on the GPU).
         let device = self.online_vs.device();
-        let moved;
-        let b = if device == Device::Cpu {
-            b
-        } else {
-            moved = b.to_device(device);
-            &moved
-        };
+        let b = &b.to_device(device);
         let (y, q) = if self.cfg.bf16 {
             crate::agent::autocast::bf16_on(device, || {
                 Ok::<_, AgentError>((self.targets(b)?, self.online.q_values(&b.obs, Mode::TRAIN)?))

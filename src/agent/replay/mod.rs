@@ -122,7 +122,8 @@ pub struct SampledBatch {
 }
 
 impl SampledBatch {
-    /// A copy of every tensor on `device` (a GPU learner's batch).
+    /// Every tensor on `device` (a GPU learner's batch); on the device they are on already, the
+    /// same tensors (`to_device` aliases, it does not copy).
     pub fn to_device(&self, device: tch::Device) -> SampledBatch {
         SampledBatch {
             indices: self.indices.clone(),
