@@ -61,6 +61,20 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
     assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
     assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are still collected");
+    // Resuming it without --config continues with its own resolved config. It used to load
+    // configs/cpu.toml, whose pre-training the run never had: the actors stalled until the
+    // learner had taken those steps (and here, 6 actors against the run's 2, it was refused).
+    let o = run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--resume"]).arg(&more));
+    assert!(o.status.success(), "{}", text(&o));
+    let resumed = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&more).unwrap()).unwrap();
+    assert!(resumed.transitions > state.transitions && resumed.env_steps >= 3500, "{resumed:?}");
+    let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
+    assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
+    // Naming another config is allowed, and the keys where it departs are named.
+    let o =
+        run(dqgat().args(["train", "--quiet", "--env-steps", "3600", "--config"]).arg(&base).arg("--resume").arg(&more));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("own config in demos.pretrain_steps"), "{}", text(&o));
     // --init and --resume exclude each other; a model of another network is one line.
     let o = run(dqgat()
         .args(["train", "--quiet", "--config"])

@@ -9,9 +9,10 @@ use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct TrainArgs {
-    /// Training config (configs/paper.toml, configs/cpu.toml, configs/smoke.toml).
-    #[arg(long, default_value = "configs/cpu.toml")]
-    pub config: PathBuf,
+    /// Training config (configs/paper.toml, configs/cpu.toml, configs/smoke.toml). Default: with
+    /// --resume, the config the run resolved (its checkpoint's config.toml), else configs/cpu.toml.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Output folder: logs, TensorBoard events, checkpoints (default: runs/<config name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -53,7 +54,11 @@ pub struct TrainArgs {
 }
 
 pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
-    let mut cfg = TrainConfig::load_with(&a.config, &a.set)?;
+    let config = config_path(a)?;
+    let mut cfg = TrainConfig::load_with(&config, &a.set)?;
+    if let (Some(_), Some(resume)) = (&a.config, &a.resume) {
+        warn_if_not_the_runs_config(&cfg, resume);
+    }
     if let Some(n) = a.env_steps {
         cfg.run.env_steps = n;
     }
@@ -73,7 +78,7 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
         (Some(out), _) => out.clone(),
         (None, Some(resume)) => run_folder_of(resume),
         (None, None) => {
-            let stem = a.config.file_stem().map_or("run".into(), |s| s.to_string_lossy().into_owned());
+            let stem = config.file_stem().map_or("run".into(), |s| s.to_string_lossy().into_owned());
             PathBuf::from("runs").join(stem)
         }
     };
@@ -84,6 +89,59 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
     }
     plan.progress = !a.quiet;
     Ok(plan)
+}
+
+/// The default training config when `--config` is not given.
+const DEFAULT_CONFIG: &str = "configs/cpu.toml";
+
+/// The config to train with: the one named; else, with `--resume`, the run's own as it resolved it
+/// (a resume continues that run, not today's defaults: its `"auto"` settings and an `--init` run's
+/// skipped pre-training stay as they were); else [`DEFAULT_CONFIG`].
+fn config_path(a: &TrainArgs) -> Result<PathBuf> {
+    match (&a.config, &a.resume) {
+        (Some(config), _) => Ok(config.clone()),
+        (None, Some(resume)) => Ok(train::checkpoint::resolve(resume)?.join(train::checkpoint::CONFIG)),
+        (None, None) => Ok(PathBuf::from(DEFAULT_CONFIG)),
+    }
+}
+
+/// A `--config` given with `--resume` wins, but the keys where it departs from the run's own
+/// config are named: a resume with another config is another experiment (e.g. a pre-training
+/// length the run never had stalls the actors until the learner has taken those steps).
+fn warn_if_not_the_runs_config(cfg: &TrainConfig, resume: &std::path::Path) {
+    let Ok(own) = train::checkpoint::resolve(resume).map(|d| d.join(train::checkpoint::CONFIG)) else { return };
+    let Ok(own) = TrainConfig::load(&own) else { return };
+    let keys = differing_keys(&own.to_toml(), &cfg.to_toml());
+    if !keys.is_empty() {
+        tracing::warn!("--config departs from the resumed run's own config in {}", keys.join(", "));
+    }
+}
+
+/// The dotted keys whose values differ between two TOML documents (either side missing counts).
+fn differing_keys(a: &str, b: &str) -> Vec<String> {
+    fn flatten(prefix: &str, v: &toml::Value, out: &mut std::collections::BTreeMap<String, String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    flatten(&key, v, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.to_string());
+            }
+        }
+    }
+    let leaves = |text: &str| {
+        let mut out = std::collections::BTreeMap::new();
+        if let Ok(v) = text.parse::<toml::Value>() {
+            flatten("", &v, &mut out);
+        }
+        out
+    };
+    let (a, b) = (leaves(a), leaves(b));
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).filter(|k| a.get(*k) != b.get(*k)).collect();
+    keys.into_iter().cloned().collect()
 }
 
 /// `--resume` names a run folder or one of its checkpoints (`RUN/checkpoints/step-…`).
@@ -270,4 +328,17 @@ fn install_signal_handlers(flag: &Arc<std::sync::atomic::AtomicBool>) -> Result<
         signal_hook::flag::register(sig, flag.clone()).context("cannot install a signal handler")?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::differing_keys;
+
+    #[test]
+    fn differing_keys_names_changed_added_and_removed_leaves_once() {
+        let a = "[run]\nactors = 6\nwall_s = 1.0\n[demos]\npretrain_steps = 0\n";
+        let b = "[run]\nactors = 6\nwall_s = 2.0\n[demos]\npretrain_steps = 2000\nmargin = 0.8\n";
+        assert_eq!(differing_keys(a, b), ["demos.margin", "demos.pretrain_steps", "run.wall_s"]);
+        assert!(differing_keys(a, a).is_empty());
+    }
 }
