@@ -71,8 +71,11 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
     assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
     // Naming another config is allowed, and the keys where it departs are named.
-    let o =
-        run(dqgat().args(["train", "--quiet", "--env-steps", "3600", "--config"]).arg(&base).arg("--resume").arg(&more));
+    let o = run(dqgat()
+        .args(["train", "--quiet", "--env-steps", "3600", "--config"])
+        .arg(&base)
+        .arg("--resume")
+        .arg(&more));
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("own config in demos.pretrain_steps"), "{}", text(&o));
     // --init and --resume exclude each other; a model of another network is one line.

@@ -140,7 +140,8 @@ fn differing_keys(a: &str, b: &str) -> Vec<String> {
         out
     };
     let (a, b) = (leaves(a), leaves(b));
-    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).filter(|k| a.get(*k) != b.get(*k)).collect();
+    let keys: std::collections::BTreeSet<&String> =
+        a.keys().chain(b.keys()).filter(|k| a.get(*k) != b.get(*k)).collect();
     keys.into_iter().cloned().collect()
 }
 
