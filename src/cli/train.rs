@@ -54,10 +54,17 @@ pub struct TrainArgs {
 }
 
 pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
-    let config = config_path(a)?;
+    // The resumed run's own config (its checkpoint's resolved config.toml), found once.
+    let own =
+        a.resume.as_deref().map(train::checkpoint::resolve).transpose()?.map(|d| d.join(train::checkpoint::CONFIG));
+    let config = match (&a.config, &own) {
+        (Some(config), _) => config.clone(),
+        (None, Some(own)) => own.clone(),
+        (None, None) => PathBuf::from(DEFAULT_CONFIG),
+    };
     let mut cfg = TrainConfig::load_with(&config, &a.set)?;
-    if let (Some(_), Some(resume)) = (&a.config, &a.resume) {
-        warn_if_not_the_runs_config(&cfg, resume);
+    if let (Some(_), Some(own)) = (&a.config, &own) {
+        warn_if_not_the_runs_config(&cfg, own);
     }
     if let Some(n) = a.env_steps {
         cfg.run.env_steps = n;
@@ -91,57 +98,42 @@ pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
     Ok(plan)
 }
 
-/// The default training config when `--config` is not given.
+/// The config to train with when `--config` is not given and nothing is resumed. A resume
+/// without `--config` trains with the run's own config as it resolved it: it continues that run,
+/// not today's defaults (its `"auto"` settings and an `--init` run's skipped pre-training stay).
 const DEFAULT_CONFIG: &str = "configs/cpu.toml";
 
-/// The config to train with: the one named; else, with `--resume`, the run's own as it resolved it
-/// (a resume continues that run, not today's defaults: its `"auto"` settings and an `--init` run's
-/// skipped pre-training stay as they were); else [`DEFAULT_CONFIG`].
-fn config_path(a: &TrainArgs) -> Result<PathBuf> {
-    match (&a.config, &a.resume) {
-        (Some(config), _) => Ok(config.clone()),
-        (None, Some(resume)) => Ok(train::checkpoint::resolve(resume)?.join(train::checkpoint::CONFIG)),
-        (None, None) => Ok(PathBuf::from(DEFAULT_CONFIG)),
-    }
-}
-
 /// A `--config` given with `--resume` wins, but the keys where it departs from the run's own
-/// config are named: a resume with another config is another experiment (e.g. a pre-training
-/// length the run never had stalls the actors until the learner has taken those steps).
-fn warn_if_not_the_runs_config(cfg: &TrainConfig, resume: &std::path::Path) {
-    let Ok(own) = train::checkpoint::resolve(resume).map(|d| d.join(train::checkpoint::CONFIG)) else { return };
-    let Ok(own) = TrainConfig::load(&own) else { return };
-    let keys = differing_keys(&own.to_toml(), &cfg.to_toml());
+/// config (`own`) are named: a resume with another config is another experiment (e.g. a
+/// pre-training length the run never had stalls the actors until the learner has taken those steps).
+fn warn_if_not_the_runs_config(cfg: &TrainConfig, own: &std::path::Path) {
+    let Ok(own) = TrainConfig::load(own) else { return };
+    let (Ok(own), Ok(this)) = (toml::Value::try_from(&own), toml::Value::try_from(cfg)) else { return };
+    let keys = differing_keys(&own, &this);
     if !keys.is_empty() {
         tracing::warn!("--config departs from the resumed run's own config in {}", keys.join(", "));
     }
 }
 
 /// The dotted keys whose values differ between two TOML documents (either side missing counts).
-fn differing_keys(a: &str, b: &str) -> Vec<String> {
-    fn flatten(prefix: &str, v: &toml::Value, out: &mut std::collections::BTreeMap<String, String>) {
+fn differing_keys(a: &toml::Value, b: &toml::Value) -> Vec<String> {
+    fn leaves(prefix: &str, v: &toml::Value, out: &mut std::collections::BTreeMap<String, toml::Value>) {
         match v {
             toml::Value::Table(t) => {
                 for (k, v) in t {
-                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                    flatten(&key, v, out);
+                    leaves(&if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") }, v, out);
                 }
             }
             other => {
-                out.insert(prefix.to_string(), other.to_string());
+                out.insert(prefix.to_string(), other.clone());
             }
         }
     }
-    let leaves = |text: &str| {
-        let mut out = std::collections::BTreeMap::new();
-        if let Ok(v) = text.parse::<toml::Value>() {
-            flatten("", &v, &mut out);
-        }
-        out
-    };
-    let (a, b) = (leaves(a), leaves(b));
+    let (mut la, mut lb) = (Default::default(), Default::default());
+    leaves("", a, &mut la);
+    leaves("", b, &mut lb);
     let keys: std::collections::BTreeSet<&String> =
-        a.keys().chain(b.keys()).filter(|k| a.get(*k) != b.get(*k)).collect();
+        la.keys().chain(lb.keys()).filter(|k| la.get(*k) != lb.get(*k)).collect();
     keys.into_iter().cloned().collect()
 }
 
@@ -339,7 +331,8 @@ mod tests {
     fn differing_keys_names_changed_added_and_removed_leaves_once() {
         let a = "[run]\nactors = 6\nwall_s = 1.0\n[demos]\npretrain_steps = 0\n";
         let b = "[run]\nactors = 6\nwall_s = 2.0\n[demos]\npretrain_steps = 2000\nmargin = 0.8\n";
-        assert_eq!(differing_keys(a, b), ["demos.margin", "demos.pretrain_steps", "run.wall_s"]);
-        assert!(differing_keys(a, a).is_empty());
+        let (a, b): (toml::Value, toml::Value) = (a.parse().unwrap(), b.parse().unwrap());
+        assert_eq!(differing_keys(&a, &b), ["demos.margin", "demos.pretrain_steps", "run.wall_s"]);
+        assert!(differing_keys(&a, &a).is_empty());
     }
 }
