@@ -64,15 +64,17 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     // Resuming it without --config continues with its own resolved config. It used to load
     // configs/cpu.toml, whose pre-training the run never had: the actors stalled until the
     // learner had taken those steps (and here, 6 actors against the run's 2, it was refused).
-    let o = run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--resume"]).arg(&more));
+    // (A target past where the --init run stopped: it may overshoot its 3,000 env steps.)
+    let target = (state.env_steps + 500).to_string();
+    let o = run(dqgat().args(["train", "--quiet", "--env-steps", &target, "--resume"]).arg(&more));
     assert!(o.status.success(), "{}", text(&o));
     let resumed = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&more).unwrap()).unwrap();
-    assert!(resumed.transitions > state.transitions && resumed.env_steps >= 3500, "{resumed:?}");
+    assert!(resumed.transitions > state.transitions && resumed.env_steps >= state.env_steps + 500, "{resumed:?}");
     let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
     assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
     // Naming another config is allowed, and the keys where it departs are named.
     let o = run(dqgat()
-        .args(["train", "--quiet", "--env-steps", "3600", "--config"])
+        .args(["train", "--quiet", "--env-steps", &(resumed.env_steps + 100).to_string(), "--config"])
         .arg(&base)
         .arg("--resume")
         .arg(&more));

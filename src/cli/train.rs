@@ -54,9 +54,14 @@ pub struct TrainArgs {
 }
 
 pub fn plan(a: &TrainArgs) -> Result<TrainPlan> {
-    // The resumed run's own config (its checkpoint's resolved config.toml), found once.
-    let own =
-        a.resume.as_deref().map(train::checkpoint::resolve).transpose()?.map(|d| d.join(train::checkpoint::CONFIG));
+    // The resumed run's own config (its checkpoint's resolved config.toml), found once. With
+    // --config, a resume point that is not one is reported later, after the config's own checks.
+    let resolve = |r: &std::path::Path| train::checkpoint::resolve(r).map(|d| d.join(train::checkpoint::CONFIG));
+    let own = match (&a.config, a.resume.as_deref()) {
+        (None, Some(resume)) => Some(resolve(resume)?),
+        (Some(_), Some(resume)) => resolve(resume).ok(),
+        (_, None) => None,
+    };
     let config = match (&a.config, &own) {
         (Some(config), _) => config.clone(),
         (None, Some(own)) => own.clone(),
