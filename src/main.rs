@@ -242,7 +242,7 @@ enum BenchCommand {
         #[arg(long, value_enum)]
         backend: Option<Backend>,
     },
-    /// Gradient steps/s of the D3QN learner at batch 128, and the replay memory's bytes/transition and sample time.
+    /// Gradient steps/s of the D3QN learner (batch 128 unless --batch), and the replay memory's bytes/transition and sample time.
     Learner {
         /// Timed gradient steps of the paper-sized net (each takes tens of seconds on 2 cores).
         #[arg(long, default_value_t = 2)]
@@ -254,6 +254,9 @@ enum BenchCommand {
         replay_transitions: usize,
         #[arg(long, default_value_t = 2)]
         threads: i32,
+        /// Transitions per gradient step (configs/cpu.toml trains at 64).
+        #[arg(long, default_value_t = 128)]
+        batch: usize,
         /// Where the learner runs: cpu, cuda, cuda:N or auto (learner.device of a training config).
         #[arg(long, default_value = "cpu", value_parser = parse_device)]
         device: dqgat::agent::device::LearnerDevice,
@@ -371,8 +374,8 @@ fn main() {
             cli::bench::train(config, seconds, catalog, backend)
         }
         Command::Bench {
-            what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads, device },
-        } => cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads, device),
+            what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads, batch, device },
+        } => cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads, batch, device),
         Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };
     if let Err(e) = result {

@@ -27,6 +27,7 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     assert!(state.pretrained && state.grad_steps > 40, "pre-trained, then learned: {state:?}");
+    assert_eq!(state.pretrain_steps, Some(40), "the pre-training's steps are recorded: {state:?}");
     // One transition per decision of 5 steps (the demonstrations' steps count as env steps only).
     assert!(state.transitions > 0 && state.transitions * 5 <= state.env_steps + 5, "{state:?}");
     assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are checkpointed");
@@ -57,7 +58,7 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     let state = dqgat::train::checkpoint::read_state(&dir).unwrap();
     let from = state.initialised_from.as_deref().unwrap_or_default();
     assert!(from.contains("checkpoints") && state.pretrained && state.grad_steps > 0, "{state:?}");
-    assert!(state.grad_steps < 40, "no pre-training steps: {state:?}");
+    assert!(state.grad_steps < 40 && state.pretrain_steps == Some(0), "no pre-training steps: {state:?}");
     let resolved = std::fs::read_to_string(more.join("config.toml")).unwrap();
     assert!(resolved.contains("pretrain_steps = 0"), "{resolved}");
     assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are still collected");
@@ -80,6 +81,10 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
         .arg(&more));
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("own config in demos.pretrain_steps"), "{}", text(&o));
+    // The run's record of its pre-training steps (0) outlives that config's 40: the ratio gate and
+    // the learner leave out the recorded steps (unit test: train::tests::gate_leaves_out_…).
+    let last = dqgat::train::checkpoint::read_state(&dqgat::train::checkpoint::resolve(&more).unwrap()).unwrap();
+    assert_eq!(last.pretrain_steps, Some(0), "{last:?}");
     // --init and --resume exclude each other; a model of another network is one line.
     let o = run(dqgat()
         .args(["train", "--quiet", "--config"])

@@ -1,7 +1,7 @@
-//! `dqgat bench learner`: gradient steps per second of the D3QN learner at batch 128 for the
+//! `dqgat bench learner`: gradient steps per second of the D3QN learner (batch 128 by default) for the
 //! paper-sized and CPU-sized DQ-GAT (prioritized sampling, double-DQN targets, backward pass,
 //! clipping, Adam, priority update: one `train_step`), and the replay memory's figures —
-//! bytes per transition and the time to sample and decode a batch of 128 on one core, with the
+//! bytes per transition and the time to sample and decode a batch on one core, with the
 //! BEV handed over bit-packed (the default: the network unpacks it into its float input) and,
 //! for comparison, unpacked to u8 planes; and what the network's side of each costs.
 
@@ -298,11 +298,14 @@ impl LearnerReport {
                 r.sample_seconds * 1e3
             );
         }
-        s += "\nreplay memory (synthetic episodes, bit-plane + lz4 codec, s′ shared within episodes; sampling on 1 thread; \
-              the network's BEV conversion per batch on the learner's threads):\n\n\
-              | net | BEV | transitions | bytes/transition | RSS growth/transition | s′ shared | encode µs/transition | \
-              sample 128 mean ms (packed) | p95 ms | sample 128 mean ms (unpacked u8) | net: packed → float ms | net: u8 → float ms | projected at 500K |\n\
-              |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        s += &format!(
+            "\nreplay memory (synthetic episodes, bit-plane + lz4 codec, s′ shared within episodes; sampling on 1 thread; \
+             the network's BEV conversion per batch on the learner's threads):\n\n\
+             | net | BEV | transitions | bytes/transition | RSS growth/transition | s′ shared | encode µs/transition | \
+             sample {b} mean ms (packed) | p95 ms | sample {b} mean ms (unpacked u8) | net: packed → float ms | net: u8 → float ms | projected at 500K |\n\
+             |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+            b = self.batch
+        );
         for m in &self.replay {
             s += &format!(
                 "| {} | {} | {} | {:.0} | {:.0} | {:.0} % | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} GiB |\n",

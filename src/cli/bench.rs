@@ -82,16 +82,18 @@ pub fn learner(
     cpu_steps: usize,
     replay_transitions: usize,
     threads: i32,
+    batch: usize,
     device: dqgat::agent::device::LearnerDevice,
 ) -> Result<()> {
-    if cpu_steps == 0 || threads < 1 || replay_transitions < 128 {
-        bail!("--cpu-steps must be ≥ 1, --threads ≥ 1 and --replay-transitions ≥ 128");
+    if cpu_steps == 0 || threads < 1 || batch == 0 || replay_transitions < batch.max(128) {
+        bail!("--cpu-steps must be ≥ 1, --threads ≥ 1, --batch ≥ 1 and --replay-transitions ≥ 128 and ≥ --batch");
     }
     let plan = dqgat::bench::learner::LearnerBench {
         paper_steps,
         cpu_steps,
         replay_transitions,
         threads,
+        batch,
         device: device.resolve().map_err(|e| dqgat::train::config::ConfigError(e.to_string()))?,
         ..Default::default()
     };

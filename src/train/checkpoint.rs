@@ -49,6 +49,10 @@ pub struct TrainState {
     /// The demonstration pre-training is done.
     #[serde(default)]
     pub pretrained: bool,
+    /// Gradient steps the demonstration pre-training took (outside the update ratio), once it is
+    /// done. Absent in states from before it was recorded: see [`TrainState::pretrain_steps_taken`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrain_steps: Option<u64>,
     /// Gradient steps taken by all runs so far.
     pub grad_steps: u64,
     /// Episodes finished by all runs so far.
@@ -78,6 +82,7 @@ impl TrainState {
             env_steps: 0,
             transitions: 0,
             pretrained: false,
+            pretrain_steps: None,
             grad_steps: 0,
             episodes: 0,
             wall_s: 0.0,
@@ -86,6 +91,18 @@ impl TrainState {
             dropped_episodes: 0,
             recent: Vec::new(),
             initialised_from: None,
+        }
+    }
+
+    /// Gradient steps of the demonstration pre-training that the update ratio leaves out: those it
+    /// took, as recorded; 0 before it ran or without demonstrations. A state from before they were
+    /// recorded pre-trained for `demos.pretrain_steps` of the config it ran with, which is what
+    /// `configured` is here.
+    pub fn pretrain_steps_taken(&self, configured: u64) -> u64 {
+        match self.pretrain_steps {
+            Some(taken) => taken,
+            None if self.pretrained => configured,
+            None => 0,
         }
     }
 }

@@ -151,6 +151,45 @@ fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Curves) -> Draw
     success_panel(&halves[1], c, x_max)
 }
 
+/// Most pixel columns a line is drawn at: a panel is about 500 px wide.
+const LINE_COLUMNS: usize = 500;
+
+/// At most the lowest and the highest point of each of `columns` equal slices of the x range, in
+/// order, and the first and the last point. A long run logs thousands of points per panel; a
+/// 2-px line through that many sub-pixel segments came out of the bitmap backend as scattered
+/// dots (the curves of run 3, 7,655 episodes). The envelope that a pixel column shows is kept.
+pub(crate) fn thin(points: &[(f64, f64)], columns: usize) -> Vec<(f64, f64)> {
+    let (Some(&first), Some(&last)) = (points.first(), points.last()) else { return Vec::new() };
+    if points.len() <= 2 * columns + 2 || last.0 <= first.0 {
+        return points.to_vec();
+    }
+    let width = (last.0 - first.0) / columns as f64;
+    let column = |x: f64| (((x - first.0) / width) as usize).min(columns - 1);
+    let mut out = vec![first];
+    let mut i = 1;
+    while i < points.len() - 1 {
+        let c = column(points[i].0);
+        let mut j = i;
+        let (mut lo, mut hi) = (i, i);
+        while j < points.len() - 1 && column(points[j].0) == c {
+            if points[j].1 < points[lo].1 {
+                lo = j;
+            }
+            if points[j].1 > points[hi].1 {
+                hi = j;
+            }
+            j += 1;
+        }
+        out.push(points[lo.min(hi)]);
+        if lo != hi {
+            out.push(points[lo.max(hi)]);
+        }
+        i = j;
+    }
+    out.push(last);
+    out
+}
+
 /// One line, with a marker where it has a single point (a line needs two).
 pub fn line<DB: DrawingBackend>(
     chart: &mut ChartContext<
@@ -162,7 +201,10 @@ pub fn line<DB: DrawingBackend>(
     color: RGBColor,
     label: Option<&str>,
 ) -> DrawResult<DB> {
-    let series = chart.draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?;
+    // A dense series goes up and down within a pixel column; a 2-px line's joins there spike far
+    // out of the chart in the bitmap backend, so it is drawn 1 px wide.
+    let width = if points.len() > LINE_COLUMNS { 1 } else { 2 };
+    let series = chart.draw_series(LineSeries::new(thin(points, LINE_COLUMNS), color.stroke_width(width)))?;
     if let Some(label) = label {
         series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
@@ -268,6 +310,29 @@ mod tests {
         let err = plot_dir(dir.path()).unwrap_err();
         assert!(err.contains("no episode/reward_mean100 or episode/success_rate100 rows yet"), "{err}");
         assert!(!err.contains('\n'));
+    }
+
+    #[test]
+    fn a_long_run_is_thinned_to_each_columns_lowest_and_highest_point() {
+        // 10,000 points of a zigzag riding a slow wave: 100 columns of 100 points each.
+        let points: Vec<(f64, f64)> =
+            (0..10_000).map(|i| (i as f64, (i as f64 / 1_000.0).sin() + if i % 2 == 0 { 0.1 } else { -0.1 })).collect();
+        let thinned = thin(&points, 100);
+        assert!(thinned.len() <= 2 * 100 + 2, "{} points", thinned.len());
+        assert_eq!((thinned[0], *thinned.last().unwrap()), (points[0], points[9_999]));
+        assert!(thinned.windows(2).all(|w| w[0].0 < w[1].0), "in order, no point twice");
+        let extreme = |f: fn(f64, f64) -> f64, p: &[(f64, f64)]| p.iter().map(|q| q.1).fold(p[0].1, f);
+        assert_eq!(extreme(f64::max, &thinned), extreme(f64::max, &points), "the envelope is kept");
+        assert_eq!(extreme(f64::min, &thinned), extreme(f64::min, &points));
+        // Each column keeps its own extremes: column 17 (points 1,700..1,799).
+        let column: Vec<_> = points[1_700..1_800].to_vec();
+        for f in [f64::max as fn(f64, f64) -> f64, f64::min] {
+            let want = extreme(f, &column);
+            assert!(thinned.iter().any(|p| (1_700.0..1_800.0).contains(&p.0) && p.1 == want));
+        }
+        // Short series are drawn as they are.
+        assert_eq!(thin(&points[..150], 100), points[..150].to_vec());
+        assert!(thin(&[], 100).is_empty());
     }
 
     #[test]

@@ -245,13 +245,15 @@ impl Learner {
     }
 
     /// After the warm-up (and the demonstration pre-training), while gradient steps lag
-    /// `ratio · (transitions − warm-up)` plus the pre-training's steps.
+    /// `ratio · (transitions − warm-up)` plus the steps the pre-training took (not the config's
+    /// `demos.pretrain_steps`: a resumed run's config may say otherwise, and too few
+    /// demonstrations end the pre-training early).
     fn may_learn(&self) -> bool {
         let s = &self.cfg.schedule;
         if s.updates == 0 || self.replay.len() < s.warmup || !self.shared.pretrained.load(Ordering::Relaxed) {
             return false;
         }
-        let pretrain = if self.demos.is_some() { self.cfg.demos.pretrain_steps } else { 0 };
+        let pretrain = self.shared.pretrain_steps.load(Ordering::Relaxed);
         let allowed = self.state.transitions.saturating_sub(s.warmup as u64) as f64 * s.ratio() + pretrain as f64;
         (self.d3qn.grad_steps() as f64) < allowed
     }
@@ -289,6 +291,10 @@ impl Learner {
             return Ok(());
         }
         self.infer.publish(snapshot(self.d3qn.online_vars()));
+        // The pre-training is a run's first gradient steps (a resume continues an interrupted one).
+        let taken = self.d3qn.grad_steps();
+        self.state.pretrain_steps = Some(taken);
+        self.shared.pretrain_steps.store(taken, Ordering::SeqCst);
         self.state.pretrained = true;
         self.shared.pretrained.store(true, Ordering::SeqCst);
         Ok(())

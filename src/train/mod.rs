@@ -135,8 +135,9 @@ pub struct Shared {
     pub pretrained: AtomicBool,
     /// Actors that drove all their demonstration episodes (the pre-training starts at all).
     pub demo_actors_done: AtomicU64,
-    /// Gradient steps of the pre-training, outside the update ratio.
-    pretrain_steps: u64,
+    /// Gradient steps the demonstration pre-training took, outside the update ratio (set when it
+    /// ends; on an actor rank, from rank 0's replies).
+    pub pretrain_steps: AtomicU64,
     /// Gradient steps taken, this run and the runs it resumes.
     pub grad_steps: AtomicU64,
     /// SUMOs (or env workers) restarted after a crash or hang.
@@ -146,6 +147,16 @@ pub struct Shared {
     actor_states: Mutex<Vec<ActorState>>,
     schedule: config::ScheduleConfig,
     explore: config::ExploreConfig,
+}
+
+/// The pre-training steps `cfg` asks for (0 without demonstrations): what a training state from
+/// before the steps taken were recorded pre-trained for.
+pub fn configured_pretraining(cfg: &TrainConfig) -> u64 {
+    if cfg.demos.enabled() {
+        cfg.demos.pretrain_steps
+    } else {
+        0
+    }
 }
 
 impl Shared {
@@ -159,7 +170,7 @@ impl Shared {
             transitions_elsewhere: AtomicU64::new(0),
             pretrained: AtomicBool::new(!cfg.demos.enabled() || state.pretrained),
             demo_actors_done: AtomicU64::new(0),
-            pretrain_steps: if cfg.demos.enabled() { cfg.demos.pretrain_steps } else { 0 },
+            pretrain_steps: AtomicU64::new(state.pretrain_steps_taken(configured_pretraining(cfg))),
             grad_steps: AtomicU64::new(state.grad_steps),
             sumo_restarts: AtomicU64::new(0),
             dropped_episodes: AtomicU64::new(0),
@@ -178,7 +189,8 @@ impl Shared {
         }
         let env =
             (self.transitions.load(Ordering::Relaxed) + self.transitions_elsewhere.load(Ordering::Relaxed)) as f64;
-        let grad = self.grad_steps.load(Ordering::Relaxed).saturating_sub(self.pretrain_steps) as f64;
+        let pretraining = self.pretrain_steps.load(Ordering::Relaxed);
+        let grad = self.grad_steps.load(Ordering::Relaxed).saturating_sub(pretraining) as f64;
         env < s.warmup as f64 + grad / s.ratio() + s.max_lead as f64
     }
 
@@ -199,5 +211,51 @@ impl Shared {
     /// Every actor's recorded state, by actor number.
     pub fn actor_states(&self) -> Vec<ActorState> {
         self.actor_states.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Demonstrations with 2,000 configured pre-training steps; updates 300 per 4,000, warm-up 200,
+    /// max_lead 1: the gate is open while transitions < 200 + (grad − pre-training)/0.075 + 1.
+    fn config() -> TrainConfig {
+        TrainConfig::parse(
+            "[run]\nactors = 1\n[demos]\nepisodes_per_actor = 2\npretrain_steps = 2000\n\
+             [learner]\nbatch_size = 32\n[schedule]\nupdates = 300\nper_env_steps = 4000\nwarmup = 200\nmax_lead = 1\n",
+        )
+        .expect("a valid config")
+    }
+
+    fn shared_at(state: &checkpoint::TrainState, transitions: u64) -> Shared {
+        let shared = Shared::new(&config(), state.actors.clone(), state);
+        shared.transitions.store(transitions, Ordering::Relaxed);
+        shared
+    }
+
+    #[test]
+    fn gate_leaves_out_the_pretraining_steps_taken_not_the_configs() {
+        // Resumed after a pre-training that took 0 steps (an --init run) with 150 gradient steps since.
+        let mut state = checkpoint::TrainState::new(1);
+        (state.pretrained, state.pretrain_steps, state.grad_steps) = (true, Some(0), 150);
+        // 150 steps allow 200 + 150/0.075 = 2,200 transitions, and 1 of lead.
+        assert!(shared_at(&state, 2_200).gate_open());
+        assert!(!shared_at(&state, 2_202).gate_open());
+        // Had the config's 2,000 been left out, the actors would wait at the warm-up.
+        state.pretrain_steps = Some(2000);
+        assert!(!shared_at(&state, 201).gate_open());
+    }
+
+    #[test]
+    fn a_state_from_before_the_steps_were_recorded_counts_the_configs() {
+        let mut state = checkpoint::TrainState::new(1);
+        (state.pretrained, state.grad_steps) = (true, 2_150);
+        assert_eq!(state.pretrain_steps_taken(configured_pretraining(&config())), 2000);
+        assert!(shared_at(&state, 2_200).gate_open());
+        assert!(!shared_at(&state, 2_202).gate_open());
+        // Not yet pre-trained: nothing to leave out (and the actors wait for the pre-training anyway).
+        state.pretrained = false;
+        assert_eq!(state.pretrain_steps_taken(2000), 0);
     }
 }

@@ -175,17 +175,14 @@ fn scalars_io(e: std::io::Error) -> TrainError {
     TrainError::io("cannot write scalars.csv", e)
 }
 
-/// `out/episodes.csv` for appending (a resumed run continues it), with the header if it is new.
+/// `out/episodes.csv` for appending (a resumed run continues it, after cutting off a row that a
+/// crash left half-written), with the header if it is new.
 fn open_episodes_csv(out: &Path) -> Result<BufWriter<File>, TrainError> {
     let path = out.join(EPISODES_CSV);
-    let fresh = !path.exists();
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&path)
+    let (file, empty) = scalars::open_lines_for_append(&path)
         .map_err(|e| TrainError::io(format!("cannot open {}", path.display()), e))?;
     let mut csv = BufWriter::new(file);
-    if fresh {
+    if empty {
         let _ = writeln!(csv, "{EPISODES_HEADER}");
     }
     Ok(csv)
@@ -385,6 +382,21 @@ mod tests {
 
     fn stats(loss: f64, margin_loss: f64) -> StepStats {
         StepStats { loss, grad_norm: 2.0, mean_q: 1.0, td_errors: vec![], synced_target: false, margin_loss }
+    }
+
+    #[test]
+    fn a_row_half_written_by_a_crash_is_cut_off_when_episodes_csv_is_reopened() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(EPISODES_CSV);
+        std::fs::write(&path, format!("{EPISODES_HEADER}\nfirst row\nhalf a r")).unwrap();
+        let mut csv = open_episodes_csv(dir.path()).unwrap();
+        writeln!(csv, "next row").unwrap();
+        drop(csv);
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{EPISODES_HEADER}\nfirst row\nnext row\n"));
+        // A new file gets its header.
+        let fresh = tempfile::tempdir().unwrap();
+        drop(open_episodes_csv(fresh.path()).unwrap());
+        assert_eq!(std::fs::read_to_string(fresh.path().join(EPISODES_CSV)).unwrap(), format!("{EPISODES_HEADER}\n"));
     }
 
     #[test]

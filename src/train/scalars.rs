@@ -68,14 +68,9 @@ impl ScalarLog {
     pub fn open(dir: &Path) -> io::Result<ScalarLog> {
         let csv_path = dir.join(CSV_NAME);
         let named = |e: io::Error| io::Error::new(e.kind(), format!("cannot open {}: {e}", csv_path.display()));
-        let mut file = OpenOptions::new().read(true).append(true).create(true).open(&csv_path).map_err(named)?;
-        let len = file.metadata().map_err(named)?.len();
-        let whole = end_of_last_line(&mut file, len).map_err(named)?;
-        if whole < len {
-            file.set_len(whole).map_err(named)?;
-        }
+        let (file, empty) = open_lines_for_append(&csv_path).map_err(named)?;
         let mut csv = BufWriter::new(file);
-        if whole == 0 {
+        if empty {
             csv.write_all(format!("{HEADER}\n").as_bytes()).map_err(named)?;
             csv.flush().map_err(named)?;
         }
@@ -126,6 +121,19 @@ impl ScalarLog {
         self.csv.flush()?;
         self.events.flush()
     }
+}
+
+/// Opens a line-per-record log for appending (created if missing), first cutting off a last line
+/// that a crash left without its newline, so that the next record starts a line of its own.
+/// Returns the file and whether it holds no whole line (a header is due).
+pub(crate) fn open_lines_for_append(path: &Path) -> io::Result<(File, bool)> {
+    let mut file = OpenOptions::new().read(true).append(true).create(true).open(path)?;
+    let len = file.metadata()?.len();
+    let whole = end_of_last_line(&mut file, len)?;
+    if whole < len {
+        file.set_len(whole)?;
+    }
+    Ok((file, whole == 0))
 }
 
 /// The length of `file` up to and including its last newline (0 if it has none).

@@ -123,6 +123,7 @@ impl Rank {
         // This rank's own counters start at zero; the other ranks' come with every reply.
         let mut state = TrainState::new(cfg.run.actors);
         (state.grad_steps, state.pretrained, state.actors) = (reply.grad_steps, reply.pretrained, states.to_vec());
+        state.pretrain_steps = Some(reply.pretrain_steps);
         let shared = Arc::new(Shared::new(&cfg, state.actors.clone(), &state));
         let (tx, rx) = mpsc::channel();
         let actors =
@@ -217,6 +218,7 @@ impl Rank {
         s.grad_steps.store(reply.grad_steps, Ordering::Relaxed);
         s.transitions_elsewhere.store(reply.transitions.saturating_sub(reply.acked), Ordering::Relaxed);
         s.env_steps_elsewhere.store(reply.env_steps.saturating_sub(self.summary.env_steps), Ordering::Relaxed);
+        s.pretrain_steps.store(reply.pretrain_steps, Ordering::SeqCst);
         s.pretrained.store(reply.pretrained, Ordering::SeqCst);
         if reply.stop {
             s.stop.store(true, Ordering::SeqCst);

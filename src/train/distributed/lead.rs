@@ -231,6 +231,7 @@ impl Desk {
             acked: self.tallies[rank - 1].transitions,
             env_steps: s.env_steps.load(Ordering::Relaxed),
             pretrained: s.pretrained.load(Ordering::Relaxed),
+            pretrain_steps: s.pretrain_steps.load(Ordering::Relaxed),
             stop: s.stop.load(Ordering::Relaxed),
             weights,
         }

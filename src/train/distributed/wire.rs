@@ -99,6 +99,8 @@ pub struct Reply {
     pub env_steps: u64,
     /// The demonstration pre-training is done (or there is none).
     pub pretrained: bool,
+    /// Gradient steps the pre-training took, which the update-ratio gate leaves out.
+    pub pretrain_steps: u64,
     /// Training is stopping: the rank's actors finish their step and the rank sends its last update.
     pub stop: bool,
     /// Newer weights than the update's `weights_version`: (version, [`encode_weights`] bytes).
