@@ -151,7 +151,7 @@ pub struct Shared {
 
 /// The pre-training steps `cfg` asks for (0 without demonstrations): what a training state from
 /// before the steps taken were recorded pre-trained for.
-pub fn configured_pretraining(cfg: &TrainConfig) -> u64 {
+fn configured_pretraining(cfg: &TrainConfig) -> u64 {
     if cfg.demos.enabled() {
         cfg.demos.pretrain_steps
     } else {
@@ -242,7 +242,8 @@ mod tests {
         // 150 steps allow 200 + 150/0.075 = 2,200 transitions, and 1 of lead.
         assert!(shared_at(&state, 2_200).gate_open());
         assert!(!shared_at(&state, 2_202).gate_open());
-        // Had the config's 2,000 been left out, the actors would wait at the warm-up.
+        // With 2,000 left out (the config's, as the gate did whatever the run took), the actors wait
+        // at the warm-up.
         state.pretrain_steps = Some(2000);
         assert!(!shared_at(&state, 201).gate_open());
     }
