@@ -4,7 +4,7 @@
 //! steps or wall time. Read from each run's `episodes.csv` (and `scalars.csv` for wall time), so
 //! runs can be compared while they train.
 
-use super::curves::{line, write_figure_as, DrawResult, Figure};
+use super::curves::{line, write_figure_as, DrawResult, Figure, PlotError};
 use crate::plot::PALETTE;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -81,7 +81,7 @@ impl RunCurves {
 }
 
 /// Reads `run/episodes.csv`.
-pub fn read_episodes(run: &Path) -> Result<Vec<EpisodePoint>, String> {
+pub fn read_episodes(run: &Path) -> Result<Vec<EpisodePoint>, PlotError> {
     let path = run.join("episodes.csv");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| format!("cannot read {}: {e}; point `dqgat plot` at training output folders", path.display()))?;
@@ -101,20 +101,23 @@ pub fn read_episodes(run: &Path) -> Result<Vec<EpisodePoint>, String> {
         episodes.push(EpisodePoint { env_steps, reward, success });
     }
     if episodes.is_empty() {
-        return Err(format!("{} holds no episodes yet: plot again once some have ended", path.display()));
+        return Err(PlotError::Input(format!(
+            "{} holds no episodes yet: plot again once some have ended",
+            path.display()
+        )));
     }
     Ok(episodes)
 }
 
 /// env steps → minutes since the first scalar of `run/scalars.csv`, interpolated between rows.
-fn wall_minutes(run: &Path) -> Result<impl Fn(u64) -> f64, String> {
+fn wall_minutes(run: &Path) -> Result<impl Fn(u64) -> f64, PlotError> {
     let rows = super::scalars::read_csv(&run.join(super::scalars::CSV_NAME))?;
     let mut points: Vec<(f64, f64)> = Vec::new();
     for r in &rows {
         super::curves::push(&mut points, r.env_steps as f64, r.wall_s);
     }
     let Some(&(_, t0)) = points.first() else {
-        return Err(format!("{} has no scalars yet: no wall time to plot against", run.display()));
+        return Err(PlotError::Input(format!("{} has no scalars yet: no wall time to plot against", run.display())));
     };
     Ok(move |steps: u64| {
         let x = steps as f64;
@@ -130,7 +133,7 @@ fn wall_minutes(run: &Path) -> Result<impl Fn(u64) -> f64, String> {
 }
 
 /// Reads every run and writes `out/<stem>.svg` and `.png`; returns their paths.
-pub fn plot_runs(runs: &[(String, PathBuf)], x: XAxis, out: &Path, stem: &str) -> Result<Vec<PathBuf>, String> {
+pub fn plot_runs(runs: &[(String, PathBuf)], x: XAxis, out: &Path, stem: &str) -> Result<Vec<PathBuf>, PlotError> {
     let mut curves = Vec::new();
     for (label, run) in runs {
         let episodes = read_episodes(run)?;
@@ -270,9 +273,10 @@ mod tests {
         let empty = dir.path().join("empty");
         std::fs::create_dir_all(&empty).unwrap();
         std::fs::write(empty.join("episodes.csv"), "env_steps,outcome,reward\n").unwrap();
-        let err = plot_runs(&[("e".into(), empty)], XAxis::EnvSteps, &out, "x").unwrap_err();
+        let err = plot_runs(&[("e".into(), empty)], XAxis::EnvSteps, &out, "x").unwrap_err().to_string();
         assert!(err.contains("holds no episodes yet") && !err.contains('\n'), "{err}");
-        let err = plot_runs(&[("m".into(), dir.path().join("missing"))], XAxis::EnvSteps, &out, "x").unwrap_err();
+        let err =
+            plot_runs(&[("m".into(), dir.path().join("missing"))], XAxis::EnvSteps, &out, "x").unwrap_err().to_string();
         assert!(err.contains("cannot read") && err.contains("missing/episodes.csv"), "{err}");
     }
 }

@@ -13,6 +13,41 @@ use std::path::{Path, PathBuf};
 
 const SIZE: (u32, u32) = (1200, 480);
 
+/// Why a figure of training curves (`dqgat plot`, the curves a run draws when it stops) was not
+/// written. Each is one line naming the file and, for bad input, what to point the command at.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The folder or log is missing, unreadable, malformed or holds nothing to draw yet.
+    #[error("{0}")]
+    Input(String),
+    /// No font to draw text with.
+    #[error("{0}")]
+    Font(String),
+    /// plotters or the PNG encoder failed on a figure.
+    #[error("cannot draw {}: {reason}", path.display())]
+    Draw {
+        /// The figure being drawn.
+        path: PathBuf,
+        /// What plotters or the encoder said.
+        reason: String,
+    },
+    /// The figure could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        /// The figure's file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+/// The log readers (`scalars::read_csv`) name the file and line in their messages.
+impl From<String> for PlotError {
+    fn from(message: String) -> PlotError {
+        PlotError::Input(message)
+    }
+}
+
 /// The series of one plot, in (env steps, value) points; success rates in percent.
 #[derive(Debug, Default, PartialEq)]
 struct Curves {
@@ -55,27 +90,29 @@ impl Curves {
 
 /// Reads `dir/scalars.csv` and writes `dir/curves.svg` and `dir/curves.png` (each whole or not at
 /// all, so a viewer never sees half a picture); returns their paths.
-pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     if !dir.is_dir() {
-        return Err(format!(
+        return Err(PlotError::Input(format!(
             "no folder {}: point `dqgat plot` at a training output folder (the one holding scalars.csv)",
             dir.display()
-        ));
+        )));
     }
     let csv = dir.join(CSV_NAME);
     if !csv.is_file() {
-        return Err(format!("no {CSV_NAME} in {}: point `dqgat plot` at a training output folder", dir.display()));
+        let message = format!("no {CSV_NAME} in {}: point `dqgat plot` at a training output folder", dir.display());
+        return Err(PlotError::Input(message));
     }
     let rows = read_csv(&csv)?;
     if rows.is_empty() {
-        return Err(format!("{} holds no scalars yet: plot again once training has logged some", csv.display()));
+        let message = format!("{} holds no scalars yet: plot again once training has logged some", csv.display());
+        return Err(PlotError::Input(message));
     }
     let curves = Curves::from_rows(&rows);
     if curves.reward.is_empty() && curves.success.is_empty() && curves.scenarios.is_empty() {
-        return Err(format!(
+        return Err(PlotError::Input(format!(
             "{} has no {REWARD_MEAN100} or {SUCCESS_RATE100} rows yet: plot again once the first episodes have ended",
             csv.display()
-        ));
+        )));
     }
     write_figure(dir, SIZE, &curves)
 }
@@ -94,16 +131,22 @@ impl Figure for Curves {
 
 /// Writes `figure` as `dir/curves.svg` and `dir/curves.png` (each whole or not at all, so a viewer
 /// never sees half a picture); returns their paths.
-pub fn write_figure(dir: &Path, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, String> {
+pub fn write_figure(dir: &Path, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
     write_figure_as(dir, "curves", size, figure)
 }
 
 /// [`write_figure`] as `dir/<stem>.svg` and `dir/<stem>.png`.
-pub fn write_figure_as(dir: &Path, stem: &str, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, String> {
-    ensure_font()?;
+pub fn write_figure_as(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    figure: &impl Figure,
+) -> Result<Vec<PathBuf>, PlotError> {
+    ensure_font().map_err(PlotError::Font)?;
     let svg_path = dir.join(format!("{stem}.svg"));
     let png_path = dir.join(format!("{stem}.png"));
-    let fail = |path: &Path, e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+    let fail =
+        |path: &Path, e: &dyn std::fmt::Display| PlotError::Draw { path: path.to_path_buf(), reason: e.to_string() };
 
     let mut svg = String::new();
     {
@@ -123,7 +166,7 @@ pub fn write_figure_as(dir: &Path, stem: &str, size: (u32, u32), figure: &impl F
         .map_err(|e| fail(&png_path, &e))?;
 
     for (path, bytes) in [(&svg_path, svg.as_bytes()), (&png_path, png.as_slice())] {
-        crate::atomic::write(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        crate::atomic::write(path, bytes).map_err(|source| PlotError::Write { path: path.to_path_buf(), source })?;
     }
     Ok(vec![svg_path, png_path])
 }
@@ -300,14 +343,15 @@ mod tests {
     fn errors_name_the_path_and_the_fix() {
         let dir = tempfile::tempdir().unwrap();
         let missing = dir.path().join("nope");
-        assert!(plot_dir(&missing).unwrap_err().starts_with(&format!("no folder {}", missing.display())));
-        assert!(plot_dir(dir.path()).unwrap_err().contains("no scalars.csv in"));
+        let err = |dir: &Path| plot_dir(dir).unwrap_err().to_string();
+        assert!(err(&missing).starts_with(&format!("no folder {}", missing.display())));
+        assert!(err(dir.path()).contains("no scalars.csv in"));
         let mut log = ScalarLog::open(dir.path()).unwrap();
         log.flush().unwrap();
-        assert!(plot_dir(dir.path()).unwrap_err().contains("holds no scalars yet"));
+        assert!(err(dir.path()).contains("holds no scalars yet"));
         log.log(10, TRAIN_LOSS, 0.5).unwrap();
         log.flush().unwrap();
-        let err = plot_dir(dir.path()).unwrap_err();
+        let err = err(dir.path());
         assert!(err.contains("no episode/reward_mean100 or episode/success_rate100 rows yet"), "{err}");
         assert!(!err.contains('\n'));
     }

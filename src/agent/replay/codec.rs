@@ -76,9 +76,16 @@ impl InputShape {
         self.channels * self.height * self.width
     }
 
-    /// Every plane is 0/1: stored bit-packed.
+    /// Every plane is 0/1.
     pub fn is_binary(&self) -> bool {
         self.speed_planes == 0
+    }
+
+    /// Stored bit-packed: a binary BEV whose pixels fill whole bytes. Any other BEV (signed
+    /// planes, or C·H·W not a multiple of 8, e.g. 3×50×70 at 1 m/px) is stored one byte per
+    /// pixel, lz4 alone, and handed over as float planes.
+    pub fn is_bit_packed(&self) -> bool {
+        self.is_binary() && self.pixels() % 8 == 0
     }
 }
 
@@ -113,12 +120,11 @@ pub struct BitplaneCodec {
 }
 
 impl BitplaneCodec {
-    /// A codec for `shape`: 1 to 64 nodes, C ≤ 64, and for a binary BEV C·H·W divisible by 8.
+    /// A codec for `shape`: 1 to 64 nodes, C ≤ 64.
     pub fn new(shape: InputShape) -> Result<BitplaneCodec, AgentError> {
-        let packs = !shape.is_binary() || shape.pixels() % 8 == 0;
-        if shape.nodes == 0 || shape.nodes > 64 || shape.channels > 64 || !packs {
+        if shape.nodes == 0 || shape.nodes > 64 || shape.channels > 64 {
             return Err(AgentError::Config(format!(
-                "bit-plane replay needs 1..=64 nodes, at most 64 planes and C·H·W divisible by 8, got {shape:?}"
+                "bit-plane replay needs 1..=64 nodes and at most 64 planes, got {shape:?}"
             )));
         }
         let mut unpack = Box::new([0u64; 256]);
@@ -143,9 +149,9 @@ impl BitplaneCodec {
         self.layout
     }
 
-    /// Bytes of one BEV before compression: bit-packed, or one per pixel with signed planes.
+    /// Bytes of one BEV before compression: bit-packed, or one per pixel ([`InputShape::is_bit_packed`]).
     fn packed_len(&self) -> usize {
-        match self.shape.is_binary() {
+        match self.shape.is_bit_packed() {
             true => self.shape.pixels() / 8,
             false => self.shape.pixels(),
         }
@@ -159,8 +165,8 @@ impl BitplaneCodec {
 
     fn decode_bev(&self, items: &[&PackedInput]) -> Tensor {
         let s = self.shape;
-        if !s.is_binary() {
-            return self.decode_signed_bev(items);
+        if !s.is_bit_packed() {
+            return self.decode_bytewise_bev(items);
         }
         let per_item = match self.layout {
             BevLayout::Packed => self.packed_len(),
@@ -195,9 +201,9 @@ impl BitplaneCodec {
 }
 
 impl BitplaneCodec {
-    /// `[B, C, H, W]` f32 planes of a BEV with signed planes (DenseBEV): binary planes 0/1, signed
-    /// ones decoded as the network's input does ([`crate::agent::nets::plane_value`]).
-    fn decode_signed_bev(&self, items: &[&PackedInput]) -> Tensor {
+    /// `[B, C, H, W]` f32 planes of a BEV stored byte-wise: binary planes 0/1, signed ones
+    /// (DenseBEV) decoded as the network's input does ([`crate::agent::nets::plane_value`]).
+    fn decode_bytewise_bev(&self, items: &[&PackedInput]) -> Tensor {
         let s = self.shape;
         let plane = s.height * s.width;
         let mut bytes = vec![0u8; s.pixels()];
@@ -231,20 +237,18 @@ impl ObservationCodec for BitplaneCodec {
                 obs.mask.len()
             )));
         }
-        let packed = match s.is_binary() {
+        if s.is_binary() && obs.bev.iter().any(|&p| p > 1) {
+            return Err(AgentError::Shape("the bit-plane replay stores binary BEVs (pixels 0 or 1)".into()));
+        }
+        let packed = match s.is_bit_packed() {
             true => {
-                if obs.bev.iter().any(|&p| p > 1) {
-                    return Err(AgentError::Shape(
-                        "the bit-plane replay stores binary BEVs bit-packed (pixels 0 or 1)".into(),
-                    ));
-                }
                 let mut packed = vec![0u8; self.packed_len()];
                 for (byte, pixels) in packed.iter_mut().zip(obs.bev.chunks_exact(8)) {
                     *byte = pixels.iter().enumerate().fold(0u8, |b, (bit, &p)| b | (p << bit));
                 }
                 packed
             }
-            // Velocity planes are mostly 0 outside footprints: lz4 alone keeps them small.
+            // Velocity planes are mostly 0 outside footprints, binary ones long runs: lz4 alone keeps them small.
             false => obs.bev.clone(),
         };
         let mask = obs.mask.iter().enumerate().fold(0u64, |m, (i, &real)| m | ((real as u64) << i));
@@ -380,6 +384,31 @@ mod tests {
         bad.bev[0] = 7;
         let err = BitplaneCodec::new(shape()).unwrap().encode(&bad).unwrap_err().to_string();
         assert!(err.contains("0 or 1"), "{err}");
+    }
+
+    /// What broke: a 1 m/px BEV (3×50×70, C·H·W not a multiple of 8) was refused by the replay
+    /// though every other part takes it. It is now stored byte-wise and decodes to its pixels.
+    #[test]
+    fn a_bev_whose_pixels_do_not_fill_whole_bytes_is_stored_bytewise_not_refused() {
+        let s = InputShape { height: 5, width: 7, ..shape() };
+        assert!(s.is_binary() && !s.is_bit_packed(), "105 pixels");
+        let codec = BitplaneCodec::new(s).unwrap();
+        let host = HostInput {
+            bev: (0..s.pixels()).map(|i| (i % 3 == 0) as u8).collect(),
+            nodes: (0..s.nodes * s.features).map(|i| i as f32).collect(),
+            mask: vec![true, true, false, false, true],
+        };
+        let stored = codec.encode(&host).unwrap();
+        let mut bytes = Vec::new();
+        codec.write(&stored, &mut bytes).unwrap();
+        let read = codec.read(&mut bytes.as_slice()).unwrap();
+        assert_eq!(read, stored);
+        let bev = codec.decode_batch(&[&read, &stored]).bev;
+        assert_eq!((bev.size(), bev.kind()), (vec![2, 3, 5, 7], Kind::Float));
+        let got = Vec::<f32>::try_from(bev.get(1).flatten(0, -1)).unwrap();
+        assert_eq!(got, host.bev.iter().map(|&p| p as f32).collect::<Vec<_>>());
+        let bad = HostInput { bev: vec![2; s.pixels()], ..host };
+        assert!(codec.encode(&bad).unwrap_err().to_string().contains("0 or 1"));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! demonstrator's action, both against gradient steps (the `env_steps` column of its
 //! `scalars.csv` counts gradient steps here).
 
-use crate::train::curves::{line, push, write_figure, DrawResult, Figure};
+use crate::train::curves::{line, push, write_figure, DrawResult, Figure, PlotError};
 use crate::train::scalars::{read_csv, CSV_NAME};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -21,7 +21,7 @@ struct ImitationCurves {
 }
 
 /// Reads `dir/scalars.csv` of an imitation run and writes its curves; returns their paths.
-pub fn plot(dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn plot(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rows = read_csv(&dir.join(CSV_NAME))?;
     let mut c = ImitationCurves::default();
     for r in &rows {
@@ -35,7 +35,10 @@ pub fn plot(dir: &Path) -> Result<Vec<PathBuf>, String> {
         }
     }
     if c.loss.is_empty() {
-        return Err(format!("{} has no imitate/loss rows: nothing to plot", dir.join(CSV_NAME).display()));
+        return Err(PlotError::Input(format!(
+            "{} has no imitate/loss rows: nothing to plot",
+            dir.join(CSV_NAME).display()
+        )));
     }
     write_figure(dir, SIZE, &c)
 }
@@ -94,7 +97,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut log = ScalarLog::open(dir.path()).unwrap();
         log.flush().unwrap();
-        assert!(plot(dir.path()).unwrap_err().contains("no imitate/loss rows"));
+        assert!(plot(dir.path()).unwrap_err().to_string().contains("no imitate/loss rows"));
         for k in 1..=20u64 {
             let t = k as f64 / 20.0;
             log.log(k * 100, "imitate/loss", 1.6 - t).unwrap();

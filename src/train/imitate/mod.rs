@@ -94,7 +94,7 @@ pub enum ImitationError {
     },
     /// The curves could not be drawn.
     #[error("{0}")]
-    Plot(String),
+    Plot(crate::train::curves::PlotError),
     /// A demonstration thread panicked (a bug).
     #[error("a demonstration thread panicked")]
     Panicked,
