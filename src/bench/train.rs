@@ -108,8 +108,8 @@ impl TrainBenchReport {
         let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
         let _ =
             writeln!(s, "config {}: {} actors, batch {}, {cores} cores\n", self.config_name, self.actors, self.batch);
-        let _ = writeln!(s, "| phase | s | env steps/s | gradient steps/s | SUMO | observation | replay encoding | waiting for inference | waiting for the learner (gate) | mean inference batch | learner: learning | learner: storing | learner: idle |");
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(s, "| phase | s | env steps/s | gradient steps/s | SUMO | observation | replay encoding | waiting for inference | waiting for the learner (gate) | mean inference batch | learner: learning | of it sampling | learner: storing | learner: idle |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for (name, p) in &self.phases {
             let steps = p.env_steps_this_run.max(1) as f64;
             let sum =
@@ -118,7 +118,7 @@ impl TrainBenchReport {
             let share = |x: f64| format!("{:.0} %", 100.0 * x / p.wall_s.max(1e-9));
             let _ = writeln!(
                 s,
-                "| {name} | {:.0} | {:.0} | {:.2} | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {batch:.1} | {} | {} | {} |",
+                "| {name} | {:.0} | {:.0} | {:.2} | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {batch:.1} | {} | {} | {} | {} |",
                 p.wall_s,
                 steps / p.wall_s,
                 p.grad_steps_this_run as f64 / p.wall_s,
@@ -128,6 +128,7 @@ impl TrainBenchReport {
                 sum(|t| t.infer_s),
                 sum(|t| t.gate_s),
                 share(p.learner.learn_s),
+                share(p.learner.sample_s),
                 share(p.learner.push_s),
                 share(p.learner.idle_s),
             );

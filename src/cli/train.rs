@@ -279,6 +279,27 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
     Ok(())
 }
 
+/// Which side held the run back: the learner's shares of wall time, and the actors' seconds at
+/// the update-ratio gate per second (near the number of actors: the learner is the bottleneck).
+fn time_shares(s: &train::TrainSummary) -> String {
+    let wall = s.wall_s.max(1e-9);
+    let t = &s.learner;
+    let share = |x: f64| 100.0 * x / wall;
+    let gate: f64 = s.actors.iter().map(|a| a.gate_s).sum();
+    let mut line = format!(
+        "learner: {:.0} % learning ({:.0} % sampling), {:.0} % storing, {:.0} % idle, {:.0} % checkpoints",
+        share(t.learn_s),
+        share(t.sample_s),
+        share(t.push_s),
+        share(t.idle_s),
+        share(t.checkpoint_s),
+    );
+    if !s.actors.is_empty() {
+        line += &format!("; {} actors waited at the update-ratio gate {:.2} s per s", s.actors.len(), gate / wall);
+    }
+    line
+}
+
 /// The end of a run: counters, rates, curves, the checkpoint.
 fn report(plan: &TrainPlan, s: &train::TrainSummary) {
     println!(
@@ -291,6 +312,7 @@ fn report(plan: &TrainPlan, s: &train::TrainSummary) {
         s.env_steps_this_run as f64 / s.wall_s.max(1e-9),
         s.grad_steps_this_run as f64 / s.wall_s.max(1e-9)
     );
+    println!("{}", time_shares(s));
     let per: Vec<String> = s
         .per_scenario
         .iter()

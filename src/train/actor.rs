@@ -361,7 +361,9 @@ impl Actor {
             }
             std::thread::sleep(Duration::from_millis(1));
         }
-        self.times.gate_s += t0.elapsed().as_secs_f64();
+        let waited = t0.elapsed();
+        self.times.gate_s += waited.as_secs_f64();
+        self.shared.actor_gate_us.fetch_add(waited.as_micros() as u64, Ordering::Relaxed);
         !self.shared.stop.load(Ordering::Relaxed)
     }
 }

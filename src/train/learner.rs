@@ -7,7 +7,7 @@
 use super::actor::EpisodeRecord;
 use super::checkpoint::{Checkpointer, Payload, TrainState};
 use super::inference::{snapshot, Publisher};
-use super::report::{Counts, Rates, Reporter, ScenarioRate};
+use super::report::{Counts, Rates, Reporter, ScenarioRate, Timing};
 use super::{Shared, ToLearner, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, PrioritizedReplay};
@@ -22,6 +22,8 @@ use std::time::{Duration, Instant};
 pub struct LearnerTimes {
     /// Gradient steps (sampling included).
     pub learn_s: f64,
+    /// Of `learn_s`: sampling batches from the replays (decoding included).
+    pub sample_s: f64,
     /// Storing transitions.
     pub push_s: f64,
     /// Waiting for transitions (the update ratio allows no step yet).
@@ -333,10 +335,19 @@ impl Learner {
     fn learn(&mut self) -> Result<(), TrainError> {
         let t0 = Instant::now();
         let stats = match self.demos.as_mut() {
-            None => self.d3qn.train_step(&mut self.replay)?,
+            None => {
+                let batch = self.replay.sample(self.cfg.learner.batch_size, self.d3qn.rng())?;
+                self.times.sample_s += t0.elapsed().as_secs_f64();
+                let stats = self.d3qn.learn(&batch)?;
+                self.replay.update_priorities(&batch.indices, &stats.td_errors);
+                stats
+            }
             Some(demos) => {
                 let pretraining = !self.shared.pretrained.load(Ordering::Relaxed);
-                mixed_step(&mut self.d3qn, &mut self.replay, demos, &self.cfg.demos, pretraining)?
+                let (stats, sample_s) =
+                    mixed_step(&mut self.d3qn, &mut self.replay, demos, &self.cfg.demos, pretraining)?;
+                self.times.sample_s += sample_s;
+                stats
             }
         };
         self.times.learn_s += t0.elapsed().as_secs_f64();
@@ -358,6 +369,12 @@ impl Learner {
             episodes: self.state.episodes,
             replay_len: self.replay.len(),
             sumo_restarts: self.state.sumo_restarts + self.shared.sumo_restarts.load(Ordering::Relaxed),
+            timing: Timing {
+                learn_s: self.times.learn_s,
+                sample_s: self.times.sample_s,
+                idle_s: self.times.idle_s,
+                gate_s: self.shared.actor_gate_us.load(Ordering::Relaxed) as f64 * 1e-6,
+            },
         }
     }
 
@@ -399,14 +416,15 @@ impl Learner {
 
 /// One gradient step on a batch whose leading rows come from the demonstrations (all of it while
 /// pre-training, else `batch_fraction`), with the margin loss on those rows; each replay gets its
-/// own rows' new priorities.
+/// own rows' new priorities. Also returns the seconds sampling took.
 fn mixed_step(
     d3qn: &mut D3qn,
     replay: &mut PrioritizedReplay<BitplaneCodec>,
     demos: &mut PrioritizedReplay<BitplaneCodec>,
     cfg: &super::config::DemoConfig,
     pretraining: bool,
-) -> Result<crate::agent::d3qn::StepStats, TrainError> {
+) -> Result<(crate::agent::d3qn::StepStats, f64), TrainError> {
+    let t0 = Instant::now();
     let b = d3qn.config().batch_size;
     let from_demos = if pretraining { b } else { ((b as f64 * cfg.batch_fraction).round() as usize).min(b) };
     let from_demos = from_demos.min(demos.len());
@@ -418,11 +436,12 @@ fn mixed_step(
         let head = demos.sample(from_demos, d3qn.rng())?;
         head.cat(&replay.sample(b - from_demos, d3qn.rng())?)
     };
+    let sample_s = t0.elapsed().as_secs_f64();
     let margin = crate::agent::d3qn::MarginLoss { rows: from_demos as i64, margin: cfg.margin, weight: cfg.weight };
     let stats = d3qn.learn_with(&batch, Some(margin))?;
     let (demo_rows, agent_rows) = batch.indices.split_at(from_demos);
     let (demo_td, agent_td) = stats.td_errors.split_at(from_demos);
     demos.update_priorities(demo_rows, demo_td);
     replay.update_priorities(agent_rows, agent_td);
-    Ok(stats)
+    Ok((stats, sample_s))
 }

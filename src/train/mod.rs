@@ -144,6 +144,8 @@ pub struct Shared {
     pub sumo_restarts: AtomicU64,
     /// Episodes cut short by a SUMO failure and left out of the logs.
     pub dropped_episodes: AtomicU64,
+    /// Microseconds this process's actors waited at the update-ratio gate, summed over actors.
+    pub actor_gate_us: AtomicU64,
     actor_states: Mutex<Vec<ActorState>>,
     schedule: config::ScheduleConfig,
     explore: config::ExploreConfig,
@@ -174,6 +176,7 @@ impl Shared {
             grad_steps: AtomicU64::new(state.grad_steps),
             sumo_restarts: AtomicU64::new(0),
             dropped_episodes: AtomicU64::new(0),
+            actor_gate_us: AtomicU64::new(0),
             actor_states: Mutex::new(actor_states),
             schedule: cfg.schedule.clone(),
             explore: cfg.explore.clone(),

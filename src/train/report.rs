@@ -135,16 +135,33 @@ struct LastLog {
     at: Instant,
     env_steps: u64,
     grad_steps: u64,
+    timing: Timing,
+    cpu: Option<CpuTicks>,
 }
 
 impl LastLog {
     fn now(c: &Counts) -> LastLog {
-        LastLog { at: Instant::now(), env_steps: c.env_steps, grad_steps: c.grad_steps }
+        let (env_steps, grad_steps, timing) = (c.env_steps, c.grad_steps, c.timing);
+        LastLog { at: Instant::now(), env_steps, grad_steps, timing, cpu: CpuTicks::now() }
     }
 }
 
+/// Where the learner's and this process's actors' time went since the run started, s: each log
+/// turns their growth into shares, so a run's scalars show which side a slowdown is on.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timing {
+    /// The learner's gradient steps, sampling included.
+    pub learn_s: f64,
+    /// Of `learn_s`: sampling batches from the replays.
+    pub sample_s: f64,
+    /// The learner waiting for transitions (the actors are behind the update ratio).
+    pub idle_s: f64,
+    /// The actors waiting at the update-ratio gate (the learner is behind), summed over actors.
+    pub gate_s: f64,
+}
+
 /// The learner's counters, as the reporter reads them.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Counts {
     /// Env steps, this run and the runs it resumes.
     pub env_steps: u64,
@@ -156,6 +173,8 @@ pub struct Counts {
     pub replay_len: usize,
     /// SUMO restarts, likewise.
     pub sumo_restarts: u64,
+    /// Where this run's time went so far.
+    pub timing: Timing,
 }
 
 /// Writes the scalars, `episodes.csv` and the progress bar, and keeps the moving windows.
@@ -210,7 +229,11 @@ impl Reporter {
             progress,
             recent: Recent::restored(state),
             losses: LossSums::default(),
-            last_log: LastLog { at: now, env_steps: state.env_steps, grad_steps: state.grad_steps },
+            last_log: LastLog::now(&Counts {
+                env_steps: state.env_steps,
+                grad_steps: state.grad_steps,
+                ..Counts::default()
+            }),
             last_bar: now,
             demos,
         })
@@ -277,6 +300,12 @@ impl Reporter {
         ];
         rows.extend(resident_mb().map(|rss| ("perf/rss_mb", rss)));
         rows.extend(self.loss_rows());
+        rows.extend(self.timing_rows(c, dt));
+        let cpu = self.last_log.cpu.and_then(|then| CpuTicks::now()?.shares_since(&then));
+        rows.extend(
+            cpu.into_iter()
+                .flat_map(|(idle, steal)| [(scalars::CPU_IDLE_SHARE, idle), (scalars::CPU_STEAL_SHARE, steal)]),
+        );
         for (tag, value) in rows {
             self.log.log(c.env_steps, tag, value).map_err(scalars_io)?;
         }
@@ -299,6 +328,23 @@ impl Reporter {
             rows.push(("train/margin_loss", s.mean(s.margin_loss)));
         }
         rows.into_iter().filter_map(|(tag, mean)| Some((tag, mean?))).collect()
+    }
+
+    /// Since the last log: the learner's milliseconds per gradient step and of them sampling's
+    /// (none without a step), the share of wall time it waited for transitions, and the actors'
+    /// seconds at the gate per second (up to the number of actors).
+    fn timing_rows(&self, c: &Counts, dt: f64) -> Vec<(&'static str, f64)> {
+        let (now, then) = (c.timing, self.last_log.timing);
+        let mut rows = vec![
+            (scalars::LEARNER_IDLE_SHARE, (now.idle_s - then.idle_s) / dt),
+            (scalars::ACTOR_GATE_S_PER_S, (now.gate_s - then.gate_s) / dt),
+        ];
+        let steps = c.grad_steps.saturating_sub(self.last_log.grad_steps);
+        if steps > 0 {
+            rows.push((scalars::LEARN_MS_PER_STEP, 1e3 * (now.learn_s - then.learn_s) / steps as f64));
+            rows.push((scalars::SAMPLE_MS_PER_STEP, 1e3 * (now.sample_s - then.sample_s) / steps as f64));
+        }
+        rows
     }
 
     /// Redraws the progress bar, at most twice a second (drawing it every step costs).
@@ -351,6 +397,39 @@ impl Reporter {
     /// The per-scenario windows, as [`TrainState::recent`] keeps them across a resume.
     pub fn windows_by_scenario(&self) -> Vec<(String, Vec<EpisodeResult>)> {
         self.recent.by_scenario.iter().map(|(name, w)| (name.clone(), w.0.iter().copied().collect())).collect()
+    }
+}
+
+/// The machine's CPU time since boot, in clock ticks over all cores (Linux `/proc/stat`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct CpuTicks {
+    /// Idle and waiting for I/O.
+    idle: u64,
+    /// Taken by the hypervisor for other guests while this one wanted to run.
+    steal: u64,
+    /// All of it.
+    total: u64,
+}
+
+impl CpuTicks {
+    fn now() -> Option<CpuTicks> {
+        CpuTicks::parse(&std::fs::read_to_string("/proc/stat").ok()?)
+    }
+
+    /// The first (`cpu`, all cores) line: user nice system idle iowait irq softirq steal ….
+    fn parse(stat: &str) -> Option<CpuTicks> {
+        let line = stat.lines().next()?.strip_prefix("cpu ")?;
+        let ticks: Vec<u64> = line.split_whitespace().map(str::parse).collect::<Result<_, _>>().ok()?;
+        // guest and guest_nice (fields 9 and 10) are already counted in user and nice.
+        let total = ticks.iter().take(8).sum();
+        Some(CpuTicks { idle: ticks.get(3)? + ticks.get(4)?, steal: *ticks.get(7)?, total })
+    }
+
+    /// The shares of the ticks since `then` that were idle and stolen (none if no tick passed).
+    fn shares_since(&self, then: &CpuTicks) -> Option<(f64, f64)> {
+        let total = self.total.checked_sub(then.total).filter(|&t| t > 0)? as f64;
+        let idle = self.idle.saturating_sub(then.idle) as f64 / total;
+        Some((idle, self.steal.saturating_sub(then.steal) as f64 / total))
     }
 }
 
@@ -430,6 +509,17 @@ mod tests {
     }
 
     #[test]
+    fn cpu_ticks_read_the_all_cores_line_and_give_idle_and_stolen_shares() {
+        let stat = "cpu  100 5 20 300 10 0 5 60 7 0\ncpu0 50 2 10 150 5 0 2 30 3 0\nintr 1 2\n";
+        let then = CpuTicks::parse(stat).unwrap();
+        assert_eq!(then, CpuTicks { idle: 310, steal: 60, total: 500 }, "guest time is inside user time");
+        let now = CpuTicks { idle: 360, steal: 70, total: 600 };
+        assert_eq!(now.shares_since(&then), Some((0.5, 0.1)));
+        assert_eq!(then.shares_since(&then), None, "no tick passed");
+        assert_eq!(CpuTicks::parse("intr 1 2\n"), None);
+    }
+
+    #[test]
     fn a_reporter_logs_episodes_rates_and_losses_and_resumes_its_windows() {
         let dir = tempfile::tempdir().unwrap();
         let mut state = TrainState::new(2);
@@ -438,7 +528,8 @@ mod tests {
         report.episode(20, &record("t-left", "collision", -2.0, false)).unwrap();
         report.episode(30, &record("t-left", "success", 9.0, true)).unwrap();
         report.add_step(&stats(0.5, 0.25));
-        let counts = Counts { env_steps: 30, grad_steps: 1, episodes: 2, replay_len: 5, sumo_restarts: 0 };
+        let timing = Timing { learn_s: 0.25, sample_s: 0.05, idle_s: 0.0, gate_s: 0.0 };
+        let counts = Counts { env_steps: 30, grad_steps: 1, episodes: 2, replay_len: 5, sumo_restarts: 0, timing };
         report.log_scalars(&counts).unwrap();
         assert_eq!(report.recent_rates(), Rates { success_rate: 0.5, reward_mean: 1.0 });
         let per = report.per_scenario_rates();
@@ -461,6 +552,10 @@ mod tests {
         assert_eq!(value(scalars::SUCCESS_RATE100), Some(0.5));
         assert_eq!(value(scalars::TRAIN_LOSS), Some(0.5));
         assert_eq!(value("train/margin_loss"), Some(0.25));
+        // One gradient step of 0.25 s, 0.05 s of it sampling, since the reporter opened.
+        assert_eq!(value(scalars::LEARN_MS_PER_STEP), Some(250.0));
+        assert_eq!(value(scalars::SAMPLE_MS_PER_STEP), Some(50.0));
+        assert_eq!(value(scalars::LEARNER_IDLE_SHARE), Some(0.0));
         // A resumed run continues its scenarios' windows (not the overall one) and its CSV.
         state.env_steps = 30;
         state.recent = report.windows_by_scenario();

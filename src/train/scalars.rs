@@ -35,6 +35,19 @@ pub const TRAIN_GRAD_NORM: &str = "train/grad_norm";
 pub const ENV_STEPS_PER_S: &str = "perf/env_steps_per_s";
 /// Tag: gradient steps per wall second since the last log.
 pub const GRAD_STEPS_PER_S: &str = "perf/grad_steps_per_s";
+/// Tag: the learner's wall time per gradient step since the last log, sampling included, ms.
+pub const LEARN_MS_PER_STEP: &str = "perf/learn_ms_per_step";
+/// Tag: of it, sampling the batch from the replays, ms.
+pub const SAMPLE_MS_PER_STEP: &str = "perf/sample_ms_per_step";
+/// Tag: the share of wall time the learner waited for transitions (the actors were the bottleneck).
+pub const LEARNER_IDLE_SHARE: &str = "perf/learner_idle_share";
+/// Tag: the actors' seconds at the update-ratio gate per second of wall time, summed over actors (the
+/// learner was the bottleneck).
+pub const ACTOR_GATE_S_PER_S: &str = "perf/actor_gate_s_per_s";
+/// Tag: the share of the machine's CPU time (all cores) that was idle since the last log.
+pub const CPU_IDLE_SHARE: &str = "perf/cpu_idle_share";
+/// Tag: the share of the machine's CPU time the hypervisor gave other guests since the last log.
+pub const CPU_STEAL_SHARE: &str = "perf/cpu_steal_share";
 
 /// `success_rate100/<scenario>`.
 pub fn scenario_success_tag(scenario: &str) -> String {
