@@ -7,7 +7,8 @@
 use super::actor::EpisodeRecord;
 use super::checkpoint::{Checkpointer, Payload, TrainState};
 use super::inference::{snapshot, Publisher};
-use super::report::{Counts, Rates, Reporter, ScenarioRate, Timing};
+pub use super::report::LearnerTimes;
+use super::report::{Counts, Rates, Reporter, ScenarioRate};
 use super::{Shared, ToLearner, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, PrioritizedReplay};
@@ -16,21 +17,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// Where the learner's time went, s.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct LearnerTimes {
-    /// Gradient steps (sampling included).
-    pub learn_s: f64,
-    /// Of `learn_s`: sampling batches from the replays (decoding included).
-    pub sample_s: f64,
-    /// Storing transitions.
-    pub push_s: f64,
-    /// Waiting for transitions (the update ratio allows no step yet).
-    pub idle_s: f64,
-    /// Writing checkpoints.
-    pub checkpoint_s: f64,
-}
 
 /// The learner, its replays and the counters a run starts from: fresh, or a resume checkpoint's.
 pub struct StartState {
@@ -334,22 +320,10 @@ impl Learner {
 
     fn learn(&mut self) -> Result<(), TrainError> {
         let t0 = Instant::now();
-        let stats = match self.demos.as_mut() {
-            None => {
-                let batch = self.replay.sample(self.cfg.learner.batch_size, self.d3qn.rng())?;
-                self.times.sample_s += t0.elapsed().as_secs_f64();
-                let stats = self.d3qn.learn(&batch)?;
-                self.replay.update_priorities(&batch.indices, &stats.td_errors);
-                stats
-            }
-            Some(demos) => {
-                let pretraining = !self.shared.pretrained.load(Ordering::Relaxed);
-                let (stats, sample_s) =
-                    mixed_step(&mut self.d3qn, &mut self.replay, demos, &self.cfg.demos, pretraining)?;
-                self.times.sample_s += sample_s;
-                stats
-            }
-        };
+        let pretraining = !self.shared.pretrained.load(Ordering::Relaxed);
+        let demos = self.demos.as_mut().map(|d| (d, &self.cfg.demos));
+        let (stats, sample_s) = step(&mut self.d3qn, &mut self.replay, demos, pretraining)?;
+        self.times.sample_s += sample_s;
         self.times.learn_s += t0.elapsed().as_secs_f64();
         let grad = self.d3qn.grad_steps();
         self.shared.grad_steps.store(grad, Ordering::Relaxed);
@@ -369,12 +343,8 @@ impl Learner {
             episodes: self.state.episodes,
             replay_len: self.replay.len(),
             sumo_restarts: self.state.sumo_restarts + self.shared.sumo_restarts.load(Ordering::Relaxed),
-            timing: Timing {
-                learn_s: self.times.learn_s,
-                sample_s: self.times.sample_s,
-                idle_s: self.times.idle_s,
-                gate_s: self.shared.actor_gate_us.load(Ordering::Relaxed) as f64 * 1e-6,
-            },
+            learner: self.times,
+            actor_gate_s: self.shared.actor_gate_us.load(Ordering::Relaxed) as f64 * 1e-6,
         }
     }
 
@@ -414,18 +384,24 @@ impl Learner {
     }
 }
 
-/// One gradient step on a batch whose leading rows come from the demonstrations (all of it while
-/// pre-training, else `batch_fraction`), with the margin loss on those rows; each replay gets its
-/// own rows' new priorities. Also returns the seconds sampling took.
-fn mixed_step(
+/// One gradient step. With demonstrations, the batch's leading rows come from them (all of it
+/// while pre-training, else `batch_fraction`), with the margin loss on those rows; each replay
+/// gets its own rows' new priorities. Also returns the seconds sampling took.
+fn step(
     d3qn: &mut D3qn,
     replay: &mut PrioritizedReplay<BitplaneCodec>,
-    demos: &mut PrioritizedReplay<BitplaneCodec>,
-    cfg: &super::config::DemoConfig,
+    demos: Option<(&mut PrioritizedReplay<BitplaneCodec>, &super::config::DemoConfig)>,
     pretraining: bool,
 ) -> Result<(crate::agent::d3qn::StepStats, f64), TrainError> {
     let t0 = Instant::now();
     let b = d3qn.config().batch_size;
+    let Some((demos, cfg)) = demos else {
+        let batch = replay.sample(b, d3qn.rng())?;
+        let sample_s = t0.elapsed().as_secs_f64();
+        let stats = d3qn.learn(&batch)?;
+        replay.update_priorities(&batch.indices, &stats.td_errors);
+        return Ok((stats, sample_s));
+    };
     let from_demos = if pretraining { b } else { ((b as f64 * cfg.batch_fraction).round() as usize).min(b) };
     let from_demos = from_demos.min(demos.len());
     let batch = if from_demos == 0 {

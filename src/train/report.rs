@@ -135,29 +135,32 @@ struct LastLog {
     at: Instant,
     env_steps: u64,
     grad_steps: u64,
-    timing: Timing,
+    learner: LearnerTimes,
+    actor_gate_s: f64,
     cpu: Option<CpuTicks>,
 }
 
 impl LastLog {
     fn now(c: &Counts) -> LastLog {
-        let (env_steps, grad_steps, timing) = (c.env_steps, c.grad_steps, c.timing);
-        LastLog { at: Instant::now(), env_steps, grad_steps, timing, cpu: CpuTicks::now() }
+        let (env_steps, grad_steps, learner, actor_gate_s) = (c.env_steps, c.grad_steps, c.learner, c.actor_gate_s);
+        LastLog { at: Instant::now(), env_steps, grad_steps, learner, actor_gate_s, cpu: CpuTicks::now() }
     }
 }
 
-/// Where the learner's and this process's actors' time went since the run started, s: each log
-/// turns their growth into shares, so a run's scalars show which side a slowdown is on.
+/// Where the learner's time went, s. The reporter logs its growth per interval, so a run's
+/// scalars show which side a slowdown is on.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Timing {
-    /// The learner's gradient steps, sampling included.
+pub struct LearnerTimes {
+    /// Gradient steps (sampling included).
     pub learn_s: f64,
-    /// Of `learn_s`: sampling batches from the replays.
+    /// Of `learn_s`: sampling batches from the replays (decoding included).
     pub sample_s: f64,
-    /// The learner waiting for transitions (the actors are behind the update ratio).
+    /// Storing transitions.
+    pub push_s: f64,
+    /// Waiting for transitions (the update ratio allows no step yet).
     pub idle_s: f64,
-    /// The actors waiting at the update-ratio gate (the learner is behind), summed over actors.
-    pub gate_s: f64,
+    /// Writing checkpoints.
+    pub checkpoint_s: f64,
 }
 
 /// The learner's counters, as the reporter reads them.
@@ -173,8 +176,10 @@ pub struct Counts {
     pub replay_len: usize,
     /// SUMO restarts, likewise.
     pub sumo_restarts: u64,
-    /// Where this run's time went so far.
-    pub timing: Timing,
+    /// Where this run's learner time went so far.
+    pub learner: LearnerTimes,
+    /// Seconds this process's actors waited at the update-ratio gate so far, summed over actors.
+    pub actor_gate_s: f64,
 }
 
 /// Writes the scalars, `episodes.csv` and the progress bar, and keeps the moving windows.
@@ -334,10 +339,10 @@ impl Reporter {
     /// (none without a step), the share of wall time it waited for transitions, and the actors'
     /// seconds at the gate per second (up to the number of actors).
     fn timing_rows(&self, c: &Counts, dt: f64) -> Vec<(&'static str, f64)> {
-        let (now, then) = (c.timing, self.last_log.timing);
+        let (now, then) = (c.learner, self.last_log.learner);
         let mut rows = vec![
             (scalars::LEARNER_IDLE_SHARE, (now.idle_s - then.idle_s) / dt),
-            (scalars::ACTOR_GATE_S_PER_S, (now.gate_s - then.gate_s) / dt),
+            (scalars::ACTOR_GATE_S_PER_S, (c.actor_gate_s - self.last_log.actor_gate_s) / dt),
         ];
         let steps = c.grad_steps.saturating_sub(self.last_log.grad_steps);
         if steps > 0 {
@@ -528,8 +533,16 @@ mod tests {
         report.episode(20, &record("t-left", "collision", -2.0, false)).unwrap();
         report.episode(30, &record("t-left", "success", 9.0, true)).unwrap();
         report.add_step(&stats(0.5, 0.25));
-        let timing = Timing { learn_s: 0.25, sample_s: 0.05, idle_s: 0.0, gate_s: 0.0 };
-        let counts = Counts { env_steps: 30, grad_steps: 1, episodes: 2, replay_len: 5, sumo_restarts: 0, timing };
+        let learner = LearnerTimes { learn_s: 0.25, sample_s: 0.05, ..LearnerTimes::default() };
+        let counts = Counts {
+            env_steps: 30,
+            grad_steps: 1,
+            episodes: 2,
+            replay_len: 5,
+            sumo_restarts: 0,
+            learner,
+            actor_gate_s: 0.0,
+        };
         report.log_scalars(&counts).unwrap();
         assert_eq!(report.recent_rates(), Rates { success_rate: 0.5, reward_mean: 1.0 });
         let per = report.per_scenario_rates();
