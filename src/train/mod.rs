@@ -18,6 +18,7 @@ pub mod inference;
 pub mod learner;
 pub mod nstep;
 pub mod options;
+mod procstat;
 pub mod report;
 pub mod run;
 pub mod scalars;

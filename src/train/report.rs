@@ -5,6 +5,7 @@
 
 use super::actor::EpisodeRecord;
 use super::checkpoint::TrainState;
+use super::procstat;
 use super::scalars::{self, ScalarLog};
 use super::TrainError;
 use crate::agent::d3qn::StepStats;
@@ -137,13 +138,13 @@ struct LastLog {
     grad_steps: u64,
     learner: LearnerTimes,
     actor_gate_s: f64,
-    cpu: Option<CpuTicks>,
+    machine: procstat::Snapshot,
 }
 
 impl LastLog {
     fn now(c: &Counts) -> LastLog {
         let (env_steps, grad_steps, learner, actor_gate_s) = (c.env_steps, c.grad_steps, c.learner, c.actor_gate_s);
-        LastLog { at: Instant::now(), env_steps, grad_steps, learner, actor_gate_s, cpu: CpuTicks::now() }
+        LastLog { at: Instant::now(), env_steps, grad_steps, learner, actor_gate_s, machine: procstat::Snapshot::now() }
     }
 }
 
@@ -303,14 +304,10 @@ impl Reporter {
             ("replay/transitions", c.replay_len as f64),
             ("faults/sumo_restarts", c.sumo_restarts as f64),
         ];
-        rows.extend(resident_mb().map(|rss| ("perf/rss_mb", rss)));
+        rows.extend(procstat::resident_mb().map(|rss| ("perf/rss_mb", rss)));
         rows.extend(self.loss_rows());
         rows.extend(self.timing_rows(c, dt));
-        let cpu = self.last_log.cpu.and_then(|then| CpuTicks::now()?.shares_since(&then));
-        rows.extend(
-            cpu.into_iter()
-                .flat_map(|(idle, steal)| [(scalars::CPU_IDLE_SHARE, idle), (scalars::CPU_STEAL_SHARE, steal)]),
-        );
+        rows.extend(procstat::Snapshot::now().rows_since(&self.last_log.machine, dt, procstat::ticks_per_s()));
         for (tag, value) in rows {
             self.log.log(c.env_steps, tag, value).map_err(scalars_io)?;
         }
@@ -405,46 +402,6 @@ impl Reporter {
     }
 }
 
-/// The machine's CPU time since boot, in clock ticks over all cores (Linux `/proc/stat`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-struct CpuTicks {
-    /// Idle and waiting for I/O.
-    idle: u64,
-    /// Taken by the hypervisor for other guests while this one wanted to run.
-    steal: u64,
-    /// All of it.
-    total: u64,
-}
-
-impl CpuTicks {
-    fn now() -> Option<CpuTicks> {
-        CpuTicks::parse(&std::fs::read_to_string("/proc/stat").ok()?)
-    }
-
-    /// The first (`cpu`, all cores) line: user nice system idle iowait irq softirq steal ….
-    fn parse(stat: &str) -> Option<CpuTicks> {
-        let line = stat.lines().next()?.strip_prefix("cpu ")?;
-        let ticks: Vec<u64> = line.split_whitespace().map(str::parse).collect::<Result<_, _>>().ok()?;
-        // guest and guest_nice (fields 9 and 10) are already counted in user and nice.
-        let total = ticks.iter().take(8).sum();
-        Some(CpuTicks { idle: ticks.get(3)? + ticks.get(4)?, steal: *ticks.get(7)?, total })
-    }
-
-    /// The shares of the ticks since `then` that were idle and stolen (none if no tick passed).
-    fn shares_since(&self, then: &CpuTicks) -> Option<(f64, f64)> {
-        let total = self.total.checked_sub(then.total).filter(|&t| t > 0)? as f64;
-        let idle = self.idle.saturating_sub(then.idle) as f64 / total;
-        Some((idle, self.steal.saturating_sub(then.steal) as f64 / total))
-    }
-}
-
-/// This process's resident memory, MB (Linux `/proc/self/statm`).
-fn resident_mb() -> Option<f64> {
-    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096.0 / 1e6)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -511,17 +468,6 @@ mod tests {
         s.add(&stats(1.0, 0.5));
         s.add(&stats(3.0, 1.5));
         assert_eq!((s.mean(s.loss), s.mean(s.margin_loss), s.mean(s.grad_norm)), (Some(2.0), Some(1.0), Some(2.0)));
-    }
-
-    #[test]
-    fn cpu_ticks_read_the_all_cores_line_and_give_idle_and_stolen_shares() {
-        let stat = "cpu  100 5 20 300 10 0 5 60 7 0\ncpu0 50 2 10 150 5 0 2 30 3 0\nintr 1 2\n";
-        let then = CpuTicks::parse(stat).unwrap();
-        assert_eq!(then, CpuTicks { idle: 310, steal: 60, total: 500 }, "guest time is inside user time");
-        let now = CpuTicks { idle: 360, steal: 70, total: 600 };
-        assert_eq!(now.shares_since(&then), Some((0.5, 0.1)));
-        assert_eq!(then.shares_since(&then), None, "no tick passed");
-        assert_eq!(CpuTicks::parse("intr 1 2\n"), None);
     }
 
     #[test]

@@ -48,6 +48,20 @@ pub const ACTOR_GATE_S_PER_S: &str = "perf/actor_gate_s_per_s";
 pub const CPU_IDLE_SHARE: &str = "perf/cpu_idle_share";
 /// Tag: the share of the machine's CPU time the hypervisor gave other guests since the last log.
 pub const CPU_STEAL_SHARE: &str = "perf/cpu_steal_share";
+/// Tag: cores busy in the learner's threads (the thread that trains and its intra-op threads).
+pub const CORES_LEARNER: &str = "perf/cores_learner";
+/// Tag: cores busy in the actors' threads (`actor-N`).
+pub const CORES_ACTORS: &str = "perf/cores_actors";
+/// Tag: cores busy in the inference thread and its intra-op threads.
+pub const CORES_INFERENCE: &str = "perf/cores_inference";
+/// Tag: cores busy outside this process: the SUMO processes, and anything else on the machine.
+pub const CORES_OUTSIDE: &str = "perf/cores_outside";
+/// Tag: this process's minor page faults per second (pages mapped without I/O).
+pub const MINOR_FAULTS_PER_S: &str = "perf/minor_faults_per_s";
+/// Tag: this process's major page faults per second (pages read back from disk).
+pub const MAJOR_FAULTS_PER_S: &str = "perf/major_faults_per_s";
+/// Tag: times per second the scheduler took the CPU from the learner's threads while they wanted it.
+pub const LEARNER_PREEMPTIONS_PER_S: &str = "perf/learner_preemptions_per_s";
 
 /// `success_rate100/<scenario>`.
 pub fn scenario_success_tag(scenario: &str) -> String {
