@@ -141,6 +141,9 @@ pub struct RunConfig {
     pub torch_threads: usize,
     /// libtorch threads of the inference service's forward passes.
     pub inference_threads: usize,
+    /// Tell glibc's allocator to keep what a gradient step frees for the next one instead of
+    /// returning it to the OS and faulting it in again ([`super::malloc`]).
+    pub keep_freed_memory: bool,
 }
 
 impl Default for RunConfig {
@@ -158,6 +161,7 @@ impl Default for RunConfig {
             log_every: 2_000,
             torch_threads: 0,
             inference_threads: 1,
+            keep_freed_memory: true,
         }
     }
 }

@@ -16,6 +16,7 @@ pub mod events;
 pub mod imitate;
 pub mod inference;
 pub mod learner;
+mod malloc;
 pub mod nstep;
 pub mod options;
 mod procstat;

@@ -169,11 +169,36 @@ impl Snapshot {
             (scalars::LEARNER_PREEMPTIONS_PER_S, per_s(now.learner_preemptions, was.learner_preemptions)),
         ]);
         if let (Some(m), Some(w)) = (self.machine, then.machine) {
-            let outside = (m.busy() - w.busy()).saturating_sub(now.total - was.total.min(now.total));
+            let outside = m.busy().saturating_sub(w.busy()).saturating_sub(now.total.saturating_sub(was.total));
             rows.push((scalars::CORES_OUTSIDE, outside as f64 / dt / hz));
         }
         rows
     }
+}
+
+/// How long this thread takes for two fixed pieces of work, µs, the best of three tries (a try
+/// that the scheduler interrupted is slower, so the best is the machine's speed): integer
+/// arithmetic in registers, then a sum over 8 MB (past the caches, so memory bandwidth). If
+/// they grow during a run while the process's CPU share does not, the machine itself got
+/// slower (the host's other tenants, or its clock), not the training.
+pub(crate) fn canary_us() -> (f64, f64) {
+    static BUFFER: std::sync::OnceLock<Vec<u64>> = std::sync::OnceLock::new();
+    let buffer = BUFFER.get_or_init(|| (0..1u64 << 20).collect());
+    let best = |work: &dyn Fn() -> u64| {
+        let time = || {
+            let start = std::time::Instant::now();
+            std::hint::black_box(work());
+            start.elapsed().as_secs_f64() * 1e6
+        };
+        (0..3).map(|_| time()).fold(f64::INFINITY, f64::min)
+    };
+    // black_box: the bounds unknown to the compiler, which would otherwise fold the loop away.
+    let alu = || {
+        let n = std::hint::black_box(200_000u64);
+        (0..n).fold(std::hint::black_box(1u64), |x, i| x.wrapping_mul(6364136223846793005).wrapping_add(i))
+    };
+    let memory = || buffer.iter().fold(0u64, |sum, &v| sum.wrapping_add(std::hint::black_box(v)));
+    (best(&alu), best(&memory))
 }
 
 /// Clock ticks per second of `/proc`'s CPU times.
@@ -275,5 +300,12 @@ mod tests {
         assert!(q.total > p.total, "the process's CPU time grew: {} → {}", p.total, q.total);
         assert!(q.learner > p.learner, "this test's thread counts as the learner's: {} → {}", p.learner, q.learner);
         assert!(resident_mb().unwrap() > 1.0);
+    }
+
+    #[test]
+    fn the_canary_times_both_pieces_of_work() {
+        let (alu, memory) = canary_us();
+        assert!(alu.is_finite() && alu > 1.0, "200K multiply-adds take more than a µs: {alu}");
+        assert!(memory.is_finite() && memory > 1.0, "8 MB take more than a µs: {memory}");
     }
 }

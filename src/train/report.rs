@@ -308,6 +308,8 @@ impl Reporter {
         rows.extend(self.loss_rows());
         rows.extend(self.timing_rows(c, dt));
         rows.extend(procstat::Snapshot::now().rows_since(&self.last_log.machine, dt, procstat::ticks_per_s()));
+        let (alu_us, memory_us) = procstat::canary_us();
+        rows.extend([(scalars::CANARY_ALU_US, alu_us), (scalars::CANARY_MEMORY_US, memory_us)]);
         for (tag, value) in rows {
             self.log.log(c.env_steps, tag, value).map_err(scalars_io)?;
         }

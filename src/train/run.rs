@@ -329,6 +329,15 @@ pub(crate) fn spawn_actors(
     Ok(handles)
 }
 
+/// `run.keep_freed_memory`: fixed glibc allocator thresholds, set before the first tensor.
+pub(crate) fn tune_allocator(cfg: &TrainConfig) {
+    if cfg.run.keep_freed_memory && !super::malloc::keep_freed_memory() {
+        tracing::warn!(
+            "glibc refused the allocator thresholds of run.keep_freed_memory; training goes on without them"
+        );
+    }
+}
+
 /// The acting mode of a config's inference service.
 pub(crate) fn acting_mode(cfg: &TrainConfig) -> crate::agent::nets::Mode {
     if cfg.explore.noise_per_actor {
@@ -341,6 +350,7 @@ pub(crate) fn acting_mode(cfg: &TrainConfig) -> crate::agent::nets::Mode {
 /// Runs training to its stop condition (env steps, wall time, or the signal flag).
 pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
     let cfg = &plan.cfg;
+    tune_allocator(cfg);
     write_config(plan)?;
     let codec = codec_for(cfg)?;
     let start = start_state(plan, &codec)?;

@@ -62,6 +62,10 @@ pub const MINOR_FAULTS_PER_S: &str = "perf/minor_faults_per_s";
 pub const MAJOR_FAULTS_PER_S: &str = "perf/major_faults_per_s";
 /// Tag: times per second the scheduler took the CPU from the learner's threads while they wanted it.
 pub const LEARNER_PREEMPTIONS_PER_S: &str = "perf/learner_preemptions_per_s";
+/// Tag: µs for a fixed piece of integer arithmetic on the learner's thread (the machine's speed).
+pub const CANARY_ALU_US: &str = "perf/canary_alu_us";
+/// Tag: µs for a fixed sum over 8 MB on the learner's thread (the machine's memory bandwidth).
+pub const CANARY_MEMORY_US: &str = "perf/canary_memory_us";
 
 /// `success_rate100/<scenario>`.
 pub fn scenario_success_tag(scenario: &str) -> String {

@@ -64,6 +64,7 @@ pub fn refuse(mpi: &Mpi) {
 /// aborts the job.
 pub fn lead(plan: &TrainPlan, partition: Partition, mpi: &Mpi) -> Result<LeadSummary, TrainError> {
     let cfg = &plan.cfg;
+    run::tune_allocator(cfg);
     let ready = run::write_config(plan).and_then(|()| {
         let codec = run::codec_for(cfg)?;
         Ok((codec.clone(), run::start_state(plan, &codec)?))

@@ -1,0 +1,53 @@
+//! glibc's allocator, told to keep what a gradient step frees. libtorch allocates a step's
+//! activations and gradients through `malloc` and frees them at the step's end. With glibc's
+//! default, dynamic thresholds, a training run's learner at times hands much of that back to the
+//! OS every step (the heap trimmed by `brk`, blocks `munmap`ed) and takes it back as fresh
+//! pages: up to 40K minor page faults a second on its two threads (docs/BENCHMARKS.md, "Where
+//! the CPU goes, and page faults"). Fixed thresholds keep freed memory in the process for the
+//! next step; the resident size then stays near its peak instead of going up and down.
+
+/// Blocks of this size and more get their own `mmap` (glibc's largest allowed value, 32 MB on
+/// 64-bit): the learner's tensors stay in the heap, where freeing them keeps the pages.
+const MMAP_THRESHOLD: i32 = 32 << 20;
+/// The heap gives memory back to the OS only when this much is free at its top.
+const TRIM_THRESHOLD: i32 = 1 << 30;
+
+/// Sets fixed allocator thresholds for this process (which also turns glibc's dynamic
+/// adjustment of them off). Returns whether glibc took both.
+pub(crate) fn keep_freed_memory() -> bool {
+    // SAFETY: mallopt only sets two of glibc's allocator parameters; any thread may call it.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
+            && libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD) == 1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// This thread's minor page faults so far (`/proc/thread-self/stat`, field 10).
+    fn minor_faults() -> u64 {
+        let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+        let fields: Vec<&str> = stat.rsplit_once(')').unwrap().1.split_whitespace().collect();
+        fields[10 - 3].parse().unwrap()
+    }
+
+    /// Faults to allocate, fill and free eight 4 MB blocks (32 MB, a gradient step's order).
+    fn faults_of_a_step() -> u64 {
+        let before = minor_faults();
+        let blocks: Vec<Vec<u8>> = (0..8).map(|_| vec![1u8; 4 << 20]).collect();
+        std::hint::black_box(&blocks);
+        drop(blocks);
+        minor_faults() - before
+    }
+
+    #[test]
+    fn memory_a_step_freed_is_not_faulted_in_again_by_the_next() {
+        assert!(keep_freed_memory(), "glibc refused a threshold");
+        let first = faults_of_a_step();
+        let again = faults_of_a_step();
+        assert!(first >= 4096, "the first step maps 32 MB of fresh pages: {first} faults");
+        assert!(again < 256, "the next step reuses them: {again} faults (the first had {first})");
+    }
+}
