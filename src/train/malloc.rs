@@ -45,9 +45,10 @@ mod tests {
     #[test]
     fn memory_a_step_freed_is_not_faulted_in_again_by_the_next() {
         assert!(keep_freed_memory(), "glibc refused a threshold");
+        // The first step may find pages that this thread's arena kept from another test.
         let first = faults_of_a_step();
         let again = faults_of_a_step();
-        assert!(first >= 4096, "the first step maps 32 MB of fresh pages: {first} faults");
+        // glibc's defaults fault all 8,192 pages again here.
         assert!(again < 256, "the next step reuses them: {again} faults (the first had {first})");
     }
 }

@@ -1,8 +1,9 @@
 //! Where the CPU went, from Linux `/proc`, read once per log interval: the whole machine's idle
 //! and stolen time, this process's threads by role (learner, actors, inference), what ran
 //! outside it (the SUMO processes and anything else), its page faults and how often the
-//! learner was preempted. A slowdown of the learner then shows whether it got less CPU
-//! (preempted, others busier) or did less with the CPU it got (faults, caches).
+//! learner was preempted; and two canaries of the machine's own speed. A slowdown of the
+//! learner then shows whether it got less CPU (preempted, others busier), did less with the CPU
+//! it got (faults, caches), or ran on a slower machine (the canaries).
 
 use super::scalars;
 
