@@ -142,7 +142,7 @@ pub struct RunConfig {
     /// libtorch threads of the inference service's forward passes.
     pub inference_threads: usize,
     /// Tell glibc's allocator to keep what a gradient step frees for the next one instead of
-    /// returning it to the OS and faulting it in again ([`super::malloc`]).
+    /// returning it to the OS and faulting it in again (`train::malloc`; docs/BENCHMARKS.md).
     pub keep_freed_memory: bool,
 }
 
