@@ -29,8 +29,7 @@ mod tests {
     /// This thread's minor page faults so far (`/proc/thread-self/stat`, field 10).
     fn minor_faults() -> u64 {
         let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
-        let fields: Vec<&str> = stat.rsplit_once(')').unwrap().1.split_whitespace().collect();
-        fields[10 - 3].parse().unwrap()
+        super::super::procstat::StatFields::parse(&stat).unwrap().field(10).unwrap()
     }
 
     /// Faults to allocate, fill and free eight 4 MB blocks (32 MB, a gradient step's order).

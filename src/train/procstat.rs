@@ -53,23 +53,37 @@ struct ThreadStat<'a> {
     cpu: u64,
 }
 
-/// `tid (comm) state ppid …`: comm may hold spaces and parentheses, so the fields are counted
-/// from the last `)`; utime and stime are fields 14 and 15.
+/// A `/proc/…/stat` line, `pid (comm) state ppid …`, split into the name and field `n` (counted
+/// from 1 as proc(5) does). comm may hold spaces and parentheses, so the fields are counted from
+/// the last `)`.
+pub(crate) struct StatFields<'a> {
+    name: &'a str,
+    rest: Vec<&'a str>,
+}
+
+impl<'a> StatFields<'a> {
+    pub(crate) fn parse(stat: &'a str) -> Option<StatFields<'a>> {
+        let (head, rest) = stat.rsplit_once(')')?;
+        Some(StatFields { name: head.split_once('(')?.1, rest: rest.split_whitespace().collect() })
+    }
+
+    /// Field `n` (3 is the state, 10 minflt, 12 majflt, 14 utime, 15 stime) as a number.
+    pub(crate) fn field(&self, n: usize) -> Option<u64> {
+        self.rest.get(n.checked_sub(3)?)?.parse().ok()
+    }
+}
+
+/// A thread's name and CPU time (utime + stime, fields 14 and 15).
 fn parse_thread_stat(stat: &str) -> Option<ThreadStat<'_>> {
-    let (head, rest) = stat.rsplit_once(')')?;
-    let name = head.split_once('(')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let field = |n: usize| fields.get(n - 3)?.parse::<u64>().ok();
-    Some(ThreadStat { name, cpu: field(14)? + field(15)? })
+    let f = StatFields::parse(stat)?;
+    Some(ThreadStat { name: f.name, cpu: f.field(14)? + f.field(15)? })
 }
 
 /// `/proc/self/stat`'s page faults (fields 10 and 12, the exited threads' included) and CPU
 /// time (14 and 15).
 fn parse_process_stat(stat: &str) -> Option<(u64, u64, u64)> {
-    let rest = stat.rsplit_once(')')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let field = |n: usize| fields.get(n - 3)?.parse::<u64>().ok();
-    Some((field(10)?, field(12)?, field(14)? + field(15)?))
+    let f = StatFields::parse(stat)?;
+    Some((f.field(10)?, f.field(12)?, f.field(14)? + f.field(15)?))
 }
 
 /// The `nonvoluntary_ctxt_switches` line of a `/proc/…/status`: times the scheduler took the
