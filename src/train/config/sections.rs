@@ -1,0 +1,233 @@
+//! The training config's sections besides the learner, replay and reward (which live with their
+//! code): the run, the MDP, demonstrations, the network preset, the schedule and exploration.
+//! Re-exported by `train::config`, so their paths there stay as they were.
+
+use crate::agent::nets::{QNetConfig, Variant};
+use crate::scenario::Density;
+use serde::{Deserialize, Serialize};
+
+/// The simulation the actors drive.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvSection {
+    /// `traci` (a `sumo` child per actor) or `libsumo` (SUMO inside a worker process per actor).
+    pub backend: crate::sim::Backend,
+}
+
+/// The decision process the agent learns, beyond the reward: how often it decides and how far
+/// its targets look ahead.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MdpConfig {
+    /// The agent picks a target speed every this many 0.1 s SUMO steps (the paper: 1); the
+    /// interval's rewards are summed into one transition and `learner.gamma` is per decision.
+    pub decision_steps: u32,
+    /// n of n-step returns: a transition's target sums n decisions' rewards, discounted, then
+    /// bootstraps with γⁿ (cut at a terminal, bootstrapped early at a time limit; the paper: 1).
+    pub n_step: u32,
+}
+
+impl Default for MdpConfig {
+    fn default() -> Self {
+        MdpConfig { decision_steps: 1, n_step: 1 }
+    }
+}
+
+/// Demonstrations (DQfD, Hester et al. 2018): each actor first drives `episodes_per_actor`
+/// episodes with FSM-TTC; their transitions go to a protected replay that is never overwritten,
+/// the learner pre-trains on them alone for `pretrain_steps`, then every batch takes
+/// `batch_fraction` of its samples from them, with the large-margin loss
+/// λ·(max_a [Q(s, a) + m·1(a ≠ a_E)] − Q(s, a_E)) added on those. Off by default (the paper has none).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemoConfig {
+    /// Episodes FSM-TTC drives first on each actor (0: no demonstrations).
+    pub episodes_per_actor: u64,
+    /// Gradient steps on the demonstrations alone before the first on the agent's own transitions.
+    pub pretrain_steps: u64,
+    /// Share of every later batch drawn from the demonstrations, in [0, 1].
+    pub batch_fraction: f64,
+    /// m, the margin of the expert's action.
+    pub margin: f64,
+    /// λ, the margin loss's weight.
+    pub weight: f64,
+}
+
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig { episodes_per_actor: 0, pretrain_steps: 0, batch_fraction: 0.25, margin: 0.8, weight: 1.0 }
+    }
+}
+
+impl DemoConfig {
+    /// Whether demonstrations are collected at all.
+    pub fn enabled(&self) -> bool {
+        self.episodes_per_actor > 0
+    }
+}
+
+/// Actors, seeds, when to stop, checkpoints and logging.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Experience-collection threads, each with its own SUMO.
+    pub actors: usize,
+    /// Actor a's RNG is seeded with `base_seed + a`; its traffic seeds start at
+    /// `base_seed + a·10⁷` (never in the evaluation range).
+    pub base_seed: u64,
+    /// Stop after this many env steps (0: run until Ctrl-C / SIGTERM).
+    pub env_steps: u64,
+    /// Stop after this much wall time, s (0: no limit).
+    pub wall_s: f64,
+    /// Scenario names; empty = the catalog's training set.
+    pub scenarios: Vec<String>,
+    /// Traffic densities the actors draw from (default: regular and dense).
+    pub densities: Vec<Density>,
+    /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
+    pub episode_time_limit_s: f64,
+    /// A checkpoint every this many env steps (and at the end, and on Ctrl-C / SIGTERM).
+    pub checkpoint_every: u64,
+    /// Checkpoints kept on disk (the newest ones).
+    pub keep_checkpoints: usize,
+    /// Scalars (loss, rates, speeds) every this many env steps.
+    pub log_every: u64,
+    /// libtorch threads of the learner (0: the number of cores).
+    pub torch_threads: usize,
+    /// libtorch threads of the inference service's forward passes.
+    pub inference_threads: usize,
+    /// Tell glibc's allocator to keep what a gradient step frees for the next one instead of
+    /// returning it to the OS and faulting it in again (`train::malloc`; docs/BENCHMARKS.md).
+    pub keep_freed_memory: bool,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            actors: 6,
+            base_seed: 1,
+            env_steps: 0,
+            wall_s: 0.0,
+            scenarios: Vec::new(),
+            densities: Density::ALL.to_vec(),
+            episode_time_limit_s: 0.0,
+            checkpoint_every: 50_000,
+            keep_checkpoints: 2,
+            log_every: 2_000,
+            torch_threads: 0,
+            inference_threads: 1,
+            keep_freed_memory: true,
+        }
+    }
+}
+
+impl RunConfig {
+    /// libtorch threads of the learner's thread: `torch_threads`, or every core when it is 0.
+    pub fn learner_threads(&self) -> usize {
+        if self.torch_threads > 0 {
+            self.torch_threads
+        } else {
+            cores()
+        }
+    }
+}
+
+/// The cores this process may run on.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(2, |n| n.get())
+}
+
+/// Which network to train: a preset size and a variant, built for the config's observation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkConfig {
+    /// `paper` (ResNet-18, GAT F = 256) or `cpu` (the CPU-sized net: light ResNet, GAT F = 32).
+    pub size: NetSize,
+    /// `dq-gat`, `gcn-u`, `gcn-d` or `dense-bev`.
+    pub variant: Variant,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig { size: NetSize::Paper, variant: Variant::DqGat }
+    }
+}
+
+/// The preset network sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NetSize {
+    /// The paper's: ResNet-18 BEV encoder, GAT with S = 4 heads of F = 256.
+    Paper,
+    /// Sized for 2 CPU cores: a light ResNet, GAT S = 4, F = 32.
+    Cpu,
+}
+
+impl NetworkConfig {
+    /// The preset network taking `observation`'s BEV and graph.
+    pub fn build(&self, observation: &crate::obs::ObservationSpec) -> Result<QNetConfig, crate::agent::AgentError> {
+        let preset = match self.size {
+            NetSize::Paper => QNetConfig::paper(self.variant),
+            NetSize::Cpu => QNetConfig::cpu(self.variant),
+        };
+        preset.with_observation(observation)
+    }
+}
+
+/// When the learner steps relative to the actors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScheduleConfig {
+    /// `updates` gradient steps per `per_env_steps` env steps (the paper: 300 per 4000).
+    pub updates: u64,
+    /// The env steps (decisions with `mdp.decision_steps` > 1) that `updates` gradient steps go with.
+    pub per_env_steps: u64,
+    /// Transitions in the replay before the first gradient step.
+    pub warmup: usize,
+    /// Actors wait when they run this many env steps ahead of the update ratio, so the ratio
+    /// holds whatever the learner's speed (0: never wait; the learner then falls behind).
+    pub max_lead: u64,
+    /// Fresh weights go to the inference service every this many gradient steps.
+    pub publish_every: u64,
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        ScheduleConfig { updates: 300, per_env_steps: 4000, warmup: 10_000, max_lead: 4000, publish_every: 100 }
+    }
+}
+
+impl ScheduleConfig {
+    /// Gradient steps per env step.
+    pub fn ratio(&self) -> f64 {
+        self.updates as f64 / self.per_env_steps as f64
+    }
+}
+
+/// Exploration besides the noisy layers (off by default, as in the paper).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExploreConfig {
+    /// ε of ε-greedy at the start, decayed linearly to `epsilon_end` over `epsilon_decay` env steps.
+    pub epsilon_start: f64,
+    /// ε after the decay.
+    pub epsilon_end: f64,
+    /// Env steps over which ε falls linearly from `epsilon_start` to `epsilon_end`.
+    pub epsilon_decay: u64,
+    /// Each actor's decision draws its own noisy-layer noise (instead of one draw shared by the
+    /// inference service's whole batch, which makes the batched actors explore in lockstep).
+    pub noise_per_actor: bool,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        ExploreConfig { epsilon_start: 0.0, epsilon_end: 0.0, epsilon_decay: 1, noise_per_actor: false }
+    }
+}
+
+impl ExploreConfig {
+    /// ε after `env_steps` env steps.
+    pub fn epsilon(&self, env_steps: u64) -> f64 {
+        let t = (env_steps as f64 / self.epsilon_decay.max(1) as f64).min(1.0);
+        self.epsilon_start + (self.epsilon_end - self.epsilon_start) * t
+    }
+}
