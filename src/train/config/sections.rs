@@ -1,6 +1,7 @@
-//! The training config's sections besides the learner, replay and reward (which live with their
-//! code): the run, the MDP, demonstrations, the network preset, the schedule and exploration.
-//! Re-exported by `train::config`, so their paths there stay as they were.
+//! The training config's own sections: the run, the SUMO backend, the MDP, demonstrations, the
+//! network preset, the schedule and exploration. The others (observation, learner, replay, reward,
+//! imitation, options) live with the code they configure. Re-exported by `train::config`, so
+//! their paths there stay as they were.
 
 use crate::agent::nets::{QNetConfig, Variant};
 use crate::scenario::Density;
