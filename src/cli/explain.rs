@@ -78,7 +78,7 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
     if a.steps == 0 {
         bail!("--steps must be at least 1");
     }
-    dqgat::plot::ensure_font().map_err(anyhow::Error::msg)?;
+    dqgat::plot::ensure_font()?;
     let cat = super::scenarios::catalog(a.catalog.clone())?;
     let s = cat.get(&a.scenario)?;
     let model = a.model.as_deref().map(super::model_folder);

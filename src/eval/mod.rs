@@ -51,14 +51,9 @@ pub enum EvalError {
         /// What is wrong with it.
         reason: String,
     },
-    /// A plot could not be drawn.
-    #[error("cannot draw {path}: {reason}")]
-    Plot {
-        /// The image file.
-        path: PathBuf,
-        /// The plotting library's message.
-        reason: String,
-    },
+    /// A plot could not be drawn or written.
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
 }
 
 impl EvalError {

@@ -3,7 +3,7 @@
 //! set's scenario × density cells, a shaded box of ± one standard deviation around it.
 
 use super::{EvalError, EvalResults};
-use crate::plot::{ensure_font, PALETTE};
+use crate::plot::{DrawResult, Figure, PALETTE};
 use crate::scenario::ScenarioSet;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -42,32 +42,18 @@ pub fn set_points(sets: &[EvalResults], set: ScenarioSet) -> Vec<SetPoint> {
 
 /// Writes `sr_ct.svg` and `sr_ct.png` into `dir`.
 pub fn draw(sets: &[EvalResults], dir: &Path) -> Result<(), EvalError> {
-    let svg = dir.join("sr_ct.svg");
-    let png = dir.join("sr_ct.png");
-    ensure_font().map_err(|reason| EvalError::Plot { path: svg.clone(), reason })?;
-    let size = (1100, 480);
-    // Each drawn to a temporary file that replaces the old plot only when complete.
-    written(&svg, |tmp| {
-        let root = SVGBackend::new(tmp, size).into_drawing_area();
-        panels(&root, sets).map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
-    })?;
-    written(&png, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        panels(&root, sets).map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
-    })
+    crate::plot::write_figure_as(dir, "sr_ct", (1100, 480), &SrCt(sets))?;
+    Ok(())
 }
 
-/// `path` drawn by `draw` atomically ([`crate::atomic`]).
-fn written(path: &Path, draw: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), EvalError> {
-    crate::atomic::write_via(path, draw).map_err(|e| match e {
-        crate::atomic::ViaError::Fill(reason) => EvalError::Plot { path: path.to_path_buf(), reason },
-        crate::atomic::ViaError::Io(source) => EvalError::Io { path: path.to_path_buf(), source },
-    })
-}
+/// The figure: one panel per scenario set.
+struct SrCt<'a>(&'a [EvalResults]);
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+impl Figure for SrCt<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        panels(root, self.0)
+    }
+}
 
 fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sets: &[EvalResults]) -> DrawResult<DB> {
     root.fill(&WHITE)?;

@@ -4,49 +4,14 @@
 //! it can be drawn at any time during or after a run.
 
 use super::scalars::{read_csv, ScalarRow, CSV_NAME, REWARD_MEAN100, SCENARIO_SUCCESS_PREFIX, SUCCESS_RATE100};
-use crate::plot::{ensure_font, PALETTE};
-use image::ImageEncoder;
+use crate::plot::PALETTE;
+pub use crate::plot::{write_figure_as, DrawResult, Figure, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 const SIZE: (u32, u32) = (1200, 480);
-
-/// Why a figure of training curves (`dqgat plot`, the curves a run draws when it stops) was not
-/// written. Each is one line naming the file and, for bad input, what to point the command at.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    /// The folder or log is missing, unreadable, malformed or holds nothing to draw yet.
-    #[error("{0}")]
-    Input(String),
-    /// No font to draw text with.
-    #[error("{0}")]
-    Font(String),
-    /// plotters or the PNG encoder failed on a figure.
-    #[error("cannot draw {}: {reason}", path.display())]
-    Draw {
-        /// The figure being drawn.
-        path: PathBuf,
-        /// What plotters or the encoder said.
-        reason: String,
-    },
-    /// The figure could not be written.
-    #[error("cannot write {}: {source}", path.display())]
-    Write {
-        /// The figure's file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-}
-
-/// The log readers (`scalars::read_csv`) name the file and line in their messages.
-impl From<String> for PlotError {
-    fn from(message: String) -> PlotError {
-        PlotError::Input(message)
-    }
-}
 
 /// The series of one plot, in (env steps, value) points; success rates in percent.
 #[derive(Debug, Default, PartialEq)]
@@ -117,58 +82,15 @@ pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     write_figure(dir, SIZE, &curves)
 }
 
-/// A chart that can draw itself on any plotters backend (SVG and bitmap alike).
-pub trait Figure {
-    /// Draws the whole figure on `root`.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
-}
-
 impl Figure for Curves {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         panels(root, self)
     }
 }
 
-/// Writes `figure` as `dir/curves.svg` and `dir/curves.png` (each whole or not at all, so a viewer
-/// never sees half a picture); returns their paths.
+/// Writes `figure` as `dir/curves.svg` and `dir/curves.png` ([`write_figure_as`]); returns their paths.
 pub fn write_figure(dir: &Path, size: (u32, u32), figure: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
     write_figure_as(dir, "curves", size, figure)
-}
-
-/// [`write_figure`] as `dir/<stem>.svg` and `dir/<stem>.png`.
-pub fn write_figure_as(
-    dir: &Path,
-    stem: &str,
-    size: (u32, u32),
-    figure: &impl Figure,
-) -> Result<Vec<PathBuf>, PlotError> {
-    ensure_font().map_err(PlotError::Font)?;
-    let svg_path = dir.join(format!("{stem}.svg"));
-    let png_path = dir.join(format!("{stem}.png"));
-    let fail =
-        |path: &Path, e: &dyn std::fmt::Display| PlotError::Draw { path: path.to_path_buf(), reason: e.to_string() };
-
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        figure.draw(&root).map_err(|e| fail(&svg_path, &e))?;
-        root.present().map_err(|e| fail(&svg_path, &e))?;
-    }
-    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        figure.draw(&root).map_err(|e| fail(&png_path, &e))?;
-        root.present().map_err(|e| fail(&png_path, &e))?;
-    }
-    let mut png = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&rgb, size.0, size.1, image::ExtendedColorType::Rgb8)
-        .map_err(|e| fail(&png_path, &e))?;
-
-    for (path, bytes) in [(&svg_path, svg.as_bytes()), (&png_path, png.as_slice())] {
-        crate::atomic::write(path, bytes).map_err(|source| PlotError::Write { path: path.to_path_buf(), source })?;
-    }
-    Ok(vec![svg_path, png_path])
 }
 
 /// Env steps as axis labels: 250k, 1.5M.
@@ -182,9 +104,6 @@ pub(crate) fn steps_label(x: &f64) -> String {
         format!("{x:.0}")
     }
 }
-
-/// What drawing on a backend returns.
-pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 fn panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Curves) -> DrawResult<DB> {
     root.fill(&WHITE)?;

@@ -250,7 +250,7 @@ impl Reporter {
     pub fn episode(&mut self, env_steps: u64, e: &EpisodeRecord) -> Result<(), TrainError> {
         let success = e.success() as u8 as f64;
         if e.demo {
-            return self.log.log(env_steps, "demos/success", success).map_err(scalars_io);
+            return self.log.log(env_steps, scalars::DEMOS_SUCCESS, success).map_err(scalars_io);
         }
         let result = EpisodeResult { success: e.success(), reward: e.reward };
         self.recent.all.push(result);
@@ -301,10 +301,10 @@ impl Reporter {
         let mut rows: Vec<(&str, f64)> = vec![
             (scalars::ENV_STEPS_PER_S, (c.env_steps - self.last_log.env_steps) as f64 / dt),
             (scalars::GRAD_STEPS_PER_S, (c.grad_steps - self.last_log.grad_steps) as f64 / dt),
-            ("replay/transitions", c.replay_len as f64),
-            ("faults/sumo_restarts", c.sumo_restarts as f64),
+            (scalars::REPLAY_TRANSITIONS, c.replay_len as f64),
+            (scalars::SUMO_RESTARTS, c.sumo_restarts as f64),
         ];
-        rows.extend(procstat::resident_mb().map(|rss| ("perf/rss_mb", rss)));
+        rows.extend(procstat::resident_mb().map(|rss| (scalars::RSS_MB, rss)));
         rows.extend(self.loss_rows());
         rows.extend(self.timing_rows(c, dt));
         rows.extend(procstat::Snapshot::now().rows_since(&self.last_log.machine, dt, procstat::ticks_per_s()));
@@ -329,7 +329,7 @@ impl Reporter {
             (scalars::TRAIN_GRAD_NORM, s.mean(s.grad_norm)),
         ];
         if self.demos {
-            rows.push(("train/margin_loss", s.mean(s.margin_loss)));
+            rows.push((scalars::TRAIN_MARGIN_LOSS, s.mean(s.margin_loss)));
         }
         rows.into_iter().filter_map(|(tag, mean)| Some((tag, mean?))).collect()
     }
@@ -509,10 +509,10 @@ mod tests {
         );
         let rows = scalars::read_csv(&dir.path().join(scalars::CSV_NAME)).unwrap();
         let value = |tag: &str| rows.iter().rev().find(|r| r.tag == tag).map(|r| r.value);
-        assert_eq!(value("demos/success"), Some(1.0));
+        assert_eq!(value(scalars::DEMOS_SUCCESS), Some(1.0));
         assert_eq!(value(scalars::SUCCESS_RATE100), Some(0.5));
         assert_eq!(value(scalars::TRAIN_LOSS), Some(0.5));
-        assert_eq!(value("train/margin_loss"), Some(0.25));
+        assert_eq!(value(scalars::TRAIN_MARGIN_LOSS), Some(0.25));
         // One gradient step of 0.25 s, 0.05 s of it sampling, since the reporter opened.
         assert_eq!(value(scalars::LEARN_MS_PER_STEP), Some(250.0));
         assert_eq!(value(scalars::SAMPLE_MS_PER_STEP), Some(50.0));

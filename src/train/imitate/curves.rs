@@ -4,7 +4,7 @@
 //! `scalars.csv` counts gradient steps here).
 
 use crate::train::curves::{line, push, write_figure, DrawResult, Figure, PlotError};
-use crate::train::scalars::{read_csv, CSV_NAME};
+use crate::train::scalars::{self, read_csv, CSV_NAME};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -27,10 +27,10 @@ pub fn plot(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     for r in &rows {
         let x = r.env_steps as f64;
         match r.tag.as_str() {
-            "imitate/loss" => push(&mut c.loss, x, r.value),
-            "imitate/val_loss" => push(&mut c.val_loss, x, r.value),
-            "imitate/accuracy" => push(&mut c.accuracy, x, 100.0 * r.value),
-            "imitate/val_accuracy" => push(&mut c.val_accuracy, x, 100.0 * r.value),
+            scalars::IMITATE_LOSS => push(&mut c.loss, x, r.value),
+            scalars::IMITATE_VAL_LOSS => push(&mut c.val_loss, x, r.value),
+            scalars::IMITATE_ACCURACY => push(&mut c.accuracy, x, 100.0 * r.value),
+            scalars::IMITATE_VAL_ACCURACY => push(&mut c.val_accuracy, x, 100.0 * r.value),
             _ => {}
         }
     }
@@ -100,10 +100,10 @@ mod tests {
         assert!(plot(dir.path()).unwrap_err().to_string().contains("no imitate/loss rows"));
         for k in 1..=20u64 {
             let t = k as f64 / 20.0;
-            log.log(k * 100, "imitate/loss", 1.6 - t).unwrap();
-            log.log(k * 100, "imitate/accuracy", 0.4 + 0.5 * t).unwrap();
-            log.log(k * 100, "imitate/val_loss", 1.7 - t).unwrap();
-            log.log(k * 100, "imitate/val_accuracy", 0.35 + 0.5 * t).unwrap();
+            log.log(k * 100, scalars::IMITATE_LOSS, 1.6 - t).unwrap();
+            log.log(k * 100, scalars::IMITATE_ACCURACY, 0.4 + 0.5 * t).unwrap();
+            log.log(k * 100, scalars::IMITATE_VAL_LOSS, 1.7 - t).unwrap();
+            log.log(k * 100, scalars::IMITATE_VAL_ACCURACY, 0.35 + 0.5 * t).unwrap();
         }
         log.flush().unwrap();
         let written = plot(dir.path()).unwrap();

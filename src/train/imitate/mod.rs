@@ -11,6 +11,7 @@ pub mod collect;
 pub mod curves;
 
 use super::config::{ConfigError, TrainConfig};
+use super::scalars;
 use super::TrainError;
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, InputShape, ObservationCodec, PackedInput};
@@ -220,7 +221,7 @@ pub fn imitate(plan: &ImitationPlan) -> Result<ImitationSummary, ImitationError>
     let started = Instant::now();
     let codec = BitplaneCodec::new(InputShape::of_net(&cfg.net()))?;
     let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), tch::Device::Cpu)?;
-    let mut log = super::scalars::ScalarLog::open(&plan.out).map_err(|e| ImitationError::Io {
+    let mut log = scalars::ScalarLog::open(&plan.out).map_err(|e| ImitationError::Io {
         context: format!("cannot open the logs in {}", plan.out.display()),
         source: e,
     })?;
@@ -236,12 +237,12 @@ pub fn imitate(plan: &ImitationPlan) -> Result<ImitationSummary, ImitationError>
         if step % il.log_every == 0 || step == il.steps {
             train_fit = mean_fit(&window);
             window.clear();
-            log.log(step, "imitate/loss", train_fit.loss).map_err(io)?;
-            log.log(step, "imitate/accuracy", train_fit.accuracy).map_err(io)?;
+            log.log(step, scalars::IMITATE_LOSS, train_fit.loss).map_err(io)?;
+            log.log(step, scalars::IMITATE_ACCURACY, train_fit.accuracy).map_err(io)?;
             if !val_samples.is_empty() {
                 let v = validate(&d3qn, &codec, &val_samples)?;
-                log.log(step, "imitate/val_loss", v.loss).map_err(io)?;
-                log.log(step, "imitate/val_accuracy", v.accuracy).map_err(io)?;
+                log.log(step, scalars::IMITATE_VAL_LOSS, v.loss).map_err(io)?;
+                log.log(step, scalars::IMITATE_VAL_ACCURACY, v.accuracy).map_err(io)?;
                 bar.set_message(format!("loss {:.3}, validation accuracy {:.1} %", train_fit.loss, 100.0 * v.accuracy));
             }
             log.flush().map_err(io)?;
