@@ -31,6 +31,24 @@ pub const TRAIN_LOSS: &str = "train/loss";
 pub const TRAIN_MEAN_Q: &str = "train/mean_q";
 /// Tag: mean gradient norm before clipping since the last log.
 pub const TRAIN_GRAD_NORM: &str = "train/grad_norm";
+/// Tag: the success (1 or 0) of each FSM-TTC demonstration episode, logged as it ends.
+pub const DEMOS_SUCCESS: &str = "demos/success";
+/// Tag: the DQfD margin loss on the demonstrations in the batch (only with `[demos]`).
+pub const TRAIN_MARGIN_LOSS: &str = "train/margin_loss";
+/// Tag: `dqgat imitate`'s cross-entropy on its training split.
+pub const IMITATE_LOSS: &str = "imitate/loss";
+/// Tag: `dqgat imitate`'s accuracy (0–1) on its training split.
+pub const IMITATE_ACCURACY: &str = "imitate/accuracy";
+/// Tag: `dqgat imitate`'s cross-entropy on its validation split.
+pub const IMITATE_VAL_LOSS: &str = "imitate/val_loss";
+/// Tag: `dqgat imitate`'s accuracy (0–1) on its validation split.
+pub const IMITATE_VAL_ACCURACY: &str = "imitate/val_accuracy";
+/// Tag: the agent's transitions in the prioritized replay (the demonstrations, kept apart, not counted).
+pub const REPLAY_TRANSITIONS: &str = "replay/transitions";
+/// Tag: SUMO processes the actors restarted (a crashed or hung simulator), over the run and its earlier parts.
+pub const SUMO_RESTARTS: &str = "faults/sumo_restarts";
+/// Tag: this process's resident memory, MB (`/proc/self/statm`).
+pub const RSS_MB: &str = "perf/rss_mb";
 /// Tag: env steps (0.1 s of SUMO each) per wall second since the last log.
 pub const ENV_STEPS_PER_S: &str = "perf/env_steps_per_s";
 /// Tag: gradient steps per wall second since the last log.
@@ -52,24 +70,6 @@ pub const CPU_STEAL_SHARE: &str = "perf/cpu_steal_share";
 pub const CORES_LEARNER: &str = "perf/cores_learner";
 /// Tag: cores busy in the actors' threads (`actor-N`).
 pub const CORES_ACTORS: &str = "perf/cores_actors";
-/// Tag: the success (1 or 0) of each FSM-TTC demonstration episode, logged as it ends.
-pub const DEMOS_SUCCESS: &str = "demos/success";
-/// Tag: the DQfD margin loss on the demonstrations in the batch (only with `[demos]`).
-pub const TRAIN_MARGIN_LOSS: &str = "train/margin_loss";
-/// Tag: `dqgat imitate`'s cross-entropy on its training split.
-pub const IMITATE_LOSS: &str = "imitate/loss";
-/// Tag: `dqgat imitate`'s accuracy (0–1) on its training split.
-pub const IMITATE_ACCURACY: &str = "imitate/accuracy";
-/// Tag: `dqgat imitate`'s cross-entropy on its validation split.
-pub const IMITATE_VAL_LOSS: &str = "imitate/val_loss";
-/// Tag: `dqgat imitate`'s accuracy (0–1) on its validation split.
-pub const IMITATE_VAL_ACCURACY: &str = "imitate/val_accuracy";
-/// Tag: transitions in the prioritized replay (demonstrations included).
-pub const REPLAY_TRANSITIONS: &str = "replay/transitions";
-/// Tag: SUMO processes restarted since the run began (a crashed or hung simulator).
-pub const SUMO_RESTARTS: &str = "faults/sumo_restarts";
-/// Tag: this process's resident memory, MB (`/proc/self/statm`).
-pub const RSS_MB: &str = "perf/rss_mb";
 /// Tag: cores busy in the inference thread and its intra-op threads.
 pub const CORES_INFERENCE: &str = "perf/cores_inference";
 /// Tag: cores busy outside this process: the SUMO processes, and anything else on the machine.
