@@ -8,6 +8,14 @@ use std::path::PathBuf;
 
 mod cli;
 
+/// Rust's allocations go to mimalloc, away from glibc's heap, where libtorch allocates and frees a
+/// gradient step's tensors. Mixed in one heap, the replay's small long-lived blocks (compressed
+/// observations, replaced one by one once it is full) settle in the holes the freed tensors leave,
+/// and the heap's free but unusable part grew with the run: 4 MB a minute with the replay full, the
+/// bytes in use flat (docs/BENCHMARKS.md, "Resident memory").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(name = "dqgat", version, about = "Train and evaluate DQ-GAT driving agents in SUMO")]
 struct Cli {
@@ -111,6 +119,9 @@ enum Command {
     /// Behaviour cloning (the paper's IL-Conser / IL-Aggr): a scripted demonstrator drives training
     /// scenarios, the DQ-GAT network learns its choices; writes a model folder `dqgat eval` drives.
     Imitate(cli::imitate::ImitateArgs),
+    /// Average the weights of several checkpoints of one network (late checkpoints of one run)
+    /// into an inference-only model folder that `dqgat eval` drives and `train --init` starts from.
+    Average(cli::average::AverageArgs),
     /// Draw the learning curves of a training run (mean reward and success rate vs env steps) to SVG
     /// and PNG; or, with --out, several runs on one figure (reward mean ± std, success rate).
     Plot(cli::plot::PlotArgs),
@@ -276,6 +287,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
             || c.downcast_ref::<dqgat::train::TrainError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::imitate::ImitationError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()
+            || c.downcast_ref::<dqgat::agent::AgentError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<cli::UsageError>().is_some()
     });
     if input {
@@ -354,6 +366,7 @@ fn main() {
         Command::Train(args) => cli::train::train(args),
         Command::Imitate(args) => cli::imitate::imitate(args),
         Command::Plot(a) => cli::plot::plot(a),
+        Command::Average(a) => cli::average::average(a),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)

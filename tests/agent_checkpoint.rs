@@ -1,12 +1,13 @@
 //! Checkpoints: a save/load round trip, a resumed run that continues bit for bit, weights
 //! readable by Python's `safetensors` package, clear errors for another architecture or a corrupt
-//! file; and the policy that drives with a saved network (`QPolicy`).
+//! file; the policy that drives with a saved network (`QPolicy`); and the average of checkpoints.
 
 mod agent_support;
 
 use agent_support::*;
+use dqgat::agent::average;
 use dqgat::agent::checkpoint::{self, TrainingCounters};
-use dqgat::agent::d3qn::D3qn;
+use dqgat::agent::d3qn::{D3qn, D3qnConfig};
 use dqgat::agent::nets::{Mode, QNetConfig, Variant};
 use dqgat::agent::replay::{BitplaneCodec, ObservationCodec, PrioritizedReplay, ReplayConfig, Transition};
 use dqgat::agent::AgentError;
@@ -376,5 +377,71 @@ mod policy {
         let err = one_line(QPolicy::load(&dir).unwrap_err());
         assert!(err.contains("is corrupt") && err.contains("manifest"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// A learner of `small_net` built from learner seed `seed` after `steps` gradient steps.
+fn trained_from_seed(seed: u64, steps: usize) -> D3qn {
+    let mut replay = chain_replay();
+    let mut learner = D3qn::new(&small_net(), D3qnConfig { seed, ..small_learner() }, Device::Cpu).unwrap();
+    for _ in 0..steps {
+        learner.train_step(&mut replay).unwrap();
+    }
+    learner
+}
+
+#[test]
+fn the_average_of_checkpoints_is_the_mean_of_their_online_weights() {
+    let (a, b, out) = (scratch("avg-a"), scratch("avg-b"), scratch("avg-out"));
+    let (older, newer) = (trained_from_seed(1, 2), trained_from_seed(2, 4));
+    save(&a, &older);
+    save(&b, &newer);
+    let done = average::average(&[a.clone(), b.clone()], &out).unwrap();
+    assert_eq!(done.newest, 1, "the checkpoint with more gradient steps");
+    assert_eq!(done.manifest.counters.grad_steps, 4);
+    assert_eq!(done.manifest.optimizer, None, "an average has no optimizer state");
+    let steps: Vec<u64> = done.record.sources.iter().map(|s| s.counters.grad_steps).collect();
+    assert_eq!(steps, vec![2, 4]);
+
+    let (vs, net) = checkpoint::load_network(&out, Device::Cpu).unwrap();
+    let (x, y) = (older.online_vars().variables(), newer.online_vars().variables());
+    let mut differing = 0;
+    for (name, t) in vs.variables() {
+        let mean = (&x[&name] + &y[&name]) / 2.0;
+        let gap = (&t - &mean).abs().max().double_value(&[]);
+        assert!(gap <= 1e-6, "{name} is {gap} from the mean of the two checkpoints");
+        differing += !x[&name].equal(&y[&name]) as usize;
+    }
+    assert!(differing > 0, "the two checkpoints hold different weights");
+    let obs = codec().decode_batch(&[&codec().encode(&observe(1, &mut rng(3))).unwrap()]);
+    let q = tch::no_grad(|| net.q_values(&obs, Mode::EVAL)).unwrap();
+    assert!(q.isfinite().all().int64_value(&[]) == 1, "the average drives");
+
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join(average::RECORD)).unwrap()).unwrap();
+    assert_eq!(record["sources"][0]["path"], a.display().to_string());
+    let err = checkpoint::load(&out, Device::Cpu).err().unwrap();
+    assert!(matches!(err, AgentError::InferenceOnly { .. }), "an average does not resume: {err}");
+    for dir in [a, b, out] {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+#[test]
+fn averaging_refuses_one_checkpoint_and_another_network() {
+    let (a, gcn, out) = (scratch("avg1-a"), scratch("avg1-gcn"), scratch("avg1-out"));
+    save(&a, &trained(&small_net()));
+    let mut gcn_net = small_net();
+    gcn_net.variant = Variant::GcnUniform;
+    save(&gcn, &trained(&gcn_net));
+    let err = average::average(std::slice::from_ref(&a), &out).unwrap_err().to_string();
+    assert!(err.contains("two checkpoints or more, 1 given"), "{err}");
+    let err = average::average(&[a.clone(), gcn.clone()], &out).unwrap_err();
+    assert!(err.is_input_error(), "{err}");
+    let text = err.to_string();
+    assert!(text.contains(&gcn.display().to_string()) && text.contains("network differs"), "{text}");
+    assert!(!out.join(checkpoint::MANIFEST).exists(), "nothing is written");
+    for dir in [a, gcn] {
+        std::fs::remove_dir_all(dir).unwrap();
     }
 }

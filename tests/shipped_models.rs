@@ -151,3 +151,36 @@ fn a_shipped_model_is_inference_only_and_resuming_it_is_a_one_line_error() {
         assert!(!err.contains("dqgat train:") && !run.exists(), "{name}: nothing started: {err}");
     }
 }
+
+#[test]
+fn averaging_the_default_model_with_itself_gives_it_back_with_its_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (model, out) = (repo().join("models/dqgat-cpu"), tmp.path().join("avg"));
+    let m = model.to_str().unwrap();
+    let o = dqgat(&["average", m, m, "--out", out.to_str().unwrap()], &repo());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("averaged 2 checkpoints") && said.contains("dqgat eval --policy dqgat --model"), "{said}");
+    let weights = |dir: &Path| {
+        let file = tch::Tensor::read_safetensors(dir.join("online.safetensors")).unwrap();
+        file.into_iter().collect::<std::collections::BTreeMap<String, tch::Tensor>>()
+    };
+    let (ours, theirs) = (weights(&out), weights(&model));
+    assert_eq!(ours.len(), theirs.len());
+    for ((name, a), (other, b)) in ours.iter().zip(&theirs) {
+        assert_eq!(name, other);
+        assert!(a.equal(b), "{name}: the mean of one model twice is that model");
+    }
+    let config = |dir: &Path| std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert_eq!(config(&out), config(&model), "the newest source's config goes beside the weights");
+
+    // Bad input: one model, and an --out that already holds one, are one-line errors (exit 2).
+    let o = dqgat(&["average", m, "--out", tmp.path().join("one").to_str().unwrap()], &repo());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = dqgat(&["average", m, m, "--out", out.to_str().unwrap()], &repo());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("already holds a model: choose another --out"), "{}", stderr(&o));
+    let o = dqgat(&["average", m, "/nonexistent/run", "--out", tmp.path().join("x").to_str().unwrap()], &repo());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("/nonexistent/run is not a checkpoint or model folder"), "{}", stderr(&o));
+}

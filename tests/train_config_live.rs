@@ -32,9 +32,11 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     assert!(state.transitions > 0 && state.transitions * 5 <= state.env_steps + 5, "{state:?}");
     assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are checkpointed");
     let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
-    for tag in ["demos/success", "train/margin_loss", "perf/rss_mb"] {
+    for tag in ["demos/success", "train/margin_loss", "perf/rss_mb", "perf/heap_in_use_mb", "perf/heap_free_mb"] {
         assert!(rows.iter().any(|r| r.tag == tag && r.value.is_finite()), "{tag} logged");
     }
+    let held = rows.iter().filter(|r| r.tag == "perf/heap_in_use_mb").map(|r| r.value).fold(0.0, f64::max);
+    assert!(held > 10.0, "the allocator holds the networks and the replay: {held} MB");
     // Resuming keeps the demonstrations and does not pre-train again.
     let o =
         run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--config"]).arg(&base).arg("--resume").arg(&out));

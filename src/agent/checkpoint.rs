@@ -119,7 +119,7 @@ pub fn save(
 }
 
 /// One safetensors file, written atomically and durably ([`crate::atomic`]).
-fn write_tensors(tensors: &[(String, Tensor)], path: &Path) -> Result<(), AgentError> {
+pub(crate) fn write_tensors(tensors: &[(String, Tensor)], path: &Path) -> Result<(), AgentError> {
     crate::atomic::write_via(path, |tmp| write_row_major(tensors, tmp)).map_err(|e| match e {
         crate::atomic::ViaError::Fill(e) => e,
         crate::atomic::ViaError::Io(e) => AgentError::io(format!("cannot move {} into place", path.display()), e),
@@ -243,7 +243,10 @@ fn restore(dir: &Path, m: &Manifest, learner: &mut D3qn) -> Result<TrainingCount
 
 /// The tensors of a safetensors file, which must hold exactly `want`'s names with exactly its
 /// shapes (`VarStore::load` alone would broadcast a wrong shape).
-fn read_tensors(path: &Path, want: &BTreeMap<String, Vec<i64>>) -> Result<BTreeMap<String, Tensor>, AgentError> {
+pub(crate) fn read_tensors(
+    path: &Path,
+    want: &BTreeMap<String, Vec<i64>>,
+) -> Result<BTreeMap<String, Tensor>, AgentError> {
     let shown = path.display().to_string();
     if !path.exists() {
         return Err(AgentError::io(

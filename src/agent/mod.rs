@@ -1,12 +1,13 @@
 //! The learning core (paper Sec. III, IV-C/D, Fig. 2): the DQ-GAT Q-network and its baselines
 //! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]) and checkpoints
-//! ([`checkpoint`]), its optimizer ([`adam`]), where the learner runs ([`device`]) and a policy
+//! ([`checkpoint`]) and their averages ([`average`]), its optimizer ([`adam`]), where the learner runs ([`device`]) and a policy
 //! that drives with a trained network ([`policy`]). Nothing here needs SUMO: observations arrive as tensors in the observation
 //! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`), converted from the
 //! environment's by [`nets::NetInput::from_env`].
 
 pub mod adam;
 pub mod autocast;
+pub mod average;
 pub mod checkpoint;
 pub mod d3qn;
 pub mod device;
@@ -172,5 +173,17 @@ impl AgentError {
     /// An I/O error with the file or action it concerns.
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
         AgentError::Io { context: context.into(), source }
+    }
+
+    /// A missing, corrupt or unfitting checkpoint or replay file the user named (exit status 2).
+    pub fn is_input_error(&self) -> bool {
+        matches!(
+            self,
+            AgentError::MissingCheckpoint { .. }
+                | AgentError::CorruptCheckpoint { .. }
+                | AgentError::ArchitectureMismatch { .. }
+                | AgentError::CorruptReplay { .. }
+                | AgentError::InferenceOnly { .. }
+        )
     }
 }

@@ -1,5 +1,6 @@
 //! Command handlers of the `dqgat` binary, grouped by subject.
 
+pub mod average;
 pub mod bench;
 pub mod demo;
 pub mod eval;

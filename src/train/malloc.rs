@@ -22,9 +22,32 @@ pub(crate) fn keep_freed_memory() -> bool {
     }
 }
 
+/// What glibc's allocator holds, MB, over all its arenas (`mallinfo2`): bytes in blocks handed
+/// out and not yet freed (the heap's and the `mmap`ed ones), and bytes freed but kept. A resident
+/// size that grows while the first stays flat is the allocator keeping freed memory it cannot
+/// reuse (fragmentation), not a leak; a first that grows is memory someone still holds.
+pub(crate) fn heap_mb() -> HeapUse {
+    // SAFETY: mallinfo2 only reads the allocator's statistics (it locks each arena in turn).
+    let m = unsafe { libc::mallinfo2() };
+    let mb = |b: usize| b as f64 / 1e6;
+    HeapUse { in_use_mb: mb(m.uordblks + m.hblkhd), free_mb: mb(m.fordblks) }
+}
+
+/// glibc's allocator's bytes in use and kept free ([`heap_mb`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HeapUse {
+    /// Allocated and not freed: `uordblks + hblkhd`.
+    pub in_use_mb: f64,
+    /// Freed, kept in the arenas for reuse: `fordblks`.
+    pub free_mb: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The two tests here measure the process's allocator: one at a time.
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
     /// This thread's minor page faults so far (`/proc/thread-self/stat`, field 10).
     fn minor_faults() -> u64 {
@@ -43,11 +66,27 @@ mod tests {
 
     #[test]
     fn memory_a_step_freed_is_not_faulted_in_again_by_the_next() {
+        let _alone = ONE_AT_A_TIME.lock().unwrap();
         assert!(keep_freed_memory(), "glibc refused a threshold");
         // The first step may find pages that this thread's arena kept from another test.
         let first = faults_of_a_step();
         let again = faults_of_a_step();
         // glibc's defaults fault all 8,192 pages again here.
         assert!(again < 256, "the next step reuses them: {again} faults (the first had {first})");
+    }
+
+    #[test]
+    fn heap_use_counts_a_block_held_and_then_freed() {
+        let _alone = ONE_AT_A_TIME.lock().unwrap();
+        // 64 MB, so that what other tests' threads allocate meanwhile (the counts are the
+        // process's) stays inside the 16 MB of slack.
+        let before = heap_mb();
+        let block = vec![7u8; 64 << 20];
+        let held = heap_mb();
+        std::hint::black_box(&block);
+        assert!(held.in_use_mb - before.in_use_mb >= 48.0, "64 MB held: {before:?} then {held:?}");
+        drop(block);
+        let after = heap_mb();
+        assert!(held.in_use_mb - after.in_use_mb >= 48.0, "64 MB freed: {held:?} then {after:?}");
     }
 }

@@ -82,12 +82,7 @@ impl TrainError {
     /// Bad arguments, config or files given by the user (exit status 2).
     pub fn is_input_error(&self) -> bool {
         matches!(self, TrainError::Config(_) | TrainError::Resume { .. } | TrainError::Init { .. })
-            || matches!(self, TrainError::Agent(e) if matches!(e,
-                crate::agent::AgentError::MissingCheckpoint { .. }
-                | crate::agent::AgentError::CorruptCheckpoint { .. }
-                | crate::agent::AgentError::ArchitectureMismatch { .. }
-                | crate::agent::AgentError::CorruptReplay { .. }
-                | crate::agent::AgentError::InferenceOnly { .. }))
+            || matches!(self, TrainError::Agent(e) if e.is_input_error())
     }
 }
 

@@ -305,6 +305,8 @@ impl Reporter {
             (scalars::SUMO_RESTARTS, c.sumo_restarts as f64),
         ];
         rows.extend(procstat::resident_mb().map(|rss| (scalars::RSS_MB, rss)));
+        let heap = super::malloc::heap_mb();
+        rows.extend([(scalars::HEAP_IN_USE_MB, heap.in_use_mb), (scalars::HEAP_FREE_MB, heap.free_mb)]);
         rows.extend(self.loss_rows());
         rows.extend(self.timing_rows(c, dt));
         rows.extend(procstat::Snapshot::now().rows_since(&self.last_log.machine, dt, procstat::ticks_per_s()));

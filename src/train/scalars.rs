@@ -49,6 +49,12 @@ pub const REPLAY_TRANSITIONS: &str = "replay/transitions";
 pub const SUMO_RESTARTS: &str = "faults/sumo_restarts";
 /// Tag: this process's resident memory, MB (`/proc/self/statm`).
 pub const RSS_MB: &str = "perf/rss_mb";
+/// Tag: bytes glibc's allocator has handed out and not had back, MB (`mallinfo2`: what the
+/// process holds, libtorch's tensors and the replay included).
+pub const HEAP_IN_USE_MB: &str = "perf/heap_in_use_mb";
+/// Tag: bytes freed and kept by glibc's allocator for reuse, MB (`mallinfo2`): fragmentation
+/// shows here, not in [`HEAP_IN_USE_MB`].
+pub const HEAP_FREE_MB: &str = "perf/heap_free_mb";
 /// Tag: env steps (0.1 s of SUMO each) per wall second since the last log.
 pub const ENV_STEPS_PER_S: &str = "perf/env_steps_per_s";
 /// Tag: gradient steps per wall second since the last log.
