@@ -10,7 +10,7 @@
 //! averaged like the weights: SWA recomputes them on data, which for checkpoints of one run
 //! changes them little. Whether an average drives better is for evaluation to say.
 
-use crate::agent::checkpoint::{self, Manifest, TrainingCounters, MANIFEST, ONLINE};
+use crate::agent::checkpoint::{self, write_json, Manifest, TrainingCounters, MANIFEST, ONLINE};
 use crate::agent::AgentError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -63,18 +63,20 @@ pub fn average(sources: &[PathBuf], out: &Path) -> Result<Averaged, AgentError> 
     for (dir, m) in sources.iter().zip(&manifests).skip(1) {
         same_model(&sources[0], &manifests[0], dir, m)?;
     }
-    let mut sum: BTreeMap<String, Tensor> = BTreeMap::new();
+    // Summed in f64, then back to each tensor's own kind (f32 for every network here).
+    let mut sum: BTreeMap<String, (Kind, Tensor)> = BTreeMap::new();
     for dir in sources {
         for (name, t) in checkpoint::read_tensors(&dir.join(ONLINE), &manifests[0].tensors)? {
-            let t = t.to_kind(Kind::Double);
-            match sum.remove(&name) {
-                Some(s) => sum.insert(name, s + t),
-                None => sum.insert(name, t),
+            let (kind, t) = (t.kind(), t.to_kind(Kind::Double));
+            let total = match sum.remove(&name) {
+                Some((_, s)) => s + t,
+                None => t,
             };
+            sum.insert(name, (kind, total));
         }
     }
     let n = sources.len() as f64;
-    let mean: Vec<(String, Tensor)> = sum.into_iter().map(|(k, s)| (k, (s / n).to_kind(Kind::Float))).collect();
+    let mean: Vec<(String, Tensor)> = sum.into_iter().map(|(k, (kind, s))| (k, (s / n).to_kind(kind))).collect();
     let newest = (0..sources.len()).max_by_key(|&i| manifests[i].counters.grad_steps).expect("two sources or more");
     let manifest = Manifest { optimizer: None, ..manifests[newest].clone() };
     std::fs::create_dir_all(out)
@@ -111,10 +113,4 @@ fn same_model(first_dir: &Path, first: &Manifest, dir: &Path, m: &Manifest) -> R
             first_dir.display()
         ),
     })
-}
-
-fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), AgentError> {
-    let text = serde_json::to_string_pretty(value).expect("the record serialises");
-    crate::atomic::write(path, text.as_bytes())
-        .map_err(|e| AgentError::io(format!("cannot write {}", path.display()), e))
 }

@@ -112,9 +112,13 @@ pub fn save(
         tensors: shapes(learner.online_vars()),
         optimizer: Some(OPTIMIZER.into()),
     };
-    let text = serde_json::to_string_pretty(&manifest).expect("the manifest serialises");
-    let path = dir.join(MANIFEST);
-    crate::atomic::write(&path, text.as_bytes())
+    write_json(&dir.join(MANIFEST), &manifest)
+}
+
+/// `value` as pretty JSON, written atomically and durably ([`crate::atomic`]).
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), AgentError> {
+    let text = serde_json::to_string_pretty(value).expect("checkpoint records serialise");
+    crate::atomic::write(path, text.as_bytes())
         .map_err(|e| AgentError::io(format!("cannot write {}", path.display()), e))
 }
 
