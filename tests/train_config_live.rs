@@ -36,7 +36,7 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
         assert!(rows.iter().any(|r| r.tag == tag && r.value.is_finite()), "{tag} logged");
     }
     let held = rows.iter().filter(|r| r.tag == "perf/heap_in_use_mb").map(|r| r.value).fold(0.0, f64::max);
-    assert!(held > 10.0, "the allocator holds the networks and the replay: {held} MB");
+    assert!(held > 10.0, "glibc's heap holds libtorch's networks and their gradients: {held} MB");
     // Resuming keeps the demonstrations and does not pre-train again.
     let o =
         run(dqgat().args(["train", "--quiet", "--env-steps", "3500", "--config"]).arg(&base).arg("--resume").arg(&out));

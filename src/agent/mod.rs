@@ -1,9 +1,10 @@
 //! The learning core (paper Sec. III, IV-C/D, Fig. 2): the DQ-GAT Q-network and its baselines
-//! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]) and checkpoints
-//! ([`checkpoint`]) and their averages ([`average`]), its optimizer ([`adam`]), where the learner runs ([`device`]) and a policy
-//! that drives with a trained network ([`policy`]). Nothing here needs SUMO: observations arrive as tensors in the observation
-//! issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`), converted from the
-//! environment's by [`nets::NetInput::from_env`].
+//! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]), checkpoints
+//! ([`checkpoint`]) and their averages ([`average`]), its optimizer ([`adam`]), where the learner
+//! runs ([`device`]) and a policy that drives with a trained network ([`policy`]). Nothing here
+//! needs SUMO: observations arrive as tensors in the observation issue's format (BEV `[B,C,H,W]`,
+//! node features `[B,N,10]`, mask `[B,N]`), converted from the environment's by
+//! [`nets::NetInput::from_env`].
 
 pub mod adam;
 pub mod autocast;

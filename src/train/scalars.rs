@@ -49,8 +49,8 @@ pub const REPLAY_TRANSITIONS: &str = "replay/transitions";
 pub const SUMO_RESTARTS: &str = "faults/sumo_restarts";
 /// Tag: this process's resident memory, MB (`/proc/self/statm`).
 pub const RSS_MB: &str = "perf/rss_mb";
-/// Tag: bytes glibc's allocator has handed out and not had back, MB (`mallinfo2`: what the
-/// process holds, libtorch's tensors and the replay included).
+/// Tag: bytes glibc's allocator has handed out and not had back, MB (`mallinfo2`). In the `dqgat`
+/// binary that is libtorch's tensors: Rust's allocations, the replay's among them, go to mimalloc.
 pub const HEAP_IN_USE_MB: &str = "perf/heap_in_use_mb";
 /// Tag: bytes freed and kept by glibc's allocator for reuse, MB (`mallinfo2`): fragmentation
 /// shows here, not in [`HEAP_IN_USE_MB`].
