@@ -63,16 +63,16 @@ pub fn average(sources: &[PathBuf], out: &Path) -> Result<Averaged, AgentError> 
     for (dir, m) in sources.iter().zip(&manifests).skip(1) {
         same_model(&sources[0], &manifests[0], dir, m)?;
     }
-    // Summed in f64, then back to each tensor's own kind (f32 for every network here).
-    let mut sum: BTreeMap<String, (Kind, Tensor)> = BTreeMap::new();
-    for dir in sources {
-        for (name, t) in checkpoint::read_tensors(&dir.join(ONLINE), &manifests[0].tensors)? {
-            let (kind, t) = (t.kind(), t.to_kind(Kind::Double));
-            let total = match sum.remove(&name) {
-                Some((_, s)) => s + t,
-                None => t,
-            };
-            sum.insert(name, (kind, total));
+    // Summed in f64 into the first source's tensors, then back to each tensor's own kind (f32 for
+    // every network here). `read_tensors` holds each file to the manifest's names, so every later
+    // source has exactly the first one's tensors.
+    let read = |dir: &PathBuf| checkpoint::read_tensors(&dir.join(ONLINE), &manifests[0].tensors);
+    let mut sum: BTreeMap<String, (Kind, Tensor)> =
+        read(&sources[0])?.into_iter().map(|(name, t)| (name, (t.kind(), t.to_kind(Kind::Double)))).collect();
+    for dir in &sources[1..] {
+        for (name, t) in read(dir)? {
+            let (_, total) = sum.get_mut(&name).expect("read_tensors returns the manifest's names");
+            *total += t.to_kind(Kind::Double);
         }
     }
     let n = sources.len() as f64;
