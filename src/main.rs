@@ -181,6 +181,30 @@ enum NetsCommand {
         #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
     },
+    /// Generate seeded junctions and their traffic as a scenario catalog, every draw checked live.
+    Generate {
+        /// t, y (skewed T), cross, multi (5-6 arms), merge, roundabout, or mixed (the config's [mix]).
+        #[arg(long, value_enum)]
+        family: dqgat::scenario::generate::Family,
+        /// First generation seed: below 1,000,000,000 training junctions, 1,000,000,000..2,000,000,000 test junctions.
+        #[arg(long)]
+        seed: u64,
+        /// Scenarios to write (seeds seed..seed+count).
+        #[arg(long, default_value_t = 1)]
+        count: u64,
+        /// The catalog folder to write into.
+        #[arg(long)]
+        out: PathBuf,
+        /// Generator config (default: the built-in one, as configs/generator.toml writes it out).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Scenarios generated at once (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -289,6 +313,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
             || c.downcast_ref::<dqgat::train::config::ConfigError>().is_some()
             || c.downcast_ref::<dqgat::agent::AgentError>().is_some_and(|s| s.is_input_error())
             || c.downcast_ref::<cli::UsageError>().is_some()
+            || c.downcast_ref::<dqgat::scenario::generate::GenerateError>().is_some_and(|s| s.is_input_error())
     });
     if input {
         2
@@ -370,6 +395,9 @@ fn main() {
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
         Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
             cli::scenarios::nets_draw(catalog, &out, window)
+        }
+        Command::Nets { what: NetsCommand::Generate { family, seed, count, out, config, jobs, quiet } } => {
+            cli::generate::generate(cli::generate::GenerateArgs { family, seed, count, out, config, jobs, quiet })
         }
         Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
             cli::bench::bev(catalog, &scenario, frames, vehicles, seed)

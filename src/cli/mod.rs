@@ -5,6 +5,7 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod explain;
+pub mod generate;
 pub mod imitate;
 pub mod plot;
 pub mod render;

@@ -11,6 +11,7 @@ pub mod any;
 pub mod conflicts;
 pub mod episode;
 pub mod fsm_ttc;
+pub mod junction_check;
 pub mod objective;
 pub mod path;
 pub mod pid;

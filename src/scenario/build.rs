@@ -141,9 +141,10 @@ fn comparable(net: &str) -> String {
     format!("{}{}", &net[..value], &net[end..])
 }
 
-/// netconvert starts its output with a comment holding the date and the options: not part of the net.
-fn without_header(net: &str) -> &str {
-    match (net.find("<!-- generated on"), net.find("-->")) {
+/// netconvert starts its output with a comment holding the date and the options: not part of the
+/// net (`dqgat nets generate` writes a fixed one in its place, also skipped).
+pub(crate) fn without_header(net: &str) -> &str {
+    match (net.find("<!-- generated "), net.find("-->")) {
         (Some(a), Some(b)) if a < b => &net[b + 3..],
         _ => net,
     }

@@ -106,6 +106,20 @@ struct ScenarioFile {
     time_limit_s: f64,
     warmup_s: f64,
     ego: EgoFile,
+    /// What `dqgat nets generate` drew (generated scenarios only).
+    #[serde(default)]
+    generated: Option<super::generate::GeneratedMeta>,
+}
+
+/// Where a generated scenario came from: its `[generated]` table's family, seed and split.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Origin {
+    /// The family drawn.
+    pub family: super::generate::Family,
+    /// The generation seed.
+    pub seed: u64,
+    /// Training or test junction.
+    pub split: super::generate::Split,
 }
 
 /// The ego's task in a scenario, resolved against the net.
@@ -166,6 +180,8 @@ pub struct Scenario {
     pub warmup_s: f64,
     /// The ego's route, start, goal and vehicle.
     pub ego: EgoTask,
+    /// For a generated scenario, where it came from (`None`: written by hand).
+    pub generated: Option<Origin>,
 }
 
 impl Scenario {
@@ -290,7 +306,14 @@ fn load_scenario(
         time_limit_s: raw.time_limit_s,
         warmup_s: raw.warmup_s,
         ego,
+        generated: raw.generated.map(|g| Origin { family: g.draw.family, seed: g.seed, split: g.split }),
     })
+}
+
+/// Loads one scenario folder on its own (its net and traffic unshared): `dqgat nets generate`
+/// checks each draw so before it joins a catalog.
+pub fn load_folder(folder: &Path) -> Result<Scenario, ScenarioError> {
+    load_scenario(folder, &mut BTreeMap::new(), &mut BTreeMap::new())
 }
 
 /// Every junction the ego's route crosses must detect collisions, not only the scenario's own

@@ -6,12 +6,13 @@ pub mod build;
 pub mod catalog;
 pub mod conflict;
 pub mod draw;
+pub mod generate;
 pub mod measure;
 pub mod net;
 pub mod sumo;
 pub mod traffic;
 
-pub use catalog::{Catalog, EgoTask, EgoVehicle, Scenario, ScenarioSet};
+pub use catalog::{Catalog, EgoTask, EgoVehicle, Origin, Scenario, ScenarioSet};
 pub use net::Net;
 pub use sumo::{EpisodeFiles, SumoOptions, TrafficDraw, EGO_ID};
 pub use traffic::{Density, TrafficSpec};

@@ -10,6 +10,7 @@ use super::report::ScenarioRate;
 use super::{Shared, TrainConfig, TrainError};
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, InputShape, PrioritizedReplay};
+use crate::scenario::generate::{Family, Split, TEST_SEEDS};
 use crate::scenario::{Catalog, Scenario, ScenarioSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -148,24 +149,72 @@ impl TrainPlan {
 /// The scenarios a config trains on (`run.scenarios`, default the catalog's training set), with
 /// `run.episode_time_limit_s` applied.
 pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<Scenario>, TrainError> {
-    let catalog = Catalog::load(catalog_dir)?;
-    let names: Vec<String> = if cfg.run.scenarios.is_empty() {
-        catalog.scenarios.iter().filter(|s| s.set == ScenarioSet::Train).map(|s| s.name.clone()).collect()
-    } else {
-        cfg.run.scenarios.clone()
-    };
+    let run = &cfg.run;
     let mut scenarios = Vec::new();
-    for name in &names {
-        let mut s = catalog.get(name).map_err(|e| config_error(format!("key `run.scenarios`: {e}")))?.clone();
-        if cfg.run.episode_time_limit_s > 0.0 {
+    if run.catalogs.is_empty() || !run.scenarios.is_empty() {
+        let catalog = Catalog::load(catalog_dir)?;
+        refuse_test_junctions(&catalog, run.allow_test_junctions)?;
+        let names: Vec<String> = if run.scenarios.is_empty() {
+            catalog.scenarios.iter().filter(|s| s.set == ScenarioSet::Train).map(|s| s.name.clone()).collect()
+        } else {
+            run.scenarios.clone()
+        };
+        for name in &names {
+            scenarios.push(catalog.get(name).map_err(|e| config_error(format!("key `run.scenarios`: {e}")))?.clone());
+        }
+    }
+    let families = families(&run.families)?;
+    for dir in &run.catalogs {
+        let catalog = Catalog::load(dir).map_err(|e| config_error(format!("key `run.catalogs`: {e}")))?;
+        refuse_test_junctions(&catalog, run.allow_test_junctions)?;
+        let of_family = |s: &Scenario| families.is_empty() || s.generated.as_ref().is_some_and(|g| families.contains(&g.family));
+        scenarios.extend(catalog.scenarios.iter().filter(|s| of_family(s)).cloned());
+    }
+    if cfg.run.episode_time_limit_s > 0.0 {
+        for s in &mut scenarios {
             s.time_limit_s = cfg.run.episode_time_limit_s;
         }
-        scenarios.push(s);
     }
     if scenarios.is_empty() {
-        return Err(config_error("key `run.scenarios`: no scenario to train on".into()));
+        return Err(config_error("keys `run.scenarios`, `run.catalogs`, `run.families`: no scenario to train on".into()));
     }
     Ok(scenarios)
+}
+
+fn families(names: &[String]) -> Result<Vec<Family>, TrainError> {
+    names
+        .iter()
+        .map(|n| {
+            Family::parse(n).filter(|f| *f != Family::Mixed).ok_or_else(|| {
+                let known: Vec<&str> = Family::DRAWN.iter().map(|f| f.name()).collect();
+                config_error(format!("key `run.families`: `{n}` is not a family; choose from {}", known.join(", ")))
+            })
+        })
+        .collect()
+}
+
+/// Junctions generated from test seeds are for evaluation: training on them is refused unless the
+/// config says it means it.
+fn refuse_test_junctions(catalog: &Catalog, allowed: bool) -> Result<(), TrainError> {
+    if allowed {
+        return Ok(());
+    }
+    let test: Vec<&str> = catalog
+        .scenarios
+        .iter()
+        .filter(|s| s.generated.as_ref().is_some_and(|g| g.split == Split::Test))
+        .map(|s| s.name.as_str())
+        .collect();
+    if let Some(first) = test.first() {
+        return Err(config_error(format!(
+            "the catalog {} holds {} junctions generated from test seeds (e.g. {first}): train on junctions generated \
+             from seeds below {}, or set run.allow_test_junctions = true if you mean it",
+            catalog.dir.display(),
+            test.len(),
+            TEST_SEEDS.start
+        )));
+    }
+    Ok(())
 }
 
 /// The folders of `[options]`, each checked from its manifest to act in this config's env.

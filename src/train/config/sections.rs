@@ -80,8 +80,17 @@ pub struct RunConfig {
     pub env_steps: u64,
     /// Stop after this much wall time, s (0: no limit).
     pub wall_s: f64,
-    /// Scenario names; empty = the catalog's training set.
+    /// Scenario names; empty = the catalog's training set (or none, when `catalogs` is set).
     pub scenarios: Vec<String>,
+    /// More catalogs to train on (folders, relative to the working directory), e.g. written by
+    /// `dqgat nets generate`: every scenario of theirs joins the pool, and each episode draws one
+    /// with the actor's RNG.
+    pub catalogs: Vec<std::path::PathBuf>,
+    /// Only the generated scenarios of these families (`t`, `y`, `cross`, `multi`, `merge`,
+    /// `roundabout`) join from `catalogs`; empty: all of them.
+    pub families: Vec<String>,
+    /// Train on junctions generated from test seeds (1,000,000,000 and above) too; refused otherwise.
+    pub allow_test_junctions: bool,
     /// Traffic densities the actors draw from (default: regular and dense).
     pub densities: Vec<Density>,
     /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
@@ -109,6 +118,9 @@ impl Default for RunConfig {
             env_steps: 0,
             wall_s: 0.0,
             scenarios: Vec::new(),
+            catalogs: Vec::new(),
+            families: Vec::new(),
+            allow_test_junctions: false,
             densities: Density::ALL.to_vec(),
             episode_time_limit_s: 0.0,
             checkpoint_every: 50_000,
