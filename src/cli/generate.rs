@@ -40,9 +40,10 @@ pub fn generate(a: GenerateArgs) -> Result<()> {
     let rejects = report.rejects();
     let t = &report.timings;
     println!(
-        "wrote {} {split:?} scenarios ({} family) into {} in {:.1} s on {jobs} threads: {:.2} scenarios/s, {rejects} draws \
+        "wrote {} {} scenarios ({} family) into {} in {:.1} s on {jobs} threads: {:.2} scenarios/s, {rejects} draws \
          rejected",
         report.scenarios.len(),
+        if split == generate::Split::Train { "training" } else { "test" },
         a.family,
         a.out.display(),
         report.wall_s,
@@ -69,7 +70,17 @@ pub fn generate(a: GenerateArgs) -> Result<()> {
 /// `dense traffic`.
 fn reject_kind(reason: &str) -> String {
     let r = reason.split_once(": ").map_or(reason, |(_, r)| r);
-    let kind = r.split([':', '(']).next().unwrap_or(r).trim();
+    let mut plain = String::new();
+    let mut depth = 0;
+    for c in r.chars() {
+        match c {
+            '(' => depth += 1,
+            ')' => depth -= 1,
+            c if depth == 0 => plain.push(c),
+            _ => {}
+        }
+    }
+    let kind = plain.split(':').next().unwrap_or(&plain);
     let words: Vec<&str> = kind.split_whitespace().filter(|w| !w.chars().any(|c| c.is_ascii_digit())).collect();
     words.join(" ")
 }

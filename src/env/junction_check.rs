@@ -35,7 +35,7 @@ impl Validator for JunctionCheck {
     fn check(&self, scenario: &Scenario, seed: u64) -> Result<Checks, String> {
         let conflicts = super::ConflictMap::new(scenario).conflicts.len();
         if conflicts == 0 {
-            return Err("the ego's route neither crosses nor merges with another stream".into());
+            return Err(format!("the ego's route ({}) neither crosses nor merges with another stream", scenario.description));
         }
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
