@@ -4,7 +4,7 @@
 
 use super::{Driver, Env, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Outcome, Policy, SumoDriver};
 use crate::scenario::generate::{Checks, Validator};
-use crate::scenario::measure::{measure, TrafficRun};
+use crate::scenario::measure::{jam_check, TrafficRun};
 use crate::scenario::{Density, Scenario, SumoOptions};
 
 /// A vehicle standing this long in the dense-traffic check counts as a jam (SUMO teleports it), s:
@@ -37,11 +37,11 @@ impl Validator for JunctionCheck {
         if conflicts == 0 {
             return Err(format!("the ego's route ({}) neither crosses nor merges with another stream", scenario.description));
         }
+        let dense_vehicles = self.dense_traffic(scenario, seed)?;
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .map_err(|e| format!("cannot start an async runtime: {e}"))?;
-        let dense_vehicles = rt.block_on(self.dense_traffic(scenario, seed))?;
         let (fsm_ttc_try, sumo_try) = rt.block_on(self.drivers(scenario, seed))?;
         Ok(Checks { conflicts, dense_traffic_s: self.dense_traffic_s, dense_vehicles, fsm_ttc_try, sumo_try })
     }
@@ -49,7 +49,7 @@ impl Validator for JunctionCheck {
 
 impl JunctionCheck {
     /// Dense traffic from an empty net for `dense_traffic_s`: the vehicles that drove, or a reject.
-    async fn dense_traffic(&self, scenario: &Scenario, seed: u64) -> Result<usize, String> {
+    fn dense_traffic(&self, scenario: &Scenario, seed: u64) -> Result<usize, String> {
         if self.dense_traffic_s <= 0.0 {
             return Ok(0);
         }
@@ -60,14 +60,14 @@ impl JunctionCheck {
             warmup_s: Some(0.0),
             options: SumoOptions { time_to_teleport: JAM_S, ..SumoOptions::default() },
         };
-        let report = measure(scenario, &run).await.map_err(|e| format!("dense traffic: {e}"))?;
-        if report.teleports > 0 || report.colliding_vehicles > 0 {
+        let c = jam_check(scenario, &run).map_err(|e| format!("dense traffic: {e}"))?;
+        if c.teleports > 0 || c.collisions > 0 {
             return Err(format!(
-                "dense traffic: {} jams (a vehicle standing {JAM_S} s) and {} colliding vehicles in {} s",
-                report.teleports, report.colliding_vehicles, self.dense_traffic_s
+                "dense traffic: {} jams (a vehicle standing {JAM_S} s) and {} collisions in {} s ({})",
+                c.teleports, c.collisions, self.dense_traffic_s, scenario.description
             ));
         }
-        Ok(report.vehicles_seen)
+        Ok(c.inserted)
     }
 
     /// The try (1-based) on which FSM-TTC and SUMO's driver first reach the goal in regular traffic.

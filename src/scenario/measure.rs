@@ -204,3 +204,57 @@ impl Accumulator {
         }
     }
 }
+
+/// What a traffic run of SUMO alone (no TraCI) counted: [`jam_check`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct JamCheck {
+    /// Vehicles SUMO inserted.
+    pub inserted: usize,
+    /// Vehicles still waiting for insertion at the end (demand above what the arms take in).
+    pub waiting: usize,
+    /// Teleports: vehicles that stood `time_to_teleport` s (jams) or could not change lanes.
+    pub teleports: usize,
+    /// Collisions among SUMO's own drivers.
+    pub collisions: usize,
+}
+
+/// Runs the scenario's background traffic from an empty net for `duration_s` in SUMO alone (no
+/// TraCI, so at SUMO's own speed) and reads SUMO's statistics: how `dqgat nets generate` checks
+/// that a drawn junction's traffic neither jams nor collides.
+pub fn jam_check(scenario: &Scenario, run: &TrafficRun) -> Result<JamCheck, ScenarioError> {
+    let horizon_s = traffic_horizon_s(0.0, run.duration_s);
+    let files = EpisodeFiles::write(scenario, Some(TrafficDraw { density: run.density, seed: run.seed, horizon_s }))?;
+    let stats = files.dir().join("statistics.xml");
+    let binary = crate::traci::find_sumo_tool("sumo")?;
+    let mut cmd = std::process::Command::new(&binary);
+    cmd.args(scenario.sumo_args(&files, run.seed, &run.options))
+        .args(["--end", &run.duration_s.to_string(), "--statistic-output"])
+        .arg(&stats)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+    crate::traci::install::set_child_sumo_home(&mut cmd, &binary);
+    let sumo_failed = |message: String| ScenarioError::Invalid { path: scenario.file.clone(), message };
+    let out = cmd.output().map_err(|e| sumo_failed(format!("cannot run {}: {e}", binary.display())))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let line = err.lines().find(|l| l.starts_with("Error")).unwrap_or("SUMO exited with an error");
+        return Err(sumo_failed(format!("SUMO failed on its traffic: {line}")));
+    }
+    let text = std::fs::read_to_string(&stats).map_err(|e| ScenarioError::io(&stats, e))?;
+    let attr = |element: &str, name: &str| -> usize {
+        let Some(at) = text.find(&format!("<{element} ")) else { return 0 };
+        let rest = &text[at..];
+        let rest = &rest[..rest.find("/>").unwrap_or(rest.len())];
+        let key = format!(" {name}=\"");
+        rest.find(&key)
+            .and_then(|k| rest[k + key.len()..].split('"').next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
+    Ok(JamCheck {
+        inserted: attr("vehicles", "inserted"),
+        waiting: attr("vehicles", "waiting"),
+        teleports: attr("teleports", "total"),
+        collisions: attr("safety", "collisions"),
+    })
+}

@@ -185,7 +185,7 @@ impl Default for TaskConfig {
     }
 }
 
-/// Demand per lane of an approach, vehicles/hour, per density.
+/// Demand of an approach (all its lanes), vehicles/hour, per density.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Demand {
@@ -201,13 +201,13 @@ pub struct Demand {
 pub struct TrafficRanges {
     /// Arms of a major road.
     pub major: Demand,
-    /// Minor (yielding) arms, the ego's own included.
+    /// Minor (yielding) arms, the ego's own included (scaled by 2 / minor arms above two).
     pub minor: Demand,
-    /// Arms of a right-before-left junction.
+    /// Arms of a right-before-left junction with four arms (scaled by 4 / arms above that).
     pub right_before_left: Demand,
-    /// Arms of an all-way stop.
+    /// Arms of an all-way stop with four arms (scaled by 4 / arms above that).
     pub allway_stop: Demand,
-    /// Arms of a roundabout with four arms (scaled by 4 / arms for others).
+    /// Arms of a roundabout with four arms (scaled by 4 / arms above that).
     pub roundabout: Demand,
     /// Each vehicle type's share of the standard mix is multiplied by a factor from this range.
     pub type_share_factor: Span,

@@ -72,9 +72,10 @@ pub struct ArmDraw {
     pub inbound: bool,
     /// Traffic leaves the junction by this arm.
     pub outbound: bool,
-    /// Demand per lane, regular traffic, veh/h (0 for an arm with no inbound traffic).
+    /// Demand of the approach (all its lanes), regular traffic, veh/h (0 for an arm with no
+    /// inbound traffic).
     pub vph_regular: f64,
-    /// Demand per lane, dense traffic, veh/h.
+    /// Demand of the approach, dense traffic, veh/h.
     pub vph_dense: f64,
 }
 
@@ -350,18 +351,23 @@ fn pick_ego(
     Ok(EgoDraw { arm, exit, movement, turn_deg: round(turn, 0.1) })
 }
 
+/// Demand per approach (all its lanes), so that a wide road does not multiply the flow a minor
+/// arm must cross; approaches that share a junction's capacity (the minor arms of a junction with
+/// more than two, every arm of a right-before-left junction, an all-way stop or a roundabout with
+/// more than four) get proportionally less.
 fn draw_demand(rule: RightOfWay, arms: &mut [ArmDraw], cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) {
     let tr = &cfg.traffic;
-    // A ring's capacity is shared by its entries: more arms, less demand each.
-    let ring_scale = 4.0 / arms.len() as f64;
+    let n = arms.len() as f64;
+    let minor_arms = arms.iter().filter(|a| a.inbound && !a.major).count().max(1) as f64;
     for a in arms.iter_mut() {
         let (range, scale): (&Demand, f64) = match rule {
-            RightOfWay::Roundabout => (&tr.roundabout, ring_scale.min(1.0)),
-            RightOfWay::RightBeforeLeft => (&tr.right_before_left, 1.0),
-            RightOfWay::AllwayStop => (&tr.allway_stop, 1.0),
+            RightOfWay::Roundabout => (&tr.roundabout, 4.0 / n),
+            RightOfWay::RightBeforeLeft => (&tr.right_before_left, 4.0 / n),
+            RightOfWay::AllwayStop => (&tr.allway_stop, 4.0 / n),
             _ if a.major => (&tr.major, 1.0),
-            _ => (&tr.minor, 1.0),
+            _ => (&tr.minor, 2.0 / minor_arms),
         };
+        let scale = scale.min(1.0);
         // Drawn for every arm, so an arm's values do not depend on whether another one has traffic.
         let regular = round(uniform(rng, range.regular) * scale, 1.0);
         let dense = round(uniform(rng, range.dense) * scale, 1.0);
@@ -370,6 +376,18 @@ fn draw_demand(rule: RightOfWay, arms: &mut [ArmDraw], cfg: &GeneratorConfig, rn
             a.vph_dense = dense.max(regular);
         }
     }
+}
+
+/// The scale [`draw_demand`] applied to an arm's ranges (for checks of a draw).
+pub fn demand_scale(draw: &JunctionDraw, arm: usize) -> f64 {
+    let n = draw.arm.len() as f64;
+    let minor_arms = draw.arm.iter().filter(|a| a.inbound && !a.major).count().max(1) as f64;
+    let s = match draw.right_of_way {
+        RightOfWay::Roundabout | RightOfWay::RightBeforeLeft | RightOfWay::AllwayStop => 4.0 / n,
+        _ if draw.arm[arm].major => 1.0,
+        _ => 2.0 / minor_arms,
+    };
+    s.min(1.0)
 }
 
 /// The standard background mix (routes/vtypes.add.xml): id, share, mean speed factor.

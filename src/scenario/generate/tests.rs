@@ -104,7 +104,7 @@ proptest! {
             Family::Roundabout => prop_assert!(within_count(n, cfg.roundabout.arms)),
             Family::Mixed => prop_assert!(false, "a draw names the family it drew"),
         }
-        for a in &d.arm {
+        for (i, a) in d.arm.iter().enumerate() {
             prop_assert!(within(a.length_m, cfg.arms.length_m));
             prop_assert!(within(a.lane_width_m, cfg.roads.lane_width_m));
             prop_assert!(within(a.speed_kmh, cfg.roads.speed_kmh));
@@ -122,8 +122,9 @@ proptest! {
                 _ => (cfg.traffic.minor.regular, cfg.traffic.minor.dense),
             };
             if a.inbound {
-                // A roundabout's demand is scaled by 4 / arms (never up).
-                let scale = if d.ring.is_some() { (4.0 / n as f64).min(1.0) } else { 1.0 };
+                // Approaches sharing a junction's capacity are scaled down (never up).
+                let scale = super::draw::demand_scale(&d, i);
+                prop_assert!(scale > 0.0 && scale <= 1.0);
                 prop_assert!(within(a.vph_regular, [regular[0] * scale - 0.5, regular[1] * scale + 0.5]));
                 prop_assert!(a.vph_dense >= a.vph_regular);
                 prop_assert!(a.vph_dense <= dense[1] * scale + 0.5);

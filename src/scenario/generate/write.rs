@@ -204,7 +204,8 @@ fn traffic_toml(draw: &JunctionDraw) -> String {
         let _ = write!(
             s,
             "\n[[approach]]\nname = \"arm{i}\"\nvph_per_lane = {{ regular = {}, dense = {} }}\nroutes = [\n",
-            a.vph_regular, a.vph_dense
+            per_lane(a.vph_regular, a.lanes),
+            per_lane(a.vph_dense, a.lanes)
         );
         for (j, b) in draw.arm.iter().enumerate().filter(|&(j, b)| j != i && b.outbound) {
             // On a major road most traffic stays on it; elsewhere every exit is alike.
@@ -215,6 +216,11 @@ fn traffic_toml(draw: &JunctionDraw) -> String {
         s.push_str("]\n");
     }
     s
+}
+
+/// The traffic file states demand per lane: an approach's drawn demand split over its lanes.
+fn per_lane(vph: f64, lanes: u32) -> f64 {
+    super::draw::round(vph / lanes as f64, 0.1)
 }
 
 /// Every attribute but share, sigma and speed factor, as in routes/vtypes.add.xml.
