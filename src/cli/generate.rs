@@ -50,8 +50,9 @@ pub fn generate(a: GenerateArgs) -> Result<()> {
         report.scenarios.len() as f64 / report.wall_s.max(1e-9),
     );
     println!(
-        "  time (all threads): drawing {:.1} s, netconvert {:.1} s, loading {:.1} s, checks in SUMO {:.1} s",
-        t.draw_s, t.netconvert_s, t.load_s, t.validate_s
+        "  time (all threads): drawing {:.1} s, netconvert {:.1} s, loading {:.1} s, dense traffic {:.1} s, FSM-TTC and \
+         SUMO's driver {:.1} s",
+        t.draw_s, t.netconvert_s, t.load_s, t.traffic_s, t.drivers_s
     );
     let mut reasons: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
     for g in &report.scenarios {

@@ -3,7 +3,8 @@
 //! drivers, and FSM-TTC and SUMO's driver each get the ego through in regular traffic at least once.
 
 use super::{Driver, Env, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Outcome, Policy, SumoDriver};
-use crate::scenario::generate::{Checks, Validator};
+use crate::scenario::generate::{Checks, Timings, Validator};
+use std::time::Instant;
 use crate::scenario::measure::{jam_check, TrafficRun};
 use crate::scenario::{Density, Scenario, SumoOptions};
 
@@ -32,17 +33,23 @@ impl JunctionCheck {
 }
 
 impl Validator for JunctionCheck {
-    fn check(&self, scenario: &Scenario, seed: u64) -> Result<Checks, String> {
+    fn check(&self, scenario: &Scenario, seed: u64, times: &mut Timings) -> Result<Checks, String> {
         let conflicts = super::ConflictMap::new(scenario).conflicts.len();
         if conflicts == 0 {
             return Err(format!("the ego's route ({}) neither crosses nor merges with another stream", scenario.description));
         }
-        let dense_vehicles = self.dense_traffic(scenario, seed)?;
+        let t0 = Instant::now();
+        let dense = self.dense_traffic(scenario, seed);
+        times.traffic_s += t0.elapsed().as_secs_f64();
+        let dense_vehicles = dense?;
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .map_err(|e| format!("cannot start an async runtime: {e}"))?;
-        let (fsm_ttc_try, sumo_try) = rt.block_on(self.drivers(scenario, seed))?;
+        let t1 = Instant::now();
+        let drivers = rt.block_on(self.drivers(scenario, seed));
+        times.drivers_s += t1.elapsed().as_secs_f64();
+        let (fsm_ttc_try, sumo_try) = drivers?;
         Ok(Checks { conflicts, dense_traffic_s: self.dense_traffic_s, dense_vehicles, fsm_ttc_try, sumo_try })
     }
 }

@@ -165,8 +165,8 @@ impl GeneratedMeta {
 /// The checks of a built draw that need SUMO traffic and drivers (dense traffic without jams or
 /// collisions, FSM-TTC and SUMO's driver each succeeding once): supplied by the env layer.
 pub trait Validator: Sync {
-    /// The checks' measurements, or why the draw is rejected.
-    fn check(&self, scenario: &Scenario, seed: u64) -> Result<Checks, String>;
+    /// The checks' measurements, or why the draw is rejected; adds its time to `times`.
+    fn check(&self, scenario: &Scenario, seed: u64, times: &mut Timings) -> Result<Checks, String>;
 }
 
 /// What to generate.
@@ -208,8 +208,10 @@ pub struct Timings {
     pub netconvert_s: f64,
     /// Loading the built net as a scenario.
     pub load_s: f64,
-    /// The validator (traffic and drivers).
-    pub validate_s: f64,
+    /// The dense-traffic check (SUMO alone).
+    pub traffic_s: f64,
+    /// The drivers' episodes (FSM-TTC, SUMO's driver).
+    pub drivers_s: f64,
 }
 
 /// What a request did.
@@ -356,7 +358,8 @@ pub fn generate(
                 t.draw_s += own.draw_s;
                 t.netconvert_s += own.netconvert_s;
                 t.load_s += own.load_s;
-                t.validate_s += own.validate_s;
+                t.traffic_s += own.traffic_s;
+                t.drivers_s += own.drivers_s;
             });
         }
     });
@@ -468,9 +471,7 @@ fn build_and_check(
         }
         Err(e) => return Err(fatal(e)),
     };
-    let t3 = Instant::now();
-    let checks = validator.check(&scenario, meta.seed);
-    t.validate_s += t3.elapsed().as_secs_f64();
+    let checks = validator.check(&scenario, meta.seed, t);
     meta.checks = Some(checks.map_err(Reject::Draw)?);
     let files = write::files(&meta.draw, meta, &cfg.task).map_err(Reject::Draw)?;
     let toml = files.iter().filter(|f| f.0 == "scenario.toml").cloned().collect::<Vec<_>>();
