@@ -171,8 +171,10 @@ enum NetsCommand {
         #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
     },
-    /// Draw every scenario's net (lanes, ego route, start, goal) as PNG.
+    /// Draw every scenario's net (lanes, ego route, start, goal) as PNG, one per scenario or, with
+    /// --sheet, all of them on one contact sheet.
     Draw {
+        /// The folder for the pictures (`<scenario>.png` each, or `sheet.png`).
         #[arg(long, default_value = "docs/scenarios")]
         out: PathBuf,
         /// Draw the square of this half-size around the scenario's junction, m (0: the whole net).
@@ -180,6 +182,19 @@ enum NetsCommand {
         window: f64,
         #[arg(long, help = cli::CATALOG_HELP)]
         catalog: Option<PathBuf>,
+        /// Write one contact sheet, OUT/sheet.png, instead of a PNG per scenario: every scenario as a
+        /// thumbnail labelled with its name, set and description, in catalog order. The sheet is
+        /// at most 8000 px on a side: tiles shrink to fit (down to 64 px), and scenarios that still
+        /// do not fit are left out, with a warning.
+        #[arg(long)]
+        sheet: bool,
+        /// Tiles per row on the sheet (default: ceil(sqrt(scenarios)), at most 8); never more than
+        /// there are scenarios, nor than fit in 8000 px at 64 px tiles (117).
+        #[arg(long, requires = "sheet")]
+        columns: Option<usize>,
+        /// Tile width on the sheet, px (at least 64); its picture is square, its label below.
+        #[arg(long, requires = "sheet", default_value_t = dqgat::scenario::sheet::DEFAULT_TILE_PX)]
+        tile: u32,
     },
     /// Generate seeded junctions and their traffic as a scenario catalog, every draw checked live.
     Generate {
@@ -393,8 +408,9 @@ fn main() {
         Command::Plot(a) => cli::plot::plot(a),
         Command::Average(a) => cli::average::average(a),
         Command::Nets { what: NetsCommand::Build { check, catalog } } => cli::scenarios::nets_build(catalog, check),
-        Command::Nets { what: NetsCommand::Draw { out, window, catalog } } => {
-            cli::scenarios::nets_draw(catalog, &out, window)
+        Command::Nets { what: NetsCommand::Draw { out, window, catalog, sheet, columns, tile } } => {
+            let sheet = sheet.then_some(cli::scenarios::SheetArgs { columns, tile_px: tile });
+            cli::scenarios::nets_draw(catalog, &out, window, sheet)
         }
         Command::Nets { what: NetsCommand::Generate { family, seed, count, out, config, jobs, quiet } } => {
             cli::generate::generate(cli::generate::GenerateArgs { family, seed, count, out, config, jobs, quiet })

@@ -1,9 +1,11 @@
-//! `dqgat scenarios`, `dqgat traffic`, `dqgat nets build|draw`: the scenario catalog on the command line.
+//! `dqgat scenarios`, `dqgat traffic`, `dqgat nets build|draw [--sheet]`: the scenario catalog on the command line.
 
+use super::UsageError;
 use anyhow::{bail, Result};
 use dqgat::scenario::build::{build_all, NetStatus};
 use dqgat::scenario::draw::draw_scenario;
 use dqgat::scenario::measure::{measure, TrafficReport, TrafficRun};
+use dqgat::scenario::sheet::{check_options, draw_sheet, MAX_SIDE_PX};
 use dqgat::scenario::{Catalog, Density, SumoOptions};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -213,16 +215,53 @@ pub fn nets_build(dir: Option<PathBuf>, check: bool) -> Result<()> {
     Ok(())
 }
 
-pub fn nets_draw(dir: Option<PathBuf>, out: &Path, window: f64) -> Result<()> {
+/// `dqgat nets draw`: a PNG per scenario in `out`, or with `sheet` one contact sheet `out/sheet.png`.
+pub fn nets_draw(dir: Option<PathBuf>, out: &Path, window: f64, sheet: Option<SheetArgs>) -> Result<()> {
     if window.is_nan() || window < 0.0 {
-        bail!("--window must be >= 0 (0: the whole net)");
+        bail!(UsageError("--window must be >= 0 (0: the whole net)".into()));
+    }
+    if let Some(a) = &sheet {
+        check_options(a.columns, a.tile_px).map_err(UsageError)?;
     }
     let cat = catalog(dir)?;
     std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
-    for s in &cat.scenarios {
-        let path = out.join(format!("{}.png", s.name));
-        draw_scenario(s, &path, (window > 0.0).then_some(window))?;
-        println!("{}", path.display());
+    let window = (window > 0.0).then_some(window);
+    let Some(a) = sheet else {
+        for s in &cat.scenarios {
+            let path = out.join(format!("{}.png", s.name));
+            draw_scenario(s, &path, window)?;
+            println!("{}", path.display());
+        }
+        return Ok(());
+    };
+    let path = out.join("sheet.png");
+    let l = draw_sheet(&cat.scenarios, &path, window, a.columns, a.tile_px)?;
+    let n = cat.scenarios.len();
+    let shrunk = if l.tile_px < a.tile_px { format!(" (shrunk from {} px to fit)", a.tile_px) } else { String::new() };
+    println!(
+        "{}: {} in {} x {} of {} px tiles{shrunk}, {} x {} px",
+        path.display(),
+        super::count(l.tiles, "scenario"),
+        super::count(l.columns, "column"),
+        super::count(l.rows, "row"),
+        l.tile_px,
+        l.size.0,
+        l.size.1
+    );
+    if l.tiles < n {
+        eprintln!(
+            "warning: only the first {} of {n} scenarios fit on a {MAX_SIDE_PX} px sheet at {} px tiles; pass more \
+             --columns, or a --catalog of fewer scenarios",
+            l.tiles, l.tile_px
+        );
     }
     Ok(())
+}
+
+/// `dqgat nets draw --sheet`'s grid: columns (default `ceil(sqrt(n))`, at most 8) and tile width, px.
+pub struct SheetArgs {
+    /// Tiles per row.
+    pub columns: Option<usize>,
+    /// Tile width, px.
+    pub tile_px: u32,
 }

@@ -2,14 +2,29 @@
 //! boundaries, the ego route in blue, its start (green) and goal (red). For the docs and for users
 //! checking a new scenario; the observation rasterizer is separate.
 
-use super::net::{offset_polyline, Net, Point};
+use super::net::{offset_polyline, Point};
 use super::{Scenario, ScenarioError};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
 /// Longest side of the picture, px.
 const MAX_SIDE_PX: f64 = 900.0;
 const MARGIN_M: f64 = 8.0;
+/// The ground around the roads.
+pub(crate) const BACKGROUND: RGBColor = RGBColor(235, 238, 230);
+
+/// What a drawing shows, in network coordinates: the whole net, or the square of half-size
+/// `window` around the scenario's junction; with a margin either way.
+fn frame(scenario: &Scenario, window: Option<f64>) -> (Point, Point) {
+    let net = &scenario.net;
+    let center = net.junctions.get(&scenario.junction).map_or([0.0, 0.0], |j| j.center);
+    let (lo, hi) = match window {
+        Some(w) => ([center[0] - w, center[1] - w], [center[0] + w, center[1] + w]),
+        None => net.bounds(),
+    };
+    ([lo[0] - MARGIN_M, lo[1] - MARGIN_M], [hi[0] + MARGIN_M, hi[1] + MARGIN_M])
+}
 
 struct View {
     lo: Point,
@@ -19,24 +34,20 @@ struct View {
 }
 
 impl View {
-    /// The whole net, or the square of half-size `window` around `center`.
-    fn new(net: &Net, center: Point, window: Option<f64>) -> (View, (u32, u32)) {
-        let (lo, hi) = match window {
-            Some(w) => ([center[0] - w, center[1] - w], [center[0] + w, center[1] + w]),
-            None => net.bounds(),
-        };
-        let (lo, hi) = ([lo[0] - MARGIN_M, lo[1] - MARGIN_M], [hi[0] + MARGIN_M, hi[1] + MARGIN_M]);
-        let scale = MAX_SIDE_PX / (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let size = (((hi[0] - lo[0]) * scale).ceil() as u32, ((hi[1] - lo[1]) * scale).ceil() as u32);
+    /// The frame `lo..hi` scaled to fit `room` px; the picture's size, at most `room`.
+    fn fit(lo: Point, hi: Point, room: (u32, u32)) -> (View, (u32, u32)) {
+        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        let scale = (f64::from(room.0) / w).min(f64::from(room.1) / h);
+        let size = (((w * scale).ceil() as u32).min(room.0), ((h * scale).ceil() as u32).min(room.1));
         (View { lo, hi, scale, height: size.1 }, size)
     }
 
-    /// Network coordinates (y up) → pixels (y down).
     /// Whether any corner of `q` is in the picture (or just outside it).
     fn visible(&self, q: &[Point]) -> bool {
         q.iter().any(|p| (0..2).all(|k| p[k] >= self.lo[k] - PIECE_M && p[k] <= self.hi[k] + PIECE_M))
     }
 
+    /// Network coordinates (y up) → pixels (y down).
     fn px(&self, p: Point) -> (i32, i32) {
         let x = (p[0] - self.lo[0]) * self.scale;
         let y = self.height as f64 - (p[1] - self.lo[1]) * self.scale;
@@ -93,19 +104,37 @@ pub fn draw_scenario(scenario: &Scenario, out: &Path, window: Option<f64>) -> Re
 }
 
 fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), String> {
-    let net = &scenario.net;
-    let center = net.junctions.get(&scenario.junction).map_or([0.0, 0.0], |j| j.center);
-    let (view, size) = View::new(net, center, window);
+    let (lo, hi) = frame(scenario, window);
+    let scale = MAX_SIDE_PX / (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let size = (((hi[0] - lo[0]) * scale).ceil() as u32, ((hi[1] - lo[1]) * scale).ceil() as u32);
     let root = BitMapBackend::new(path, size).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| e.to_string();
-    root.fill(&RGBColor(235, 238, 230)).map_err(err)?;
+    draw_in(scenario, window, &root).map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// Draws `scenario` into `area` as [`draw_scenario`] draws it into a file (the same frame, scaled
+/// to fit the area and centred on it, on the ground colour): the one drawing of a scenario that
+/// the single pictures and the tiles of a contact sheet ([`super::sheet`]) share. Roads near the
+/// frame's edge may reach a few pixels beyond it (the area does not clip).
+pub fn draw_in<DB: DrawingBackend>(
+    scenario: &Scenario,
+    window: Option<f64>,
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (lo, hi) = frame(scenario, window);
+    let room = area.dim_in_pixel();
+    let (view, size) = View::fit(lo, hi, room);
+    area.fill(&BACKGROUND)?;
+    let root = area.clone().shrink(((room.0 - size.0) / 2, (room.1 - size.1) / 2), size);
+    let net = &scenario.net;
     let road = RGBColor(90, 90, 95).filled();
     for j in net.junctions.values().filter(|j| j.shape.len() >= 3) {
-        root.draw(&Polygon::new(j.shape.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
+        root.draw(&Polygon::new(j.shape.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road))?;
     }
     for lane in net.edges.values().flat_map(|e| e.lanes.iter()) {
         for q in lane_quads(&lane.shape, lane.width).iter().filter(|q| view.visible(&q[..])) {
-            root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road)).map_err(err)?;
+            root.draw(&Polygon::new(q.iter().map(|p| view.px(*p)).collect::<Vec<_>>(), road))?;
         }
     }
     let marking = WHITE.stroke_width(1);
@@ -113,17 +142,16 @@ fn draw(scenario: &Scenario, path: &Path, window: Option<f64>) -> Result<(), Str
     for edge in net.normal_edges() {
         for lane in edge.lanes.iter().take(edge.lanes.len().saturating_sub(1)) {
             let line: Vec<_> = offset_polyline(&lane.shape, 0.5 * lane.width).iter().map(|p| view.px(*p)).collect();
-            root.draw(&PathElement::new(line, marking)).map_err(err)?;
+            root.draw(&PathElement::new(line, marking))?;
         }
     }
-    draw_ego(scenario, &view, &root).map_err(err)?;
-    root.present().map_err(err)
+    draw_ego(scenario, &view, &root)
 }
 
 fn draw_ego<DB: DrawingBackend>(
     scenario: &Scenario,
     view: &View,
-    root: &DrawingArea<DB, plotters::coord::Shift>,
+    root: &DrawingArea<DB, Shift>,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let net = &scenario.net;
     let route_style = RGBColor(40, 110, 230).mix(0.55).filled();

@@ -9,6 +9,7 @@ pub mod draw;
 pub mod generate;
 pub mod measure;
 pub mod net;
+pub mod sheet;
 pub mod sumo;
 pub mod traffic;
 

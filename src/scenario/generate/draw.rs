@@ -130,7 +130,7 @@ pub struct JunctionDraw {
     pub ring: Option<RingDraw>,
     /// The ego's task.
     pub ego: EgoDraw,
-    /// Its arms, counter-clockwise from east.
+    /// Its arms, counter-clockwise from east (a merge's: the major road's exit, its entry, the ramp).
     pub arm: Vec<ArmDraw>,
     /// The background vehicle types.
     pub vtype: Vec<VTypeDraw>,
@@ -193,7 +193,7 @@ pub fn draw(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Resu
     Ok(JunctionDraw { family, right_of_way, ring, ego, arm: arms, vtype })
 }
 
-/// The arms' angles, counter-clockwise from east, sorted, each neighbour pair at least
+/// The arms' angles, counter-clockwise from east, sorted (a merge's in role order), each neighbour pair at least
 /// `arms.min_angle_deg` apart (a draw that breaks it is redrawn, up to 50 times).
 fn arm_angles(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Result<Vec<f64>, DrawReject> {
     let a = &cfg.arms;
@@ -227,16 +227,24 @@ fn arm_angles(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Re
                 round((n + j).rem_euclid(360.0), 0.1)
             })
             .collect();
-        angles.sort_by(f64::total_cmp);
-        if min_separation(&angles) >= a.min_angle_deg {
+        // A merge keeps its arms in role order (east exit, west entry, ramp), which the rest of
+        // the draw relies on; every other junction lists them counter-clockwise from east.
+        let mut sorted = angles.clone();
+        sorted.sort_by(f64::total_cmp);
+        if family != Family::Merge {
+            angles = sorted.clone();
+        }
+        if min_separation(&sorted) >= a.min_angle_deg {
             return Ok(angles);
         }
     }
     Err(format!("no arm layout with neighbours {}° apart in 50 tries", a.min_angle_deg))
 }
 
-/// The smallest angle between neighbouring arms (sorted angles), degrees.
+/// The smallest angle between neighbouring arms, degrees.
 pub fn min_separation(angles: &[f64]) -> f64 {
+    let mut angles = angles.to_vec();
+    angles.sort_by(f64::total_cmp);
     let n = angles.len();
     (0..n).map(|i| (angles[(i + 1) % n] - angles[i]).rem_euclid(360.0)).fold(360.0, f64::min)
 }

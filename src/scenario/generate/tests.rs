@@ -95,7 +95,15 @@ proptest! {
         let Ok(d) = draw_one(requested, seed, 0, &cfg) else { return Ok(()) };
         let angles: Vec<f64> = d.arm.iter().map(|a| a.angle_deg).collect();
         prop_assert!(min_separation(&angles) >= cfg.arms.min_angle_deg, "{angles:?}");
-        prop_assert!(angles.windows(2).all(|w| w[0] <= w[1]));
+        if d.family == Family::Merge {
+            // Role order: the exit east, the entry west, the ramp from the south-west.
+            let dist = |x: f64, to: f64| { let d = (x - to).rem_euclid(360.0); d.min(360.0 - d) };
+            prop_assert!(dist(angles[0], 0.0) <= cfg.arms.jitter_deg + 1e-9 && dist(angles[1], 180.0) <= cfg.arms.jitter_deg + 1e-9);
+            prop_assert!(within(angles[2], [180.0 + cfg.arms.merge_angle_deg[0], 180.0 + cfg.arms.merge_angle_deg[1]]));
+            prop_assert!(!d.arm[0].inbound && d.arm[0].outbound && d.arm[2].inbound && !d.arm[2].outbound);
+        } else {
+            prop_assert!(angles.windows(2).all(|w| w[0] <= w[1]));
+        }
         let n = d.arm.len() as u32;
         match d.family {
             Family::T | Family::Y | Family::Merge => prop_assert_eq!(n, 3),
