@@ -47,6 +47,9 @@ const SIM_VARS: [u8; 3] =
 /// SUMO's speed mode with every check on: safe speed, the acceleration limits, right of way.
 const SPEED_MODE_ALL_CHECKS: i32 = 31;
 
+/// Observers (static maps) an env keeps for the scenarios it drives.
+pub const OBSERVER_CACHE: usize = 32;
+
 /// The driving environment on one SUMO, in this process: reset to a scenario episode, then step
 /// with target-speed actions until an [`Outcome`].
 pub struct Env {
@@ -54,8 +57,12 @@ pub struct Env {
     pub config: EnvConfig,
     /// The current episode's scenario (None before the first reset).
     scenario: Option<Scenario>,
-    /// One observer (static map) per scenario seen, built on first use.
-    observers: HashMap<String, Observer>,
+    /// One observer (static map) per scenario seen, built on first use; at most
+    /// [`OBSERVER_CACHE`], the least recently used dropped first (a pool of generated junctions
+    /// holds hundreds of nets, each map a few MB).
+    observers: HashMap<String, (Observer, u64)>,
+    /// Resets so far: the observers' recency.
+    resets: u64,
     driver: Driver,
     sim: Option<Sim>,
     files: Option<EpisodeFiles>,
@@ -80,6 +87,7 @@ impl Env {
             config,
             scenario: None,
             observers: HashMap::new(),
+            resets: 0,
             driver: Driver::Policy,
             sim: None,
             files: None,
@@ -141,10 +149,18 @@ impl Env {
         seed: u64,
     ) -> Result<Observation, EnvError> {
         self.running = false;
+        self.resets += 1;
         if !self.observers.contains_key(&scenario.name) {
+            if self.observers.len() >= OBSERVER_CACHE {
+                let oldest = self.observers.iter().min_by_key(|(_, (_, used))| *used).map(|(k, _)| k.clone());
+                oldest.map(|k| self.observers.remove(&k));
+            }
             let observer =
                 Observer::new(scenario, self.config.observation.bev.clone(), self.config.observation.graph.clone());
-            self.observers.insert(scenario.name.clone(), observer);
+            self.observers.insert(scenario.name.clone(), (observer, 0));
+        }
+        if let Some(entry) = self.observers.get_mut(&scenario.name) {
+            entry.1 = self.resets;
         }
         self.scenario = Some(scenario.clone());
         let s = scenario;
@@ -166,7 +182,7 @@ impl Env {
                 seconds: self.config.insert_timeout_s,
             });
         }
-        let observer = self.observers.get_mut(&s.name).expect("inserted above");
+        let observer = &mut self.observers.get_mut(&s.name).expect("inserted above").0;
         match self.driver {
             Driver::Policy => {
                 client.set_speed_mode(EGO_ID, self.config.speed_mode).await?;
@@ -219,7 +235,7 @@ impl Env {
         self.times.steps += 1;
         self.now += 0.1;
         let scene = Scene::from_context(self.now, EGO_ID, &subs);
-        let observer = self.scenario.as_ref().and_then(|s| self.observers.get_mut(&s.name));
+        let observer = self.scenario.as_ref().and_then(|s| self.observers.get_mut(&s.name)).map(|e| &mut e.0);
         let observation = match (scene, observer) {
             (Some(scene), Some(observer)) => {
                 self.speed = scene.ego.speed;

@@ -170,6 +170,18 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
         let of_family = |s: &Scenario| families.is_empty() || s.generated.as_ref().is_some_and(|g| families.contains(&g.family));
         scenarios.extend(catalog.scenarios.iter().filter(|s| of_family(s)).cloned());
     }
+    // Envs and policies cache per-net work by scenario name: two catalogs' `t-5` must not share it.
+    let mut seen: std::collections::BTreeMap<&str, &Path> = std::collections::BTreeMap::new();
+    for s in &scenarios {
+        if let Some(other) = seen.insert(&s.name, &s.file).filter(|f| *f != s.file.as_path()) {
+            return Err(config_error(format!(
+                "keys `run.scenarios` and `run.catalogs`: two scenarios are named `{}` ({} and {}); rename one folder",
+                s.name,
+                other.display(),
+                s.file.display()
+            )));
+        }
+    }
     if cfg.run.episode_time_limit_s > 0.0 {
         for s in &mut scenarios {
             s.time_limit_s = cfg.run.episode_time_limit_s;

@@ -187,6 +187,11 @@ pub fn draw(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Resu
         a.speed_kmh = drawn(rng, cfg.roads.speed_kmh, 1.0);
         a.length_m = drawn(rng, cfg.arms.length_m, 0.1);
     }
+    // A major road keeps its lanes through the junction (a merge's ramp then must merge into them).
+    let major: Vec<usize> = (0..arms.len()).filter(|&i| arms[i].major).collect();
+    if let [a, b] = major[..] {
+        arms[b].lanes = arms[a].lanes;
+    }
     let ego = pick_ego(family, right_of_way, &arms, cfg, rng)?;
     draw_demand(right_of_way, &mut arms, cfg, rng);
     let vtype = draw_vtypes(cfg, rng);

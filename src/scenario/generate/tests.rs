@@ -145,6 +145,10 @@ proptest! {
             prop_assert!(within_count(r.lanes, cfg.roundabout.ring_lanes));
             prop_assert!(within(r.speed_kmh, cfg.roundabout.ring_speed_kmh));
         }
+        let major: Vec<&super::draw::ArmDraw> = d.arm.iter().filter(|a| a.major).collect();
+        if let [a, b] = major[..] {
+            prop_assert_eq!(a.lanes, b.lanes, "a major road keeps its lanes");
+        }
         let ego = &d.ego;
         prop_assert!(ego.arm != ego.exit && d.arm[ego.arm].inbound && d.arm[ego.exit].outbound);
         prop_assert!(!d.arm[ego.arm].major || d.family == Family::Merge || d.ring.is_some(), "the ego yields");
