@@ -251,6 +251,10 @@ enum BenchCommand {
         catalog: Option<PathBuf>,
         #[command(flatten)]
         backend: BackendArg,
+        /// Visit the scenarios in turn, so every reset loads another net (as training on a pool of
+        /// generated junctions does), instead of each scenario's episodes back to back.
+        #[arg(long)]
+        interleave: bool,
     },
     Traci {
         #[arg(long, default_value_t = 3000)]
@@ -418,8 +422,8 @@ fn main() {
         Command::Bench { what: BenchCommand::Bev { scenario, frames, vehicles, seed, catalog } } => {
             cli::bench::bev(catalog, &scenario, frames, vehicles, seed)
         }
-        Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog, backend } } => {
-            cli::bench::env(catalog, episodes, density, seed, backend.backend)
+        Command::Bench { what: BenchCommand::Env { episodes, density, seed, catalog, backend, interleave } } => {
+            cli::bench::env(catalog, episodes, density, seed, backend.backend, interleave)
         }
         Command::Bench { what: BenchCommand::Traci { steps, warmup, radius, seed } } => {
             cli::bench::traci(steps, warmup, radius, seed)

@@ -18,13 +18,20 @@ pub fn bev(catalog: Option<PathBuf>, scenario: &str, frames: usize, vehicles: us
 }
 
 /// `bench env`: env steps/s of FSM-TTC episodes on every scenario.
-pub fn env(catalog: Option<PathBuf>, episodes: usize, density: Density, seed: u64, backend: Backend) -> Result<()> {
+pub fn env(
+    catalog: Option<PathBuf>,
+    episodes: usize,
+    density: Density,
+    seed: u64,
+    backend: Backend,
+    interleave: bool,
+) -> Result<()> {
     backend.check().map_err(anyhow::Error::msg)?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     let cat = super::scenarios::catalog(catalog)?;
-    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed, backend };
+    let plan = dqgat::bench::env::EnvBench { episodes, density, seed_base: seed, backend, interleave };
     let report = super::runtime()?.block_on(plan.run(&cat.scenarios))?;
     print!("{}", report.markdown());
     Ok(())
