@@ -175,6 +175,53 @@ fn eval_writes_the_table_files_and_plot_and_compares_folders() {
 }
 
 #[test]
+fn eval_on_a_generated_catalog_reports_per_family() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = |p: &str| tmp.path().join(p).display().to_string();
+    let (code, _, stderr) =
+        dqgat(&["nets", "generate", "--family", "t", "--seed", "5", "--count", "2", "--out", &path("cat")]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, stdout, stderr) = dqgat(&[
+        "eval",
+        "--policy",
+        "constant:40",
+        "--catalog",
+        &path("cat"),
+        "--trials",
+        "2",
+        "--traffic",
+        "regular",
+        "--jobs",
+        "2",
+        "--quiet",
+        "--out",
+        &path("out"),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let md = std::fs::read_to_string(tmp.path().join("out/results.md")).unwrap();
+    assert!(stdout.contains("**Per family**") && md.contains("**Per family**"), "{stdout}");
+    assert!(!md.contains("**regular traffic**"), "no hand-written scenario, no Table I: {md}");
+    let row = md.lines().find(|l| l.starts_with("| constant:40 | t | regular |")).unwrap_or_else(|| panic!("{md}"));
+    let cols: Vec<&str> = row.split('|').map(str::trim).collect();
+    assert_eq!((cols[4], cols[5]), ("2", "4"), "2 scenarios, 4 trials: {row}");
+    let r = EvalResults::read(&tmp.path().join("out")).unwrap();
+    let f = &r.families[..];
+    assert_eq!(f.len(), 1, "{f:?}");
+    assert_eq!((f[0].family.name(), f[0].density, f[0].scenarios, f[0].trials), ("t", Density::Regular, 2, 4));
+    assert_eq!(f[0].successes + f[0].collisions + f[0].timeouts + f[0].errors + f[0].unstarted, 4);
+    assert!(r.cells.iter().all(|c| c.family.is_some() && c.generation_seed.is_some_and(|s| s == 5 || s == 6)));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("out/results.json")).unwrap()).unwrap();
+    assert_eq!(json["families"][0]["family"], "t");
+    let csv = std::fs::read_to_string(tmp.path().join("out/results.csv")).unwrap();
+    assert!(csv.starts_with("policy,scenario,set,family,generation_seed,density,"), "{csv}");
+    assert!(
+        csv.lines().skip(1).all(|l| l.contains(",train,t,5,regular,") || l.contains(",train,t,6,regular,")),
+        "{csv}"
+    );
+}
+
+#[test]
 fn bad_eval_arguments_are_one_line_and_exit_2() {
     let cases: [(&[&str], &str); 6] = [
         (&["eval", "--policy", "fsm"], "unknown policy `fsm`"),

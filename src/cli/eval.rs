@@ -89,7 +89,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let results = eval::run(&plan)?;
     results.write(&out)?;
     eval::plot::draw(std::slice::from_ref(&results), &out)?;
-    print!("{}", eval::results::markdown(std::slice::from_ref(&results)));
+    print!("{}", eval::results::summary(std::slice::from_ref(&results)));
     eprintln!("wrote {}/results.{{json,csv,md}}, trials.csv, sr_ct.{{svg,png}}", out.display());
     Ok(())
 }
@@ -207,7 +207,7 @@ fn compare(a: &EvalArgs) -> Result<()> {
     eval::results::write_atomically(&out.join("results.md"), &md)?;
     eval::results::write_atomically(&out.join("results.csv"), &eval::results::cells_csv(&sets))?;
     eval::plot::draw(&sets, &out)?;
-    print!("{md}");
+    print!("{}", eval::results::summary(&sets));
     eprintln!("wrote {}/results.{{md,csv}}, sr_ct.{{svg,png}}", out.display());
     Ok(())
 }

@@ -2,12 +2,15 @@
 //! density on parallel SUMO instances, success rate (S.R.) and completion time (C.T.) per cell,
 //! written as `results.json`, `results.csv`, `trials.csv`, `results.md` and the S.R.–C.T. plot.
 //! Each cell also reports its trials' mean discounted return under a training MDP's objective (the
-//! objective audit), so that one sees which policy a training objective prefers.
+//! objective audit), so that one sees which policy a training objective prefers. Generated
+//! scenarios (`dqgat nets generate`) are also reported per family × density ([`families`]).
 
+pub mod families;
 pub mod plot;
 pub mod results;
 pub mod run;
 
+pub use families::FamilySummary;
 pub use results::{CellSummary, EvalResults, TrialRecord};
 pub use run::run;
 

@@ -2,9 +2,11 @@
 //! Everything except `timing` is a function of the plan's arguments alone. Fields added since the
 //! first format default when absent, so that `--compare` still reads older folders.
 
+use super::families::{self, FamilySummary};
 use super::{EvalError, EvalPlan};
 use crate::env::{Objective, Outcome};
 use crate::policy::PolicySpec;
+use crate::scenario::generate::Family;
 use crate::scenario::{Density, Scenario, ScenarioSet};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -95,6 +97,12 @@ pub struct CellSummary {
     pub display: String,
     /// Training or unseen set.
     pub set: ScenarioSet,
+    /// A generated scenario's family (None: written by hand, or results older than this field).
+    #[serde(default)]
+    pub family: Option<Family>,
+    /// A generated scenario's generation seed (`dqgat nets generate --seed`).
+    #[serde(default)]
+    pub generation_seed: Option<u64>,
     /// Regular or dense traffic.
     pub density: Density,
     /// Trials in the cell.
@@ -141,6 +149,8 @@ impl CellSummary {
             scenario: s.name.clone(),
             display: s.display.clone(),
             set: s.set,
+            family: s.generated.as_ref().map(|o| o.family),
+            generation_seed: s.generated.as_ref().map(|o| o.seed),
             density,
             trials: rs.len() as u32,
             successes: count("success"),
@@ -207,6 +217,10 @@ pub struct EvalResults {
     pub sumo_version: String,
     /// One summary per scenario × density, in plan order.
     pub cells: Vec<CellSummary>,
+    /// The generated scenarios' cells pooled per family × density (empty when none is generated,
+    /// and in results older than this field).
+    #[serde(default)]
+    pub families: Vec<FamilySummary>,
     /// Every trial, sorted by scenario, density and trial.
     pub records: Vec<TrialRecord>,
     /// Wall-clock facts (the only part that varies between identical runs).
@@ -228,12 +242,13 @@ impl EvalResults {
     /// The results of `plan` from its trials' records: sorts them and summarises each cell.
     pub fn new(plan: &EvalPlan, mut records: Vec<TrialRecord>, timing: Timing) -> Self {
         records.sort_by(|a, b| (&a.scenario, a.density, a.trial).cmp(&(&b.scenario, b.density, b.trial)));
-        let cells = plan
+        let cells: Vec<CellSummary> = plan
             .scenarios
             .iter()
             .flat_map(|s| plan.densities.iter().map(move |&density| (s, density)))
             .map(|(s, density)| CellSummary::of(s, density, &records))
             .collect();
+        let families = families::of(&cells);
         let policy_config = match &plan.policy {
             PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
             PolicySpec::Dqgat { model, precision } => {
@@ -254,6 +269,7 @@ impl EvalResults {
             dqgat_version: env!("CARGO_PKG_VERSION").into(),
             sumo_version: crate::traci::install::current_sumo_version().unwrap_or_default(),
             cells,
+            families,
             records,
             timing,
         }
@@ -313,16 +329,18 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<(), EvalError> {
 
 /// Every cell of every result set, one row each.
 pub fn cells_csv(sets: &[EvalResults]) -> String {
-    let mut out = String::from("policy,scenario,set,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean,return_mean,background_collision_trials\n");
+    let mut out = String::from("policy,scenario,set,family,generation_seed,density,trials,success_rate,completion_mean_s,completion_std_s,successes,collisions,timeouts,errors,unstarted,recounted,reward_mean,return_mean,background_collision_trials\n");
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.3}"));
     for r in sets {
         for c in &r.cells {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{},{}",
+                "{},{},{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{},{}",
                 r.policy,
                 c.scenario,
                 c.set,
+                c.family.map_or("", Family::name),
+                c.generation_seed.map_or(String::new(), |n| n.to_string()),
                 c.density.name(),
                 c.trials,
                 c.success_rate,
@@ -343,14 +361,25 @@ pub fn cells_csv(sets: &[EvalResults]) -> String {
     out
 }
 
-/// The paper's Table I layout (scenarios across, S.R. % and C.T. s per scenario, a regular and a
-/// dense block, one row per policy), then the details per cell.
+/// results.md: the paper's Table I layout for the hand-written scenarios (scenarios across, S.R. %
+/// and C.T. s per scenario, a regular and a dense block, one row per policy), the generated ones
+/// per family ([`families::markdown`]), then the details per cell.
 pub fn markdown(sets: &[EvalResults]) -> String {
+    render(sets, true)
+}
+
+/// What `dqgat eval` prints: [`markdown`], less the generated scenarios' per-cell rows when there
+/// are too many scenarios to read one by one ([`families::many`]).
+pub fn summary(sets: &[EvalResults]) -> String {
+    render(sets, !families::many(sets))
+}
+
+fn render(sets: &[EvalResults], every_cell: bool) -> String {
     let mut out = String::new();
     let Some(first) = sets.first() else { return out };
     let scenarios: Vec<(&str, &str, ScenarioSet)> = {
         let mut v: Vec<(&str, &str, ScenarioSet)> = Vec::new();
-        for c in sets.iter().flat_map(|r| &r.cells) {
+        for c in sets.iter().flat_map(|r| &r.cells).filter(|c| c.family.is_none()) {
             if !v.iter().any(|(n, ..)| *n == c.scenario) {
                 v.push((&c.scenario, &c.display, c.set));
             }
@@ -379,12 +408,13 @@ pub fn markdown(sets: &[EvalResults]) -> String {
         })
         .collect();
     for density in Density::ALL {
-        if !sets.iter().any(|r| r.cells.iter().any(|c| c.density == density)) {
+        if !sets.iter().any(|r| r.cells.iter().any(|c| c.density == density && c.family.is_none())) {
             continue;
         }
         let _ = writeln!(out, "\n**{} traffic**\n\n| policy |{header}", density.name());
         let _ = writeln!(out, "|---|{}", "---:|---:|".repeat(scenarios.len()));
-        for r in sets {
+        // A policy run on generated scenarios alone has no Table I row.
+        for r in sets.iter().filter(|r| r.cells.iter().any(|c| c.family.is_none())) {
             let mut row = format!("| {} |", r.policy);
             for (name, ..) in &scenarios {
                 match r.cells.iter().find(|c| c.scenario == *name && c.density == density) {
@@ -398,14 +428,20 @@ pub fn markdown(sets: &[EvalResults]) -> String {
             let _ = writeln!(out, "{row}");
         }
     }
+    out.push_str(&families::markdown(sets));
     let _ = writeln!(
         out,
         "\n**Per cell**: C.T. mean ± std over successes; failures split by kind; recounted = timeouts rerun with a fresh seed; discounted return = mean over every trial of Σ γ^j R_j under the objective above; bg. collisions = trials in which background vehicles collided among themselves (SUMO's drivers, not the ego).\n"
     );
     let _ = writeln!(out, "| policy | scenario | traffic | trials | S.R. % | C.T. s | collisions | timeouts | errors | unstarted | recounted | mean reward | discounted return | bg. collisions |");
     let _ = writeln!(out, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut left_out = 0;
     for r in sets {
         for c in &r.cells {
+            if !every_cell && c.family.is_some() {
+                left_out += 1;
+                continue;
+            }
             let ct = match (c.completion_mean_s, c.completion_std_s) {
                 (Some(m), Some(s)) => format!("{m:.2} ± {s:.2}"),
                 _ => "–".into(),
@@ -428,6 +464,12 @@ pub fn markdown(sets: &[EvalResults]) -> String {
                 c.background_collision_trials.map_or("–".into(), |n| n.to_string())
             );
         }
+    }
+    if left_out > 0 {
+        let _ = writeln!(
+            out,
+            "\n({left_out} cells of generated scenarios left out here: results.md and results.csv list every cell)"
+        );
     }
     let _ = first;
     out
