@@ -181,7 +181,11 @@ fn at_an_allway_stop_every_crossing_stream_is_a_foe_and_the_drivers_get_through(
         let map = ConflictMap::new(s);
         let crossing = map.conflicts.iter().filter(|c| !c.merge).count();
         assert!(crossing >= 2, "{}: straight across an all-way stop crosses both side streams", s.name);
-        assert!(map.conflicts.iter().all(|c| c.ego_yields), "{}: at an all-way stop the ego yields to every foe", s.name);
+        assert!(
+            map.conflicts.iter().all(|c| c.ego_yields),
+            "{}: at an all-way stop the ego yields to every foe",
+            s.name
+        );
         // Kept only because FSM-TTC and SUMO's driver each got through in regular traffic.
         let text = std::fs::read_to_string(&s.file).unwrap();
         assert!(text.contains("fsm_ttc_try = ") && text.contains("sumo_try = "), "{}", s.name);
@@ -218,9 +222,20 @@ fn train_refuses_junctions_generated_from_test_seeds() {
     let o = generate_into(&cat, "t", 1_000_000_000, 1, None);
     assert!(o.status.success(), "{}", text(&o));
     let cfg = train_cli::config_with(dir.path(), &[]);
-    let as_catalog = run(dqgat().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--catalog").arg(&cat).arg("--out").arg(dir.path().join("a")));
+    let as_catalog = run(dqgat()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--catalog")
+        .arg(&cat)
+        .arg("--out")
+        .arg(dir.path().join("a")));
     let listed = format!("run.catalogs=[\"{}\"]", cat.display());
-    let as_pool = run(dqgat().args(["train", "--quiet", "--config"]).arg(&cfg).args(["--set", &listed]).arg("--out").arg(dir.path().join("b")));
+    let as_pool = run(dqgat()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .args(["--set", &listed])
+        .arg("--out")
+        .arg(dir.path().join("b")));
     for o in [as_catalog, as_pool] {
         assert_eq!(o.status.code(), Some(2), "{}", text(&o));
         let t = text(&o);

@@ -92,7 +92,13 @@ impl EnvBench {
         Ok(EnvReport { density: self.density, backend: self.backend, rows })
     }
 
-    async fn episode(&self, env: &mut AnyEnv, policy: &mut FsmTtc, s: &Scenario, seed: u64) -> Result<EpisodeTimes, EnvError> {
+    async fn episode(
+        &self,
+        env: &mut AnyEnv,
+        policy: &mut FsmTtc,
+        s: &Scenario,
+        seed: u64,
+    ) -> Result<EpisodeTimes, EnvError> {
         let before = env.times();
         let (mut policy_s, started) = (0.0, Instant::now());
         let mut obs = env.reset(s, Some(self.density), seed).await?;

@@ -31,8 +31,10 @@ pub fn generate(a: GenerateArgs) -> Result<()> {
     dqgat::traci::find_sumo_tool("sumo")?;
     let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count) };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("generate [{elapsed_precise}] {wide_bar} {pos}/{len} scenarios (eta {eta})")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "generate [{elapsed_precise}] {wide_bar} {pos}/{len} scenarios (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let progress = |done: usize, _total: usize| bar.set_position(done as u64);
     let report = generate::generate(&req, &check, &progress)?;

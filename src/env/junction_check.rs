@@ -4,9 +4,9 @@
 
 use super::{Driver, Env, EnvConfig, EnvError, FsmTtc, FsmTtcConfig, Outcome, Policy, SumoDriver};
 use crate::scenario::generate::{Checks, Timings, Validator};
-use std::time::Instant;
 use crate::scenario::measure::{jam_check, TrafficRun};
 use crate::scenario::{Density, Scenario, SumoOptions};
+use std::time::Instant;
 
 /// A vehicle standing this long in the dense-traffic check counts as a jam (SUMO teleports it), s:
 /// shorter than SUMO's default 300 s, which a 300 s run could never reach.
@@ -36,7 +36,10 @@ impl Validator for JunctionCheck {
     fn check(&self, scenario: &Scenario, seed: u64, times: &mut Timings) -> Result<Checks, String> {
         let conflicts = super::ConflictMap::new(scenario).conflicts.len();
         if conflicts == 0 {
-            return Err(format!("the ego's route ({}) neither crosses nor merges with another stream", scenario.description));
+            return Err(format!(
+                "the ego's route ({}) neither crosses nor merges with another stream",
+                scenario.description
+            ));
         }
         let t0 = Instant::now();
         let dense = self.dense_traffic(scenario, seed);

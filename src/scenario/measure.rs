@@ -246,10 +246,7 @@ pub fn jam_check(scenario: &Scenario, run: &TrafficRun) -> Result<JamCheck, Scen
         let rest = &text[at..];
         let rest = &rest[..rest.find("/>").unwrap_or(rest.len())];
         let key = format!(" {name}=\"");
-        rest.find(&key)
-            .and_then(|k| rest[k + key.len()..].split('"').next())
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0)
+        rest.find(&key).and_then(|k| rest[k + key.len()..].split('"').next()).and_then(|v| v.parse().ok()).unwrap_or(0)
     };
     Ok(JamCheck {
         inserted: attr("vehicles", "inserted"),

@@ -167,7 +167,8 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
     for dir in &run.catalogs {
         let catalog = Catalog::load(dir).map_err(|e| config_error(format!("key `run.catalogs`: {e}")))?;
         refuse_test_junctions(&catalog, run.allow_test_junctions)?;
-        let of_family = |s: &Scenario| families.is_empty() || s.generated.as_ref().is_some_and(|g| families.contains(&g.family));
+        let of_family =
+            |s: &Scenario| families.is_empty() || s.generated.as_ref().is_some_and(|g| families.contains(&g.family));
         scenarios.extend(catalog.scenarios.iter().filter(|s| of_family(s)).cloned());
     }
     // Envs and policies cache per-net work by scenario name: two catalogs' `t-5` must not share it.
@@ -188,7 +189,9 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
         }
     }
     if scenarios.is_empty() {
-        return Err(config_error("keys `run.scenarios`, `run.catalogs`, `run.families`: no scenario to train on".into()));
+        return Err(config_error(
+            "keys `run.scenarios`, `run.catalogs`, `run.families`: no scenario to train on".into(),
+        ));
     }
     Ok(scenarios)
 }

@@ -203,7 +203,8 @@ pub fn draw(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Resu
 fn arm_angles(family: Family, cfg: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Result<Vec<f64>, DrawReject> {
     let a = &cfg.arms;
     for _ in 0..50 {
-        let jitter = |rng: &mut ChaCha8Rng| if a.jitter_deg > 0.0 { rng.gen_range(-a.jitter_deg..=a.jitter_deg) } else { 0.0 };
+        let jitter =
+            |rng: &mut ChaCha8Rng| if a.jitter_deg > 0.0 { rng.gen_range(-a.jitter_deg..=a.jitter_deg) } else { 0.0 };
         let nominal: Vec<f64> = match family {
             Family::T => vec![0.0, 180.0, 270.0],
             Family::Y => {
@@ -279,7 +280,8 @@ fn assign_major(family: Family, rule: RightOfWay, arms: &mut [ArmDraw], rng: &mu
         // The merge's major road runs west (arm 1) to east (arm 0).
         (Family::Merge, _) => Some((0, 1)),
         (_, RightOfWay::PriorityBent) => {
-            let bent: Vec<(usize, usize)> = pairs.iter().copied().filter(|&p| (60.0..=150.0).contains(&gap(p))).collect();
+            let bent: Vec<(usize, usize)> =
+                pairs.iter().copied().filter(|&p| (60.0..=150.0).contains(&gap(p))).collect();
             if bent.is_empty() {
                 None
             } else {
@@ -338,7 +340,8 @@ fn pick_ego(
     if family == Family::Merge {
         return Ok(EgoDraw { arm: 2, exit: 0, movement: Movement::Merge, turn_deg: round(turn_deg(arms, 2, 0), 0.1) });
     }
-    let yielding: Vec<usize> = (0..arms.len()).filter(|&i| arms[i].inbound && (!arms[i].major || rule == RightOfWay::Roundabout)).collect();
+    let yielding: Vec<usize> =
+        (0..arms.len()).filter(|&i| arms[i].inbound && (!arms[i].major || rule == RightOfWay::Roundabout)).collect();
     if yielding.is_empty() {
         return Err("no yielding approach for the ego".into());
     }
@@ -351,10 +354,11 @@ fn pick_ego(
         })
         .collect();
     let t = &cfg.task;
-    let offered: Vec<(Movement, f64)> = [(Movement::Left, t.left), (Movement::Straight, t.straight), (Movement::Right, t.right)]
-        .into_iter()
-        .filter(|(m, w)| *w > 0.0 && exits.iter().any(|e| e.1 == *m))
-        .collect();
+    let offered: Vec<(Movement, f64)> =
+        [(Movement::Left, t.left), (Movement::Straight, t.straight), (Movement::Right, t.right)]
+            .into_iter()
+            .filter(|(m, w)| *w > 0.0 && exits.iter().any(|e| e.1 == *m))
+            .collect();
     if offered.is_empty() {
         return Err("the ego's approach offers none of the task's movements".into());
     }
@@ -391,7 +395,7 @@ fn draw_demand(rule: RightOfWay, arms: &mut [ArmDraw], cfg: &GeneratorConfig, rn
     }
 }
 
-/// The scale [`draw_demand`] applied to an arm's ranges (for checks of a draw).
+/// The scale `draw_demand` applied to an arm's ranges (for checks of a draw).
 pub fn demand_scale(draw: &JunctionDraw, arm: usize) -> f64 {
     let n = draw.arm.len() as f64;
     let minor_arms = draw.arm.iter().filter(|a| a.inbound && !a.major).count().max(1) as f64;
