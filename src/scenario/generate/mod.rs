@@ -294,8 +294,15 @@ pub fn check_request(req: &Request) -> Result<Split, GenerateError> {
 
 /// The RNG of draw `index` of generation seed `seed`.
 pub fn draw_rng(seed: u64, index: u32) -> ChaCha8Rng {
+    stream(seed, index as u64)
+}
+
+/// The RNG stream of a `mixed` seed's family (beyond every draw index).
+const MIX_STREAM: u64 = 1 << 32;
+
+fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(index as u64);
+    rng.set_stream(stream);
     rng
 }
 
@@ -304,6 +311,9 @@ pub fn draw_one(requested: Family, seed: u64, index: u32, cfg: &GeneratorConfig)
     let mut rng = draw_rng(seed, index);
     let family = match requested {
         Family::Mixed => {
+            // The family comes from the seed alone, not the draw: a family whose draws are rejected
+            // more often would otherwise lose its share of the mix to the others.
+            let mut rng = stream(seed, MIX_STREAM);
             let weights: Vec<(Family, f64)> =
                 cfg.mix.iter().filter_map(|(k, w)| Family::parse(k).map(|f| (f, *w))).filter(|f| f.1 > 0.0).collect();
             let total: f64 = weights.iter().map(|w| w.1).sum();
@@ -468,7 +478,7 @@ fn build_and_check(
     let scenario = match loaded {
         Ok(s) => s,
         Err(e @ (ScenarioError::Invalid { .. } | ScenarioError::Xml { .. })) => {
-            return Err(Reject::Draw(without_path(&e.to_string())))
+            return Err(Reject::Draw(format!("the catalog refuses it: {}", without_path(&e.to_string()))))
         }
         Err(e) => return Err(fatal(e)),
     };

@@ -38,6 +38,16 @@ fn the_same_seed_draws_the_same_files_and_another_seed_other_ones() {
 }
 
 #[test]
+fn a_mixed_seed_keeps_its_family_whatever_draw_passes() {
+    let cfg = GeneratorConfig::default();
+    for seed in 0..50 {
+        let families: std::collections::BTreeSet<Family> =
+            (0..6).filter_map(|i| draw_one(Family::Mixed, seed, i, &cfg).ok()).map(|d| d.family).collect();
+        assert!(families.len() <= 1, "seed {seed}: {families:?}");
+    }
+}
+
+#[test]
 fn the_mixed_family_draws_every_family_of_its_mix() {
     let cfg = GeneratorConfig::default();
     let drawn: std::collections::BTreeSet<Family> =
@@ -81,7 +91,7 @@ fn a_ring_too_small_for_its_arms_is_rejected_before_netconvert() {
     let mut d = (0..50).find_map(|s| draw_one(Family::Roundabout, s, 0, &cfg).ok()).unwrap();
     d.ring.as_mut().unwrap().radius_m = 3.0;
     let err = write::files(&d, &meta(d.clone(), 1), &cfg.task).unwrap_err();
-    assert!(err.contains("too close for their roads"), "{err}");
+    assert!(err.contains("the ring is too small for its arms' roads"), "{err}");
 }
 
 proptest! {

@@ -128,7 +128,7 @@ fn edges_xml(draw: &JunctionDraw) -> Result<String, String> {
             let room_b = road_width(b) + 1.5;
             if room_a + room_b + 3.0 > gap_m {
                 return Err(format!(
-                    "arms {i} and {} are {gap_m:.1} m apart on the ring, too close for their roads ({:.1} m needed)",
+                    "the ring is too small for its arms' roads (arms {i} and {} are {gap_m:.1} m apart, {:.1} m needed)",
                     (i + 1) % n,
                     room_a + room_b + 3.0
                 ));
