@@ -241,17 +241,50 @@ pub fn jam_check(scenario: &Scenario, run: &TrafficRun) -> Result<JamCheck, Scen
         return Err(sumo_failed(format!("SUMO failed on its traffic: {line}")));
     }
     let text = std::fs::read_to_string(&stats).map_err(|e| ScenarioError::io(&stats, e))?;
-    let attr = |element: &str, name: &str| -> usize {
-        let Some(at) = text.find(&format!("<{element} ")) else { return 0 };
-        let rest = &text[at..];
-        let rest = &rest[..rest.find("/>").unwrap_or(rest.len())];
-        let key = format!(" {name}=\"");
-        rest.find(&key).and_then(|k| rest[k + key.len()..].split('"').next()).and_then(|v| v.parse().ok()).unwrap_or(0)
-    };
+    let attr = statistics(&text);
+    let attr = |element: &str, name: &str| attr.get(&(element.to_string(), name.to_string())).copied().unwrap_or(0);
     Ok(JamCheck {
         inserted: attr("vehicles", "inserted"),
         waiting: attr("vehicles", "waiting"),
         teleports: attr("teleports", "total"),
         collisions: attr("safety", "collisions"),
     })
+}
+
+/// The numeric attributes of SUMO's `--statistic-output` (`<vehicles inserted="…"/>`, …) by
+/// (element, attribute).
+fn statistics(xml: &str) -> BTreeMap<(String, String), usize> {
+    let mut out = BTreeMap::new();
+    let mut reader = quick_xml::Reader::from_str(xml);
+    while let Ok(event) = reader.read_event() {
+        match event {
+            quick_xml::events::Event::Empty(e) | quick_xml::events::Event::Start(e) => {
+                let element = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                for a in e.attributes().flatten() {
+                    let value = String::from_utf8_lossy(&a.value).parse::<usize>();
+                    if let Ok(v) = value {
+                        out.insert((element.clone(), String::from_utf8_lossy(a.key.as_ref()).into_owned()), v);
+                    }
+                }
+            }
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn sumo_statistics_are_read_by_element_and_attribute() {
+        let xml =
+            "<?xml version=\"1.0\"?>\n<!-- generated -->\n<statistics>\n    <vehicles loaded=\"119\" inserted=\"87\" \
+                   running=\"9\" waiting=\"0\"/>\n    <teleports total=\"2\" jam=\"1\"/>\n    <safety collisions=\"3\" \
+                   emergencyStops=\"0\"/>\n</statistics>\n";
+        let s = super::statistics(xml);
+        assert_eq!(s[&("vehicles".into(), "inserted".into())], 87);
+        assert_eq!(s[&("teleports".into(), "total".into())], 2);
+        assert_eq!(s[&("safety".into(), "collisions".into())], 3);
+    }
 }

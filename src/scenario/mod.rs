@@ -87,22 +87,24 @@ impl ScenarioError {
     }
 
     pub(crate) fn toml(path: &Path, e: toml::de::Error) -> Self {
-        // toml's message spans several lines (a source excerpt); keep the first, plus the line number.
-        let line = e.span().map(|s| {
-            1 + std::fs::read_to_string(path).map_or(0, |t| t[..s.start.min(t.len())].lines().count().saturating_sub(1))
-        });
-        let first = e.message().lines().next().unwrap_or("invalid TOML").to_string();
-        let message = match line {
-            Some(l) => format!("line {l}: {first}"),
-            None => first,
-        };
-        ScenarioError::Toml { path: path.to_path_buf(), message }
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        ScenarioError::Toml { path: path.to_path_buf(), message: toml_message(&text, &e) }
     }
 
     /// Whether this is a problem with the user's input (a file or a name) rather than with SUMO:
     /// the CLI exits 2 for these.
     pub fn is_input_error(&self) -> bool {
         !matches!(self, ScenarioError::Traci(_) | ScenarioError::Netconvert { .. } | ScenarioError::Stale(_))
+    }
+}
+
+/// A TOML error as one line: toml's message spans several lines (a source excerpt); keep the
+/// first, with the line number in `text`.
+pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let first = e.message().lines().next().unwrap_or("invalid TOML").to_string();
+    match e.span() {
+        Some(s) => format!("line {}: {first}", 1 + text[..s.start.min(text.len())].lines().count().saturating_sub(1)),
+        None => first,
     }
 }
 

@@ -267,15 +267,8 @@ impl GeneratorConfig {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError { file: file.clone(), message: format!("cannot read it: {e}") })?;
-        let cfg: GeneratorConfig = toml::from_str(&text).map_err(|e| {
-            let first = e.message().lines().next().unwrap_or("invalid TOML").to_string();
-            let line = e.span().map(|s| 1 + text[..s.start.min(text.len())].lines().count().saturating_sub(1));
-            let message = match line {
-                Some(l) => format!("line {l}: {first}"),
-                None => first,
-            };
-            ConfigError { file: file.clone(), message }
-        })?;
+        let cfg: GeneratorConfig = toml::from_str(&text)
+            .map_err(|e| ConfigError { file: file.clone(), message: crate::scenario::toml_message(&text, &e) })?;
         cfg.validate().map_err(|message| ConfigError { file, message })?;
         Ok(cfg)
     }

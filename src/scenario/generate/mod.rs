@@ -484,9 +484,8 @@ fn build_and_check(
     };
     let checks = validator.check(&scenario, meta.seed, t);
     meta.checks = Some(checks.map_err(Reject::Draw)?);
-    let files = write::files(&meta.draw, meta, &cfg.task).map_err(Reject::Draw)?;
-    let toml = files.iter().filter(|f| f.0 == "scenario.toml").cloned().collect::<Vec<_>>();
-    write_files(staging, &toml).map_err(fatal)
+    let toml = write::scenario_toml(&meta.draw, meta, &cfg.task).map_err(Reject::Draw)?;
+    write_files(staging, &[("scenario.toml".to_string(), toml)]).map_err(fatal)
 }
 
 fn write_files(dir: &Path, files: &[(String, String)]) -> Result<(), ScenarioError> {

@@ -338,7 +338,8 @@ fn route_estimate_m(draw: &JunctionDraw, task: &TaskConfig) -> f64 {
     task.start_before_stop_line_m + across + task.goal_after_exit_m
 }
 
-fn scenario_toml(draw: &JunctionDraw, meta: &GeneratedMeta, task: &TaskConfig) -> Result<String, String> {
+/// `scenario.toml`: the task, and the draw in `[generated]`.
+pub fn scenario_toml(draw: &JunctionDraw, meta: &GeneratedMeta, task: &TaskConfig) -> Result<String, String> {
     let (ego, exit) = (draw.ego.arm, draw.ego.exit);
     let route: Vec<String> = route_edges(draw, ego, exit).iter().map(|e| format!("\"{e}\"")).collect();
     let by_speed = (route_estimate_m(draw, task) / task.min_mean_speed_mps / 10.0).ceil() * 10.0;
