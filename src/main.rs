@@ -285,8 +285,9 @@ enum BenchCommand {
     },
     /// Env steps/s and gradient steps/s of `dqgat train` with a config, and where the time goes.
     Train {
-        #[arg(long, default_value = "configs/cpu.toml")]
-        config: PathBuf,
+        /// A training config; give several to compare them side by side (samples learned/s).
+        #[arg(long = "config", default_value = "configs/cpu.toml")]
+        configs: Vec<PathBuf>,
         /// Seconds per phase (collection only, then end to end).
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
@@ -314,6 +315,10 @@ enum BenchCommand {
         /// Where the learner runs: cpu, cuda, cuda:N or auto (learner.device of a training config).
         #[arg(long, default_value = "cpu", value_parser = parse_device)]
         device: dqgat::agent::device::LearnerDevice,
+        /// Instead: the learner each training config builds (its net, batch, bf16, threads,
+        /// device), --cpu-steps steps each, side by side in samples learned/s; repeatable.
+        #[arg(long = "config")]
+        configs: Vec<PathBuf>,
     },
 }
 
@@ -431,11 +436,14 @@ fn main() {
         Command::Bench { what: BenchCommand::Infer { seconds, threads, nets, batches } } => {
             cli::bench::infer(seconds, threads, nets, batches)
         }
-        Command::Bench { what: BenchCommand::Train { config, seconds, catalog, backend } } => {
-            cli::bench::train(config, seconds, catalog, backend)
+        Command::Bench { what: BenchCommand::Train { configs, seconds, catalog, backend } } => {
+            cli::bench::train(configs, seconds, catalog, backend)
+        }
+        Command::Bench { what: BenchCommand::Learner { cpu_steps, configs, .. } } if !configs.is_empty() => {
+            cli::bench::learner_recipes(configs, cpu_steps)
         }
         Command::Bench {
-            what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads, batch, device },
+            what: BenchCommand::Learner { paper_steps, cpu_steps, replay_transitions, threads, batch, device, .. },
         } => cli::bench::learner(paper_steps, cpu_steps, replay_transitions, threads, batch, device),
         Command::EnvWorker => dqgat::env::worker::serve().map_err(Into::into),
     };

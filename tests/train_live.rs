@@ -373,3 +373,53 @@ fn sigterm_checkpoints_and_stops_cleanly() {
     assert!(state.env_steps > 0 && state.env_steps < 100_000 && state.episodes > 0, "{state:?}");
     assert!(sumos.iter().all(|&p| !alive(p)), "SUMO closed with the trainer");
 }
+
+/// The demonstrations' replay of checkpoint `dir`.
+fn demos_of(dir: &Path) -> dqgat::agent::replay::PrioritizedReplay<dqgat::agent::replay::BitplaneCodec> {
+    let (learner, _) = dqgat::agent::checkpoint::load(dir, tch::Device::Cpu).unwrap();
+    let shape = dqgat::agent::replay::InputShape::of_net(learner.net_config());
+    let codec = dqgat::agent::replay::BitplaneCodec::new(shape).unwrap();
+    dqgat::agent::replay::PrioritizedReplay::load(&dir.join(dqgat::train::checkpoint::DEMOS), codec).unwrap()
+}
+
+/// A machine lost in the middle of the pre-training: the checkpoint by wall time taken during
+/// it (FSM-TTC and SUMO's driver demonstrated, `run.checkpoint_every_s`) resumes on another
+/// process, which finishes the pre-training where it stood, collects no demonstration twice, and
+/// then learns from the agent's own episodes.
+#[test]
+fn a_run_killed_mid_pretraining_resumes_and_finishes_its_phase() {
+    let deadline = Instant::now() + DEADLINE;
+    let tmp = tempfile::tempdir().unwrap();
+    let config = config_with(tmp.path(), &[("run", "env_steps", "100000"), ("run", "checkpoint_every_s", "2.0")]);
+    let demos = "\n[demos]\nepisodes_per_actor = 2\ndemonstrators = [\"fsm-ttc\", \"sumo\"]\npretrain_steps = 1000\n\
+                 batch_fraction = 0.5\nbatch_fraction_end = 0.1\ndecay_steps = 100\n";
+    std::fs::write(&config, std::fs::read_to_string(&config).unwrap() + demos).unwrap();
+    let out = tmp.path().join("run");
+    let mut trainer = Trainer::spawn(&config, &out, deadline);
+    let (dir, state) = trainer.wait_until("a checkpoint in the middle of the pre-training", || {
+        let dir = dqgat::train::checkpoint::resolve(&out).map_err(|e| e.to_string())?;
+        let state = dqgat::train::checkpoint::read_state(&dir).map_err(|e| e.to_string())?;
+        let mid = !state.pretrained && state.grad_steps > 0;
+        check(mid, || format!("pretrained {}, {} gradient steps", state.pretrained, state.grad_steps))
+            .map(|()| (dir, state))
+    });
+    trainer.kill();
+    // (No agent transitions yet either, but `read_state` reads a 0 there as an old state's count.)
+    assert!(state.grad_steps < 1000 && state.episodes == 0, "{state:?}");
+    let collected = demos_of(&dir).len();
+    assert!(collected > 0, "both actors' demonstrations are in the checkpoint");
+
+    let o = run(dqgat()
+        .args(["train", "--quiet", "--env-steps"])
+        .arg((state.env_steps + 400).to_string())
+        .arg("--config")
+        .arg(&config)
+        .arg("--resume")
+        .arg(&out));
+    assert!(o.status.success(), "{}", text(&o));
+    let dir = dqgat::train::checkpoint::resolve(&out).unwrap();
+    let resumed = dqgat::train::checkpoint::read_state(&dir).unwrap();
+    assert!(resumed.pretrained && resumed.pretrain_steps == Some(1000), "the phase ran to its end: {resumed:?}");
+    assert!(resumed.grad_steps > 1000 && resumed.episodes > 0, "then RL: {resumed:?}");
+    assert_eq!(demos_of(&dir).len(), collected, "no demonstration collected twice");
+}

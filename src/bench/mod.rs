@@ -7,6 +7,7 @@ pub mod train;
 // agent benchmarks (issue 6)
 pub mod infer;
 pub mod learner;
+pub mod recipes;
 pub mod synthetic;
 
 /// Why a benchmark could not run.

@@ -108,8 +108,8 @@ impl TrainBenchReport {
         let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
         let _ =
             writeln!(s, "config {}: {} actors, batch {}, {cores} cores\n", self.config_name, self.actors, self.batch);
-        let _ = writeln!(s, "| phase | s | env steps/s | gradient steps/s | SUMO | observation | replay encoding | waiting for inference | waiting for the learner (gate) | mean inference batch | learner: learning | of it sampling | learner: storing | learner: idle |");
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(s, "| phase | s | env steps/s | gradient steps/s | samples learned/s | SUMO | observation | replay encoding | waiting for inference | waiting for the learner (gate) | mean inference batch | learner: learning | of it sampling | learner: storing | learner: idle |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for (name, p) in &self.phases {
             let steps = p.env_steps_this_run.max(1) as f64;
             let sum =
@@ -118,10 +118,11 @@ impl TrainBenchReport {
             let share = |x: f64| format!("{:.0} %", 100.0 * x / p.wall_s.max(1e-9));
             let _ = writeln!(
                 s,
-                "| {name} | {:.0} | {:.0} | {:.2} | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {batch:.1} | {} | {} | {} | {} |",
+                "| {name} | {:.0} | {:.0} | {:.2} | {:.0} | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {batch:.1} | {} | {} | {} | {} |",
                 p.wall_s,
                 steps / p.wall_s,
                 p.grad_steps_this_run as f64 / p.wall_s,
+                p.grad_steps_this_run as f64 / p.wall_s * self.batch as f64,
                 sum(|t| t.sumo_s),
                 sum(|t| t.observe_s),
                 sum(|t| t.encode_s),
@@ -144,4 +145,31 @@ impl TrainBenchReport {
         );
         s
     }
+}
+
+/// The end-to-end phase of several configs side by side: env steps/s, gradient steps/s and
+/// samples learned/s (gradient steps/s × batch), each relative to the first config's.
+pub fn side_by_side(reports: &[TrainBenchReport]) -> String {
+    let end_to_end = |r: &TrainBenchReport| -> (f64, f64, f64) {
+        let Some((_, p)) = r.phases.last() else { return (0.0, 0.0, 0.0) };
+        let wall = p.wall_s.max(1e-9);
+        let grad = p.grad_steps_this_run as f64 / wall;
+        (p.env_steps_this_run as f64 / wall, grad, grad * r.batch as f64)
+    };
+    let first = reports.first().map_or(1.0, |r| end_to_end(r).2.max(1e-9));
+    let mut s = String::from(
+        "end to end, side by side:\n\n| config | actors | batch | env steps/s | gradient steps/s | samples learned/s | × the first |\n|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in reports {
+        let (env, grad, samples) = end_to_end(r);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {env:.0} | {grad:.2} | {samples:.0} | {:.2} |",
+            r.config_name,
+            r.actors,
+            r.batch,
+            samples / first
+        );
+    }
+    s
 }

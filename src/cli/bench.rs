@@ -63,23 +63,47 @@ pub fn infer(seconds: f64, threads: i32, nets: Vec<String>, batches: Vec<i64>) -
     Ok(())
 }
 
-/// `bench train`: env steps/s and gradient steps/s of `dqgat train` with a config.
-pub fn train(config: PathBuf, seconds: f64, catalog: Option<PathBuf>, backend: Option<Backend>) -> Result<()> {
+/// `bench train`: env steps/s and gradient steps/s of `dqgat train` with each config, then the
+/// configs side by side in samples learned/s when there are several.
+pub fn train(configs: Vec<PathBuf>, seconds: f64, catalog: Option<PathBuf>, backend: Option<Backend>) -> Result<()> {
     if seconds.is_nan() || seconds <= 0.0 {
         bail!("--seconds must be positive");
     }
-    let mut cfg = dqgat::train::TrainConfig::load(&config)?;
-    if let Some(b) = backend {
-        cfg.env.backend = b;
+    let catalog = super::scenarios::catalog(catalog)?.dir;
+    let mut benches = Vec::new();
+    for config in &configs {
+        let mut cfg = dqgat::train::TrainConfig::load(config)?;
+        if let Some(b) = backend {
+            cfg.env.backend = b;
+        }
+        cfg.env.backend.check().map_err(anyhow::Error::msg)?;
+        let config_name = config.display().to_string();
+        benches.push(dqgat::bench::train::TrainBench { config: cfg, config_name, catalog: catalog.clone(), seconds });
     }
-    cfg.env.backend.check().map_err(anyhow::Error::msg)?;
-    let bench = dqgat::bench::train::TrainBench {
-        config: cfg,
-        config_name: config.display().to_string(),
-        catalog: super::scenarios::catalog(catalog)?.dir,
-        seconds,
-    };
-    print!("{}", bench.run()?.markdown());
+    let mut reports = Vec::new();
+    for bench in &benches {
+        let report = bench.run()?;
+        print!("{}", report.markdown());
+        reports.push(report);
+    }
+    if reports.len() > 1 {
+        print!("\n{}", dqgat::bench::train::side_by_side(&reports));
+    }
+    Ok(())
+}
+
+/// `bench learner --config …`: each config's own learner, side by side in samples learned/s.
+pub fn learner_recipes(configs: Vec<PathBuf>, steps: usize) -> Result<()> {
+    if steps == 0 {
+        bail!("--cpu-steps must be ≥ 1");
+    }
+    let mut loaded = Vec::new();
+    for config in &configs {
+        loaded.push((config.display().to_string(), dqgat::train::TrainConfig::load(config)?));
+    }
+    let rows = dqgat::bench::recipes::measure(&loaded, steps)?;
+    println!("learner of each config, {steps} timed gradient steps each (median), synthetic replay\n");
+    print!("{}", dqgat::bench::recipes::markdown(&rows));
     Ok(())
 }
 

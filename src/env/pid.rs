@@ -72,9 +72,48 @@ impl Pid {
     }
 }
 
+/// The action whose target speed (`actions_kmh`), held `steps` steps of `dt` s by a fresh
+/// controller from `from` m/s, ends nearest to `to` m/s: the label of a decision that another
+/// driver (SUMO's) took from `from` to `to`. Ties go to the slower target.
+pub fn action_reaching(config: &PidConfig, actions_kmh: &[f64], from: f64, to: f64, steps: u32, dt: f64) -> usize {
+    let reached = |target_kmh: f64| {
+        let mut pid = Pid::new(config.clone());
+        (0..steps).fold(from, |v, _| pid.next_speed(target_kmh / 3.6, v, dt))
+    };
+    let mut best = (0, f64::INFINITY);
+    for (i, kmh) in actions_kmh.iter().enumerate() {
+        let miss = (reached(*kmh) - to).abs();
+        if miss < best.1 - 1e-9 || (miss < best.1 + 1e-9 && *kmh < actions_kmh[best.0]) {
+            best = (i, miss);
+        }
+    }
+    best.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const ACTIONS: [f64; 6] = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0];
+
+    #[test]
+    fn action_reaching_labels_holding_braking_and_accelerating() {
+        let c = PidConfig::default();
+        let label = |from_kmh: f64, to_kmh: f64| action_reaching(&c, &ACTIONS, from_kmh / 3.6, to_kmh / 3.6, 5, 0.1);
+        assert_eq!(label(40.0, 40.0), 4, "holding 40 km/h is the 40 km/h target");
+        assert_eq!(label(0.0, 0.0), 0, "standing is the 0 target, not the slowest that also stays put");
+        assert_eq!(label(30.0, 0.0), 0, "braking hard towards a stop line");
+        assert!(label(10.0, 13.0) >= 2, "accelerating from 10 km/h is a faster target, not 10 km/h");
+        assert_eq!(label(0.0, 5.4), 1, "at the acceleration limit from a stop: the slowest target that gets there");
+        // Every action's own rollout from 5 km/h off its target is labelled as that action (far
+        // below two targets, both accelerate at the limit alike: the slower one is chosen).
+        for (i, kmh) in ACTIONS.iter().enumerate() {
+            let mut pid = Pid::new(c.clone());
+            let from = (kmh - 5.0).abs() / 3.6;
+            let to = (0..5).fold(from, |v, _| pid.next_speed(kmh / 3.6, v, 0.1));
+            assert_eq!(action_reaching(&c, &ACTIONS, from, to, 5, 0.1), i, "{kmh} km/h");
+        }
+    }
 
     #[test]
     fn reaches_and_holds_each_target_on_a_speed_integrator() {

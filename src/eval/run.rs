@@ -27,7 +27,8 @@ struct Done {
 }
 
 /// Runs every trial of `plan` (after validating it) on `plan.jobs` threads and returns the results;
-/// a SUMO that dies mid-trial is restarted and the trial rerun, up to 3 times.
+/// a SUMO that dies mid-trial is restarted and the trial rerun, up to 3 times, and a trial that
+/// kills it every time is counted as an `error` (the evaluation goes on).
 pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     plan.validate()?;
     // Each worker runs its own network next to its own SUMO: one libtorch (OpenMP) thread each,
@@ -48,6 +49,7 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     let started = Instant::now();
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
+    let crashes = Crashes { count: AtomicUsize::new(0), budget: (jobs.len() / 100).max(3) };
     let (tx, rx) = mpsc::channel::<Result<Done, EvalError>>();
     let mut records = Vec::with_capacity(jobs.len());
     let mut env_steps = 0;
@@ -55,8 +57,8 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     std::thread::scope(|scope| {
         for _ in 0..plan.jobs.min(jobs.len()) {
             let tx = tx.clone();
-            let (jobs, next, stop) = (&jobs, &next, &stop);
-            scope.spawn(move || worker(plan, jobs, next, stop, tx));
+            let (jobs, next, stop, crashes) = (&jobs, &next, &stop, &crashes);
+            scope.spawn(move || worker(plan, jobs, next, stop, crashes, tx));
         }
         drop(tx);
         for msg in rx {
@@ -102,11 +104,19 @@ fn progress_bar(plan: &EvalPlan, n: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// Trials that crashed SUMO on every try, and how many an evaluation counts as errors before it
+/// gives up (1 % of its trials, at least 3): a SUMO that cannot run at all fails the command.
+struct Crashes {
+    count: AtomicUsize,
+    budget: usize,
+}
+
 fn worker(
     plan: &EvalPlan,
     jobs: &[Job],
     next: &AtomicUsize,
     stop: &AtomicBool,
+    crashes: &Crashes,
     tx: mpsc::Sender<Result<Done, EvalError>>,
 ) {
     let result = (|| -> Result<(), EvalError> {
@@ -126,6 +136,19 @@ fn worker(
                         restarts += 1;
                         env = new_env(plan, policy.as_ref());
                     }
+                    // The same trial crashed SUMO every time (SUMO 1.15 aborts on a failed
+                    // assertion in some junction states): the trial is an error, the evaluation
+                    // goes on with a fresh SUMO.
+                    Err(e) if e.is_fatal() && crashes.count.fetch_add(1, Ordering::Relaxed) < crashes.budget => {
+                        tracing::warn!(
+                            "SUMO failed in {} trial {} {} times: {e}; counted as an error",
+                            job.scenario.name,
+                            job.trial,
+                            restarts + 1
+                        );
+                        env = new_env(plan, policy.as_ref());
+                        break crashed_trial(plan, job, &e);
+                    }
                     other => break other?,
                 }
             };
@@ -139,6 +162,15 @@ fn worker(
     if let Err(e) = result {
         let _ = tx.send(Err(e));
     }
+}
+
+/// The record of a trial whose SUMO died on every try: an `error`, SUMO's message as its detail.
+fn crashed_trial(plan: &EvalPlan, job: &Job<'_>, e: &EnvError) -> Done {
+    let mut record = TrialRecord::new(&job.scenario.name, job.density, job.trial);
+    record.seed = plan.seed(job.trial, 0);
+    record.attempts = SUMO_RESTARTS + 1;
+    record.finish(&Outcome::Error { reason: format!("SUMO died on every try: {e}") }, 0.0, 0.0, 0);
+    Done { record, env_steps: 0 }
 }
 
 /// On the plan's backend: in this thread over TraCI, or in a worker process on libsumo.

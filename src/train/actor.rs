@@ -4,6 +4,7 @@
 //! learner. A SUMO (or worker) that dies or hangs is restarted with backoff; only the broken
 //! episode is dropped.
 
+use super::config::Demonstrator;
 use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
 use crate::agent::nets::QNetConfig;
@@ -90,8 +91,10 @@ pub struct ActorPlan {
     pub mdp: super::config::MdpConfig,
     /// γ per decision (for the n-step sums).
     pub gamma: f64,
-    /// Demonstrations: FSM-TTC drives this actor's first `demo_episodes` episodes.
+    /// Demonstrations: the demonstrators drive this actor's first `demo_episodes` episodes.
     pub demo_episodes: u64,
+    /// Who drives them (`DemoConfig::demonstrator`).
+    pub demos: super::config::DemoConfig,
     /// The FSM-TTC driver of its demonstrations.
     pub demo_policy: crate::env::FsmTtcConfig,
     /// `[options]`: the network's action i hands decision to the model in `options[i]`, which
@@ -248,12 +251,15 @@ impl Actor {
         if !demo && !self.wait_for_pretraining() {
             return Ok(EpisodeEnd::Stopped);
         }
-        let mut expert = demo.then(|| {
+        let demonstrator = demo.then(|| self.plan.demos.demonstrator(self.plan.id, self.episode));
+        let mut expert = (demonstrator == Some(Demonstrator::FsmTtc)).then(|| {
             let mut p = crate::env::FsmTtc::new(self.plan.demo_policy.clone(), &self.plan.env.actions_kmh);
             crate::env::Policy::reset(&mut p, s, seed);
             p
         });
+        let sumo_drives = demonstrator == Some(Demonstrator::Sumo);
         let env = self.env.get_or_insert_with(|| AnyEnv::new(self.plan.env.clone()));
+        env.set_driver(if sumo_drives { crate::env::Driver::Sumo } else { crate::env::Driver::Policy });
         let mut raw = match env.reset(s, Some(density), seed).await {
             Err(EnvError::EgoNotInserted { .. }) => return Ok(EpisodeEnd::Skipped),
             other => other?,
@@ -268,6 +274,8 @@ impl Actor {
             // The network's choice (what the replay stores) and the target speed it drives.
             let action = match expert.as_mut() {
                 Some(p) => crate::env::Policy::act(p, &raw) as i64,
+                // SUMO drives; the action is labelled from where it took the ego, below.
+                None if sumo_drives => 0,
                 None => self.explore(obs.clone())?,
             };
             let speed = match self.options.get(action as usize) {
@@ -277,6 +285,10 @@ impl Actor {
             let env = self.env.as_mut().expect("reset above");
             let (step, k) = env.step_decision(speed, self.plan.mdp.decision_steps).await?;
             let (reward, outcome, last) = (step.reward, step.outcome, step.observation);
+            let action = match sumo_drives {
+                true => self.label_sumo_decision(&raw, &last, k) as i64,
+                false => action,
+            };
             let next = self.encode(&last)?;
             total += reward;
             steps += k;
@@ -320,6 +332,18 @@ impl Actor {
                 return Ok(EpisodeEnd::Finished(record));
             }
         }
+    }
+
+    /// The target speed whose speed controller would have taken the ego where SUMO's driver did
+    /// in the `steps` steps from `before` to `after`.
+    fn label_sumo_decision(
+        &self,
+        before: &crate::obs::Observation,
+        after: &crate::obs::Observation,
+        steps: u32,
+    ) -> usize {
+        let (from, to) = (before.scene.ego.speed, after.scene.ego.speed);
+        crate::env::pid::action_reaching(&self.plan.env.pid, &self.plan.env.actions_kmh, from, to, steps, 0.1)
     }
 
     /// The inference service's action for `obs`, or with probability ε a uniformly random one

@@ -287,8 +287,11 @@ pub fn read_state(dir: &Path) -> Result<TrainState, TrainError> {
     let fail = |reason: String| TrainError::Resume { path: path.display().to_string(), reason };
     let text = std::fs::read_to_string(&path).map_err(|e| fail(e.to_string()))?;
     let mut state: TrainState = serde_json::from_str(&text).map_err(|e| fail(format!("corrupt: {e}")))?;
-    if state.transitions == 0 {
-        // Written before decisions and transitions were counted apart: one transition a step.
+    if state.transitions == 0 && state.episodes > 0 {
+        // Written before decisions and transitions were counted apart: one transition a step. Not
+        // a state with no agent episode yet (taken while demonstrating or pre-training), whose
+        // env steps are all demonstrations: counted as agent transitions, they shut the
+        // update-ratio gate on an empty replay for good.
         state.transitions = state.env_steps;
     }
     if state.format != FORMAT || state.version != VERSION {
@@ -321,6 +324,21 @@ mod tests {
         let kept: Vec<_> =
             std::fs::read_dir(out.path().join(FOLDER)).unwrap().flatten().filter(|e| e.path().is_dir()).collect();
         assert_eq!(kept.len(), 2, "keep = 2");
+    }
+
+    /// What broke: a checkpoint taken while demonstrating or pre-training (no agent transition
+    /// yet) read back with its env steps as agent transitions, so the resumed run's update-ratio
+    /// gate stayed shut while the learner waited for a warm-up its empty replay never reached.
+    #[test]
+    fn a_state_from_before_the_first_agent_episode_resumes_with_no_agent_transitions() {
+        let out = tempfile::tempdir().unwrap();
+        let demos_only = TrainState { env_steps: 688, ..TrainState::new(2) };
+        let dir = save(out.path(), &demos_only, "", 2, |_| Ok(())).unwrap();
+        assert_eq!(read_state(&dir).unwrap().transitions, 0);
+        // A state from before transitions were counted apart still reads one a step.
+        let old = TrainState { env_steps: 900, episodes: 4, ..TrainState::new(2) };
+        let dir = save(out.path(), &old, "", 2, |_| Ok(())).unwrap();
+        assert_eq!(read_state(&dir).unwrap().transitions, 900);
     }
 
     #[test]

@@ -149,6 +149,8 @@ impl TrainConfig {
         let limit = r.episode_time_limit_s;
         check(limit >= 0.0 && limit.is_finite(), "run.episode_time_limit_s", "≥ 0 (0: the scenario's own)", limit)?;
         check(r.checkpoint_every >= 1, "run.checkpoint_every", "≥ 1", r.checkpoint_every)?;
+        let every_s = r.checkpoint_every_s;
+        check(every_s >= 0.0 && every_s.is_finite(), "run.checkpoint_every_s", "≥ 0 (0: none by time)", every_s)?;
         check(r.keep_checkpoints >= 1, "run.keep_checkpoints", "≥ 1", r.keep_checkpoints)?;
         check(r.log_every >= 1, "run.log_every", "≥ 1", r.log_every)?;
         check(r.inference_threads >= 1, "run.inference_threads", "≥ 1", r.inference_threads)?;
@@ -176,6 +178,12 @@ impl TrainConfig {
         check(m.n_step >= 1 && m.n_step <= max_n, "mdp.n_step", "1 to 127", m.n_step)?;
         let d = &self.demos;
         check((0.0..=1.0).contains(&d.batch_fraction), "demos.batch_fraction", "in [0, 1]", d.batch_fraction)?;
+        if let Some(end) = d.batch_fraction_end {
+            check((0.0..=1.0).contains(&end), "demos.batch_fraction_end", "in [0, 1]", end)?;
+        }
+        if d.demonstrators.is_empty() {
+            return Err(ConfigError("key `demos.demonstrators`: needs at least one of \"fsm-ttc\", \"sumo\"".into()));
+        }
         check(d.margin >= 0.0 && d.margin.is_finite(), "demos.margin", "≥ 0", d.margin)?;
         check(d.weight >= 0.0 && d.weight.is_finite(), "demos.weight", "≥ 0", d.weight)?;
         let w = &self.reward;
@@ -322,6 +330,41 @@ mod tests {
         assert_eq!(cpu.observation.graph, crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0) });
         assert_eq!(cpu.observation.bev_shape(), [3, 100, 140]);
         assert_eq!(cpu.net().bev_spec, QNetConfig::cpu(Variant::DqGat).bev_spec, "the CPU net on the 0.5 m/px BEV");
+    }
+
+    #[test]
+    fn two_demonstrators_take_turns_and_the_demo_share_decays_after_the_pretraining() {
+        let text = "[demos]\nepisodes_per_actor = 4\ndemonstrators = [\"fsm-ttc\", \"sumo\"]\n\
+                    batch_fraction = 0.5\nbatch_fraction_end = 0.1\ndecay_steps = 1000\n\
+                    [run]\ncheckpoint_every_s = 60.0\n[learner]\nbatch_size = 48\n[schedule]\nupdates = 600\n";
+        let c = TrainConfig::parse(text).unwrap();
+        let d = &c.demos;
+        let turns: Vec<_> = (1..=4).map(|e| d.demonstrator(0, e).name()).collect();
+        assert_eq!(turns, ["sumo", "fsm-ttc", "sumo", "fsm-ttc"]);
+        assert_eq!(d.demonstrator(1, 1), Demonstrator::FsmTtc, "actors start at different turns");
+        assert_eq!(d.batch_fraction_after(0), 0.5);
+        assert!((d.batch_fraction_after(500) - 0.3).abs() < 1e-12);
+        assert_eq!(d.batch_fraction_after(1000), 0.1);
+        assert_eq!(d.batch_fraction_after(5000), 0.1, "stays at the end value");
+        let constant = TrainConfig::parse("[demos]\nbatch_fraction = 0.25\n").unwrap().demos;
+        assert_eq!(constant.batch_fraction_after(10_000), 0.25, "no end value: no decay");
+        assert_eq!(constant.demonstrators, [Demonstrator::FsmTtc], "FSM-TTC alone by default");
+        // The batch, ratio and demonstration settings survive the resolved config (train.json's TOML).
+        let again = TrainConfig::parse(&c.to_toml()).unwrap();
+        assert_eq!(again, c);
+        assert_eq!((again.learner.batch_size, again.schedule.updates, again.run.checkpoint_every_s), (48, 600, 60.0));
+        for (text, message) in [
+            ("[demos]\nbatch_fraction_end = 1.5\n", "key `demos.batch_fraction_end`: must be in [0, 1], got 1.5"),
+            ("[demos]\ndemonstrators = []\n", "key `demos.demonstrators`: needs at least one of \"fsm-ttc\", \"sumo\""),
+            (
+                "[run]\ncheckpoint_every_s = -5.0\n",
+                "key `run.checkpoint_every_s`: must be ≥ 0 (0: none by time), got -5",
+            ),
+        ] {
+            assert_eq!(TrainConfig::parse(text).unwrap_err().0, message, "{text}");
+        }
+        let err = TrainConfig::parse("[demos]\ndemonstrators = [\"idm\"]\n").unwrap_err().0;
+        assert!(err.contains("idm") && err.contains("fsm-ttc"), "{err}");
     }
 
     /// What broke: `learner.gamma = 1.5` or `batch_size = 0` passed the config check and failed

@@ -86,6 +86,8 @@ pub struct Learner {
     clock: RunClock,
     report: Reporter,
     checkpoints: Checkpointer,
+    /// When the next checkpoint by wall time is due (`run.checkpoint_every_s`).
+    next_timed_checkpoint: Option<Instant>,
 }
 
 /// What a learner leaves when its run ends, for the run's summary.
@@ -120,6 +122,12 @@ fn due(next: &mut u64, now: u64, every: u64) -> bool {
     reached
 }
 
+/// When a checkpoint by wall time is next due after `from`: none when `every_s` is 0, or in a
+/// run that writes no checkpoints of its own (a benchmark).
+fn timed_checkpoint_after(from: Instant, every_s: f64, checkpoints: bool) -> Option<Instant> {
+    (checkpoints && every_s > 0.0).then(|| from + Duration::from_secs_f64(every_s))
+}
+
 fn actors_gone() -> TrainError {
     TrainError::Actor("every actor stopped".into())
 }
@@ -132,6 +140,7 @@ impl Learner {
         let report = Reporter::open(&out, &state, demos.is_some(), progress)?;
         let checkpoints = Checkpointer::new(&out, &cfg, final_checkpoint);
         let clock = RunClock { started: Instant::now(), before_s: state.wall_s };
+        let next_timed_checkpoint = timed_checkpoint_after(clock.started, cfg.run.checkpoint_every_s, final_checkpoint);
         Ok(Learner {
             cfg,
             d3qn,
@@ -145,6 +154,7 @@ impl Learner {
             clock,
             report,
             checkpoints,
+            next_timed_checkpoint,
         })
     }
 
@@ -170,6 +180,8 @@ impl Learner {
             }
             if due(&mut next_checkpoint, self.state.env_steps, self.cfg.run.checkpoint_every) {
                 self.checkpoint()?;
+            } else {
+                self.checkpoint_if_time()?;
             }
             self.report.update_bar(&self.counts());
         };
@@ -255,6 +267,7 @@ impl Learner {
             if self.d3qn.grad_steps() % 250 == 0 {
                 self.log_scalars()?;
             }
+            self.checkpoint_if_time()?;
             self.report.update_bar(&self.counts());
         }
         Ok(())
@@ -321,8 +334,10 @@ impl Learner {
     fn learn(&mut self) -> Result<(), TrainError> {
         let t0 = Instant::now();
         let pretraining = !self.shared.pretrained.load(Ordering::Relaxed);
+        let after = self.d3qn.grad_steps().saturating_sub(self.shared.pretrain_steps.load(Ordering::Relaxed));
+        let share = if pretraining { 1.0 } else { self.cfg.demos.batch_fraction_after(after) };
         let demos = self.demos.as_mut().map(|d| (d, &self.cfg.demos));
-        let (stats, sample_s) = step(&mut self.d3qn, &mut self.replay, demos, pretraining)?;
+        let (stats, sample_s) = step(&mut self.d3qn, &mut self.replay, demos, share)?;
         self.times.sample_s += sample_s;
         self.times.learn_s += t0.elapsed().as_secs_f64();
         let grad = self.d3qn.grad_steps();
@@ -363,9 +378,19 @@ impl Learner {
         s
     }
 
+    /// A checkpoint when `run.checkpoint_every_s` has passed since the last one.
+    fn checkpoint_if_time(&mut self) -> Result<(), TrainError> {
+        match self.next_timed_checkpoint {
+            Some(at) if Instant::now() >= at => self.checkpoint().map(drop),
+            _ => Ok(()),
+        }
+    }
+
     /// Writes a checkpoint of the learner, the replays and the current state; returns its folder.
     pub fn checkpoint(&mut self) -> Result<PathBuf, TrainError> {
         let t0 = Instant::now();
+        self.next_timed_checkpoint =
+            timed_checkpoint_after(t0, self.cfg.run.checkpoint_every_s, self.checkpoints.at_end);
         let payload = Payload { d3qn: &self.d3qn, replay: &self.replay, demos: self.demos.as_ref() };
         let dir = self.checkpoints.save(&self.snapshot_state(), payload)?;
         self.times.checkpoint_s += t0.elapsed().as_secs_f64();
@@ -385,13 +410,14 @@ impl Learner {
 }
 
 /// One gradient step. With demonstrations, the batch's leading rows come from them (all of it
-/// while pre-training, else `batch_fraction`), with the margin loss on those rows; each replay
-/// gets its own rows' new priorities. Also returns the seconds sampling took.
+/// while pre-training, else `share` of it, as `DemoConfig::batch_fraction_after` decays it), with
+/// the margin loss on those rows; each replay gets its own rows' new priorities. Also returns the
+/// seconds sampling took.
 fn step(
     d3qn: &mut D3qn,
     replay: &mut PrioritizedReplay<BitplaneCodec>,
     demos: Option<(&mut PrioritizedReplay<BitplaneCodec>, &super::config::DemoConfig)>,
-    pretraining: bool,
+    share: f64,
 ) -> Result<(crate::agent::d3qn::StepStats, f64), TrainError> {
     let t0 = Instant::now();
     let b = d3qn.config().batch_size;
@@ -402,7 +428,7 @@ fn step(
         replay.update_priorities(&batch.indices, &stats.td_errors);
         return Ok((stats, sample_s));
     };
-    let from_demos = if pretraining { b } else { ((b as f64 * cfg.batch_fraction).round() as usize).min(b) };
+    let from_demos = ((b as f64 * share).round() as usize).min(b);
     let from_demos = from_demos.min(demos.len());
     let batch = if from_demos == 0 {
         replay.sample(b, d3qn.rng())?

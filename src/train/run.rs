@@ -292,8 +292,7 @@ pub(crate) fn codec_for(cfg: &TrainConfig) -> Result<BitplaneCodec, TrainError> 
 pub(crate) fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<StartState, TrainError> {
     let cfg = &plan.cfg;
     let mut d3qn = D3qn::new(&cfg.net(), cfg.learner.clone(), cfg.learner.device.resolve()?)?;
-    // Room for every demonstration: a protected replay is never overwritten.
-    let demo_capacity = cfg.demos.episodes_per_actor as usize * cfg.run.actors * 2000;
+    let demo_capacity = demo_capacity(cfg, &plan.scenarios);
     let demo_cfg = crate::agent::replay::ReplayConfig { capacity: demo_capacity.max(1), ..cfg.replay.clone() };
     match &plan.resume {
         None => {
@@ -322,6 +321,14 @@ pub(crate) fn start_state(plan: &TrainPlan, codec: &BitplaneCodec) -> Result<Sta
             Ok(StartState { d3qn, replay, demos, state })
         }
     }
+}
+
+/// Room for every demonstration (a protected replay is never overwritten): each episode ends at
+/// its time limit at the latest, one decision per `mdp.decision_steps` steps of 0.1 s.
+fn demo_capacity(cfg: &TrainConfig, scenarios: &[Scenario]) -> usize {
+    let longest_s = scenarios.iter().map(|s| s.time_limit_s).fold(60.0, f64::max);
+    let decisions = (longest_s / (0.1 * cfg.mdp.decision_steps as f64)).ceil() as usize + 2;
+    cfg.demos.episodes_per_actor as usize * cfg.run.actors * decisions
 }
 
 pub(crate) fn progress_bar(plan: &TrainPlan, position: u64) -> indicatif::ProgressBar {
@@ -380,6 +387,7 @@ pub(crate) fn spawn_actors(
             mdp: cfg.mdp.clone(),
             gamma: cfg.learner.gamma,
             demo_episodes: cfg.demos.episodes_per_actor,
+            demos: cfg.demos.clone(),
             demo_policy: crate::env::FsmTtcConfig::default(),
             options: options.to_vec(),
         };

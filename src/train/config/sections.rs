@@ -35,19 +35,27 @@ impl Default for MdpConfig {
 }
 
 /// Demonstrations (DQfD, Hester et al. 2018): each actor first drives `episodes_per_actor`
-/// episodes with FSM-TTC; their transitions go to a protected replay that is never overwritten,
-/// the learner pre-trains on them alone for `pretrain_steps`, then every batch takes
-/// `batch_fraction` of its samples from them, with the large-margin loss
+/// episodes with the `demonstrators` in turn; their transitions go to a protected replay that is
+/// never overwritten, the learner pre-trains on them alone for `pretrain_steps`, then every batch
+/// takes `batch_fraction` of its samples from them (falling linearly to `batch_fraction_end` over
+/// `decay_steps` gradient steps, when set), with the large-margin loss
 /// λ·(max_a [Q(s, a) + m·1(a ≠ a_E)] − Q(s, a_E)) added on those. Off by default (the paper has none).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DemoConfig {
-    /// Episodes FSM-TTC drives first on each actor (0: no demonstrations).
+    /// Episodes the demonstrators drive first on each actor (0: no demonstrations).
     pub episodes_per_actor: u64,
+    /// Who drives them, in turn (actor a's episode e: `demonstrators[(a + e) % n]`).
+    pub demonstrators: Vec<Demonstrator>,
     /// Gradient steps on the demonstrations alone before the first on the agent's own transitions.
     pub pretrain_steps: u64,
     /// Share of every later batch drawn from the demonstrations, in [0, 1].
     pub batch_fraction: f64,
+    /// The share `decay_steps` gradient steps after the pre-training (and from then on); absent:
+    /// `batch_fraction` throughout.
+    pub batch_fraction_end: Option<f64>,
+    /// Gradient steps after the pre-training over which the share falls to `batch_fraction_end`.
+    pub decay_steps: u64,
     /// m, the margin of the expert's action.
     pub margin: f64,
     /// λ, the margin loss's weight.
@@ -56,7 +64,16 @@ pub struct DemoConfig {
 
 impl Default for DemoConfig {
     fn default() -> Self {
-        DemoConfig { episodes_per_actor: 0, pretrain_steps: 0, batch_fraction: 0.25, margin: 0.8, weight: 1.0 }
+        DemoConfig {
+            episodes_per_actor: 0,
+            demonstrators: vec![Demonstrator::FsmTtc],
+            pretrain_steps: 0,
+            batch_fraction: 0.25,
+            batch_fraction_end: None,
+            decay_steps: 0,
+            margin: 0.8,
+            weight: 1.0,
+        }
     }
 }
 
@@ -64,6 +81,47 @@ impl DemoConfig {
     /// Whether demonstrations are collected at all.
     pub fn enabled(&self) -> bool {
         self.episodes_per_actor > 0
+    }
+
+    /// The demonstrations' share of a batch `steps` gradient steps after the pre-training ended.
+    pub fn batch_fraction_after(&self, steps: u64) -> f64 {
+        match self.batch_fraction_end {
+            Some(end) if steps < self.decay_steps => {
+                let t = steps as f64 / self.decay_steps as f64;
+                self.batch_fraction + (end - self.batch_fraction) * t
+            }
+            Some(end) => end,
+            None => self.batch_fraction,
+        }
+    }
+
+    /// Who drives actor `actor`'s demonstration episode `episode` (1-based).
+    pub fn demonstrator(&self, actor: usize, episode: u64) -> Demonstrator {
+        let n = self.demonstrators.len().max(1);
+        self.demonstrators.get((actor + episode as usize) % n).copied().unwrap_or(Demonstrator::FsmTtc)
+    }
+}
+
+/// A driver whose episodes become demonstrations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Demonstrator {
+    /// FSM-TTC with its default thresholds: its target speed is the recorded action.
+    #[serde(rename = "fsm-ttc")]
+    FsmTtc,
+    /// SUMO's own driver (`--policy sumo`): it drives the ego, and the recorded action is the
+    /// target speed whose speed controller comes closest to where SUMO took the ego in that
+    /// decision (`env::pid::action_reaching`).
+    #[serde(rename = "sumo")]
+    Sumo,
+}
+
+impl Demonstrator {
+    /// Its name in configs and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Demonstrator::FsmTtc => "fsm-ttc",
+            Demonstrator::Sumo => "sumo",
+        }
     }
 }
 
@@ -97,6 +155,9 @@ pub struct RunConfig {
     pub episode_time_limit_s: f64,
     /// A checkpoint every this many env steps (and at the end, and on Ctrl-C / SIGTERM).
     pub checkpoint_every: u64,
+    /// And one at least every this many seconds of wall time, during the demonstrations and the
+    /// pre-training too (0: none by time), so a lost machine costs at most this much.
+    pub checkpoint_every_s: f64,
     /// Checkpoints kept on disk (the newest ones).
     pub keep_checkpoints: usize,
     /// Scalars (loss, rates, speeds) every this many env steps.
@@ -124,6 +185,7 @@ impl Default for RunConfig {
             densities: Density::ALL.to_vec(),
             episode_time_limit_s: 0.0,
             checkpoint_every: 50_000,
+            checkpoint_every_s: 900.0,
             keep_checkpoints: 2,
             log_every: 2_000,
             torch_threads: 0,
