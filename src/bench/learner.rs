@@ -147,6 +147,32 @@ fn resident_bytes() -> f64 {
     pages * 4096.0
 }
 
+/// Warm-up steps of the CPU-sized net: the first steps pay for oneDNN kernel generation and for
+/// growing the heap; in the first learner of a process its steps stay several times slower for
+/// tens of steps (measured), so 40 (about 10 s).
+pub(super) const CPU_WARMUP_STEPS: usize = 40;
+
+/// The median seconds of `steps` gradient steps (at least one) after `warmup` untimed ones: the
+/// median is robust to the other processes that share this VM's two cores.
+pub(super) fn median_step_seconds(
+    learner: &mut D3qn,
+    replay: &mut PrioritizedReplay<BitplaneCodec>,
+    warmup: usize,
+    steps: usize,
+) -> Result<f64, BenchError> {
+    for _ in 0..warmup {
+        learner.train_step(replay)?;
+    }
+    let mut times: Vec<f64> = (0..steps.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            learner.train_step(replay).map(|_| t.elapsed().as_secs_f64())
+        })
+        .collect::<Result<_, _>>()?;
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
 impl LearnerBench {
     /// Measures the replay figures first (so freed tensors do not hide memory growth), then the gradient steps.
     pub fn run(&self) -> Result<LearnerReport, BenchError> {
@@ -181,21 +207,8 @@ impl LearnerBench {
         let cfg =
             D3qnConfig { batch_size: self.batch, target_shares_bev_encoder: shares, bf16, ..D3qnConfig::default() };
         let mut learner = D3qn::new(net, cfg, self.device)?;
-        // Warm-up: the first steps pay for oneDNN kernel generation and for growing the heap; in
-        // the first learner of a process the CPU-sized net's steps stay several times slower for
-        // tens of steps (measured), so it gets 40 warm-up steps (about 10 s).
-        for _ in 0..if name == "paper" { 1 } else { 40 } {
-            learner.train_step(replay)?;
-        }
-        let mut times: Vec<f64> = (0..steps)
-            .map(|_| {
-                let t = Instant::now();
-                learner.train_step(replay).map(|_| t.elapsed().as_secs_f64())
-            })
-            .collect::<Result<_, _>>()?;
-        times.sort_by(f64::total_cmp);
-        // The median: robust to the other processes that share this VM's two cores.
-        let seconds_per_step = times[times.len() / 2];
+        let warmup = if name == "paper" { 1 } else { CPU_WARMUP_STEPS };
+        let seconds_per_step = median_step_seconds(&mut learner, replay, warmup, steps)?;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let start = Instant::now();
         for _ in 0..5 {

@@ -4,12 +4,11 @@
 //! is samples learned per second (gradient steps/s × batch), not gradient steps/s alone: a
 //! recipe that halves the batch doubles its steps and learns no faster.
 
-use super::learner::filled_replay;
+use super::learner::{filled_replay, median_step_seconds, CPU_WARMUP_STEPS};
 use super::BenchError;
 use crate::agent::d3qn::D3qn;
 use crate::train::TrainConfig;
 use std::fmt::Write as _;
-use std::time::Instant;
 
 /// One config's learner, timed.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -52,24 +51,14 @@ pub fn measure(configs: &[(String, TrainConfig)], steps: usize) -> Result<Vec<Re
         let device = cfg.learner.device.resolve()?;
         let mut replay = filled_replay(&net, 4 * batch, 32, 4 * batch)?;
         let mut learner = D3qn::new(&net, cfg.learner.clone(), device)?;
-        // oneDNN generates its kernels and the heap grows over the first tens of steps.
-        for _ in 0..40 {
-            learner.train_step(&mut replay)?;
-        }
-        let mut times: Vec<f64> = (0..steps.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                learner.train_step(&mut replay).map(|_| t.elapsed().as_secs_f64())
-            })
-            .collect::<Result<_, _>>()?;
-        times.sort_by(f64::total_cmp);
+        let seconds_per_step = median_step_seconds(&mut learner, &mut replay, CPU_WARMUP_STEPS, steps)?;
         rows.push(RecipeRow {
             name: name.clone(),
             bev: format!("3×{}×{}", net.bev_spec.height, net.bev_spec.width),
             batch,
             bf16: cfg.learner.bf16,
             threads,
-            seconds_per_step: times[times.len() / 2],
+            seconds_per_step,
         });
     }
     Ok(rows)

@@ -102,6 +102,13 @@ impl TrainBench {
 }
 
 impl TrainBenchReport {
+    /// A phase's env steps/s, gradient steps/s and samples learned/s (gradient steps/s × batch).
+    pub fn rates(&self, p: &TrainSummary) -> (f64, f64, f64) {
+        let wall = p.wall_s.max(1e-9);
+        let grad = p.grad_steps_this_run as f64 / wall;
+        (p.env_steps_this_run as f64 / wall, grad, grad * self.batch as f64)
+    }
+
     /// The report as Markdown tables.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
@@ -116,13 +123,14 @@ impl TrainBenchReport {
                 |f: fn(&crate::train::actor::ActorTimes) -> f64| p.actors.iter().map(f).sum::<f64>() / steps * 1e3;
             let batch = p.inference.requests as f64 / p.inference.batches.max(1) as f64;
             let share = |x: f64| format!("{:.0} %", 100.0 * x / p.wall_s.max(1e-9));
+            let (env_per_s, grad_per_s, samples_per_s) = self.rates(p);
             let _ = writeln!(
                 s,
                 "| {name} | {:.0} | {:.0} | {:.2} | {:.0} | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {:.2} ms | {batch:.1} | {} | {} | {} | {} |",
                 p.wall_s,
-                steps / p.wall_s,
-                p.grad_steps_this_run as f64 / p.wall_s,
-                p.grad_steps_this_run as f64 / p.wall_s * self.batch as f64,
+                env_per_s,
+                grad_per_s,
+                samples_per_s,
                 sum(|t| t.sumo_s),
                 sum(|t| t.observe_s),
                 sum(|t| t.encode_s),
@@ -150,12 +158,7 @@ impl TrainBenchReport {
 /// The end-to-end phase of several configs side by side: env steps/s, gradient steps/s and
 /// samples learned/s (gradient steps/s × batch), each relative to the first config's.
 pub fn side_by_side(reports: &[TrainBenchReport]) -> String {
-    let end_to_end = |r: &TrainBenchReport| -> (f64, f64, f64) {
-        let Some((_, p)) = r.phases.last() else { return (0.0, 0.0, 0.0) };
-        let wall = p.wall_s.max(1e-9);
-        let grad = p.grad_steps_this_run as f64 / wall;
-        (p.env_steps_this_run as f64 / wall, grad, grad * r.batch as f64)
-    };
+    let end_to_end = |r: &TrainBenchReport| r.phases.last().map_or((0.0, 0.0, 0.0), |(_, p)| r.rates(p));
     let first = reports.first().map_or(1.0, |r| end_to_end(r).2.max(1e-9));
     let mut s = String::from(
         "end to end, side by side:\n\n| config | actors | batch | env steps/s | gradient steps/s | samples learned/s | × the first |\n|---|---:|---:|---:|---:|---:|---:|\n",

@@ -91,9 +91,8 @@ pub struct ActorPlan {
     pub mdp: super::config::MdpConfig,
     /// γ per decision (for the n-step sums).
     pub gamma: f64,
-    /// Demonstrations: the demonstrators drive this actor's first `demo_episodes` episodes.
-    pub demo_episodes: u64,
-    /// Who drives them (`DemoConfig::demonstrator`).
+    /// Demonstrations: the demonstrators drive this actor's first `demos.episodes_per_actor`
+    /// episodes, in turn (`DemoConfig::demonstrator`).
     pub demos: super::config::DemoConfig,
     /// The FSM-TTC driver of its demonstrations.
     pub demo_policy: crate::env::FsmTtcConfig,
@@ -247,7 +246,7 @@ impl Actor {
         let scenarios = self.plan.scenarios.clone();
         let s = &scenarios[scenario];
         // The episode number was advanced for this one already.
-        let demo = self.episode <= self.plan.demo_episodes;
+        let demo = self.episode <= self.plan.demos.episodes_per_actor;
         if !demo && !self.wait_for_pretraining() {
             return Ok(EpisodeEnd::Stopped);
         }
@@ -361,7 +360,7 @@ impl Actor {
 
     /// Waits until the learner has pre-trained on the demonstrations; false when training stops.
     fn wait_for_pretraining(&mut self) -> bool {
-        if self.plan.demo_episodes > 0 && !self.demos_reported {
+        if self.plan.demos.enabled() && !self.demos_reported {
             self.demos_reported = true;
             self.shared.demo_actors_done.fetch_add(1, Ordering::SeqCst);
         }

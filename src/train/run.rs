@@ -386,7 +386,6 @@ pub(crate) fn spawn_actors(
             start: starts.get(id).cloned().unwrap_or_else(actor::ActorState::fresh),
             mdp: cfg.mdp.clone(),
             gamma: cfg.learner.gamma,
-            demo_episodes: cfg.demos.episodes_per_actor,
             demos: cfg.demos.clone(),
             demo_policy: crate::env::FsmTtcConfig::default(),
             options: options.to_vec(),
