@@ -39,15 +39,27 @@ const STEPS: usize = 1000;
 
 #[test]
 fn the_learner_finds_the_optimal_q_of_a_graph_observed_chain() {
+    let cfg = D3qnConfig { learning_rate: 2e-3, target_sync_every: 50, ..small_learner() };
+    solves_the_chain(cfg, STEPS);
+}
+
+/// The default recipe's (configs/cpu.toml) batch of 128 and soft target updates (τ = 0.005 after every step)
+/// instead of hard copies: the same chain, the same accuracy.
+#[test]
+fn the_learner_finds_the_optimal_q_with_the_default_recipes_batch_and_soft_target() {
+    let cfg = D3qnConfig { learning_rate: 2e-3, batch_size: 128, target_tau: Some(0.005), ..small_learner() };
+    solves_the_chain(cfg, STEPS);
+}
+
+fn solves_the_chain(cfg: D3qnConfig, steps: usize) {
     tch::set_num_threads(1); // steadier than two threads when the parallel tests share the cores
     let start = std::time::Instant::now();
     let mut replay = chain_replay(600, 3);
-    let cfg = D3qnConfig { learning_rate: 2e-3, target_sync_every: 50, ..small_learner() };
     let mut learner = D3qn::new(&small_net(), cfg, Device::Cpu).unwrap();
-    for _ in 0..STEPS {
+    for _ in 0..steps {
         learner.train_step(&mut replay).unwrap();
     }
-    eprintln!("{STEPS} steps in {:.1} s", start.elapsed().as_secs_f64());
+    eprintln!("{steps} steps in {:.1} s", start.elapsed().as_secs_f64());
     let q_star = optimal_q(small_learner().gamma);
     let mut rng = rng(99);
     let codec = codec();

@@ -326,10 +326,26 @@ mod tests {
             let err = TrainConfig::parse(text).unwrap_err().0;
             assert!(err.contains(key), "{text}: {err}");
         }
+        let old = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu-610min.toml")).unwrap();
+        assert_eq!(old.observation.graph, crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0) });
+        assert_eq!(old.observation.bev_shape(), [3, 100, 140]);
+        assert_eq!(old.net().bev_spec, QNetConfig::cpu(Variant::DqGat).bev_spec, "the CPU net on the 0.5 m/px BEV");
         let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
-        assert_eq!(cpu.observation.graph, crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0) });
-        assert_eq!(cpu.observation.bev_shape(), [3, 100, 140]);
-        assert_eq!(cpu.net().bev_spec, QNetConfig::cpu(Variant::DqGat).bev_spec, "the CPU net on the 0.5 m/px BEV");
+        assert_eq!(cpu.observation.graph, old.observation.graph, "the 2-hour recipe keeps the graph's 100 m sight");
+        assert_eq!(cpu.observation.bev_shape(), [3, 50, 70], "the same box at 1 m/px");
+    }
+
+    #[test]
+    fn the_two_hour_recipes_batch_ratio_and_demo_settings_round_trip_through_the_resolved_config() {
+        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        let (l, s, d) = (&cpu.learner, &cpu.schedule, &cpu.demos);
+        assert_eq!((l.batch_size, s.updates, s.per_env_steps), (128, 300, 4000));
+        assert_eq!(d.demonstrators, [Demonstrator::FsmTtc]);
+        assert_eq!((d.episodes_per_actor * cpu.run.actors as u64, d.pretrain_steps), (7500, 3000), "50× the old 150");
+        assert_eq!((d.batch_fraction, d.batch_fraction_end, d.decay_steps), (0.25, Some(0.05), 20000));
+        assert!(cpu.run.wall_s <= 7200.0 && cpu.run.checkpoint_every_s <= 900.0, "2 hours, a checkpoint every 15 min");
+        let resolved = TrainConfig::parse(&cpu.to_toml()).unwrap();
+        assert_eq!(resolved, cpu, "what a run records is what it ran");
     }
 
     #[test]
