@@ -44,11 +44,13 @@ fn the_learner_finds_the_optimal_q_of_a_graph_observed_chain() {
 }
 
 /// The default recipe's (configs/cpu.toml) batch of 128 and soft target updates (τ = 0.005 after every step)
-/// instead of hard copies: the same chain, the same accuracy.
+/// instead of hard copies: the same chain, the same accuracy. A soft target trails the online network by
+/// about 1/τ = 200 steps per backup along the chain, so it takes three times the hard-copy test's steps
+/// (1,000 left Q 0.2 off).
 #[test]
 fn the_learner_finds_the_optimal_q_with_the_default_recipes_batch_and_soft_target() {
     let cfg = D3qnConfig { learning_rate: 2e-3, batch_size: 128, target_tau: Some(0.005), ..small_learner() };
-    solves_the_chain(cfg, STEPS);
+    solves_the_chain(cfg, 3 * STEPS);
 }
 
 fn solves_the_chain(cfg: D3qnConfig, steps: usize) {
