@@ -8,6 +8,7 @@ mod train_cli;
 
 use dqgat::env::junction_check::JunctionCheck;
 use dqgat::env::ConflictMap;
+use dqgat::scenario::generate::likeness::Layout;
 use dqgat::scenario::generate::{self, Family, GeneratorConfig, Request, Timings, Validator};
 use dqgat::scenario::Catalog;
 use std::collections::BTreeMap;
@@ -96,6 +97,11 @@ fn a_sample_of_every_family_passes_the_checks_and_they_reproduce() {
         assert!(checks["fsm_ttc_try"].as_integer().unwrap() >= 1, "{}", s.name);
         assert!(checks["sumo_try"].as_integer().unwrap() >= 1, "{}", s.name);
         assert!(checks["dense_vehicles"].as_integer().unwrap() > 0, "{}", s.name);
+        // The layout read back from the built net is the one drawn, and it is none of the canonical six.
+        let drawn: generate::draw::JunctionDraw = meta["generated"]["draw"].clone().try_into().unwrap();
+        let (from_net, from_draw) = (Layout::of_scenario(s), Layout::of_draw(&drawn));
+        assert!(from_net.same_as(&from_draw), "{}: the net {from_net:?}, the draw {from_draw:?}", s.name);
+        assert_eq!(generate::likeness::reproduces(&drawn), None, "{}", s.name);
     }
     // `mixed` only mixes the six, so every drawn family has its full sample.
     for f in Family::DRAWN {
@@ -252,8 +258,24 @@ fn a_generated_catalog_trains_with_the_canonical_scenarios_left_out() {
         &[("run", "env_steps", "400"), ("run", "catalogs", &format!("[\"{}\"]", dir.path().display()))],
     );
     let out = work.path().join("run");
-    let o = run(dqgat().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&out));
+    // With the map features (configs/general.toml's observation), as the generalist trains.
+    let map = ["--set", "observation.graph.features=\"map\""];
+    let o = run(dqgat().args(["train", "--quiet", "--config"]).arg(&cfg).args(map).arg("--out").arg(&out));
     assert!(o.status.success(), "{}", text(&o));
+    let resolved = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(resolved.contains("features = \"map\""), "{resolved}");
+    // The model drives a generated junction, its env configured with the map features it was trained on.
+    let junction = Catalog::load(dir.path()).unwrap().scenarios[0].name.clone();
+    let results = work.path().join("eval");
+    let o = run(dqgat()
+        .args(["eval", "--policy", "dqgat", "--trials", "1", "--traffic", "regular", "--quiet", "--catalog"])
+        .arg(dir.path())
+        .args(["--scenarios", &junction, "--model"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&results));
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(dqgat::eval::EvalResults::read(&results).unwrap().records.len(), 1);
     let episodes = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
     let generated_names: Vec<&str> = Family::DRAWN.iter().map(|f| f.name()).collect();
     let rows: Vec<&str> = episodes.lines().skip(1).collect();

@@ -70,12 +70,12 @@ fn vehicle_ten_metres_ahead_of_a_north_facing_ego_lands_at_the_expected_pixels()
     let mut g = GraphBuilder::new(GraphConfig::default(), BevConfig::default());
     let graph = g.build(&scene);
     assert_eq!(graph.ids, ["ego", "a"]);
-    let f = graph.raw[1];
+    let f = &graph.raw[1];
     let expect = [10.0, 0.0, 10.0, 0.0, 5.0, 0.0, 1.0, 0.0, 2.0, 4.0];
     for k in 0..FEATURES {
         assert!((f[k] - expect[k]).abs() < 1e-9, "feature {k}: {} vs {}", f[k], expect[k]);
     }
-    let ego_f = graph.raw[0];
+    let ego_f = &graph.raw[0];
     assert!(ego_f[0].abs() < 1e-9 && ego_f[1].abs() < 1e-9 && (ego_f[4] - 5.0).abs() < 1e-9, "{ego_f:?}");
     let n = graph.normalised();
     assert_eq!(n.len(), 32);
@@ -102,7 +102,7 @@ fn vehicles_behind_left_and_right_land_on_their_own_side() {
         let m = mean(&pixels(&bev, 0));
         assert!((m.0 - row).abs() < 1e-9 && (m.1 - col).abs() < 1e-9, "{name}: at {m:?}, expected ({row}, {col})");
         let graph = GraphBuilder::new(GraphConfig::default(), BevConfig::default()).build(&scene);
-        let f = graph.raw[1];
+        let f = &graph.raw[1];
         assert!((f[0] - xy[0]).abs() < 1e-9 && (f[1] - xy[1]).abs() < 1e-9, "{name}: graph x, y = {:?}", &f[..2]);
     }
 }
@@ -205,7 +205,11 @@ fn graph_keeps_the_nearest_within_the_region_up_to_the_maximum() {
     assert!(!g.ids.iter().any(|id| id.starts_with("far")));
     let d: Vec<f64> = g.raw[1..].iter().map(|f| f[2]).collect();
     assert!(d.windows(2).all(|w| w[0] <= w[1]), "nearest first");
-    let r = GraphBuilder::new(GraphConfig { max_nodes: 8, radius_m: Some(100.0) }, BevConfig::default()).build(&scene);
+    let r = GraphBuilder::new(
+        GraphConfig { max_nodes: 8, radius_m: Some(100.0), ..Default::default() },
+        BevConfig::default(),
+    )
+    .build(&scene);
     assert_eq!(r.raw.len(), 8);
     assert!(r.mask().iter().all(|m| *m == 1.0));
 }
@@ -220,7 +224,7 @@ fn acceleration_includes_the_turn_from_the_yaw_rate() {
     // 0.1 s later it heads 5.73° (0.1 rad) to the left: yaw rate 1 rad/s at 5 m/s = 5 m/s² to the left.
     turning.angle_deg = -0.1f64.to_degrees();
     let graph = g.build(&Scene { time: 0.1, ego, others: vec![turning] });
-    let f = graph.raw[1];
+    let f = &graph.raw[1];
     let (ax, ay) = (f[6], f[7]);
     let expect = [-5.0 * 0.1f64.sin(), 5.0 * 0.1f64.cos()];
     assert!((ax - expect[0]).abs() < 1e-9 && (ay - expect[1]).abs() < 1e-9, "a = ({ax}, {ay})");

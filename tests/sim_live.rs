@@ -106,12 +106,21 @@ async fn episode(env: &mut Env, s: &Scenario, seed: u64) -> (Vec<f64>, Outcome, 
     let mut policy = FsmTtc::new(FsmTtcConfig::default(), &env.config.actions_kmh);
     policy.reset(s, seed);
     let (mut rewards, mut scenes) = (Vec::new(), Vec::new());
+    let mut met = std::collections::BTreeMap::<&str, f64>::new();
     loop {
         let step = env.step(policy.act(&obs)).await.unwrap();
         rewards.push(step.reward);
-        scenes.push(format!("{:?} {:?}", step.observation.scene, step.observation.graph.raw));
+        let graph = &step.observation.graph;
+        assert_eq!(graph.raw[0].len(), 23, "the paper's 10 features and the map's 13");
+        // Columns 10 (on the ego's path) and 13 (matched to a foe movement) of the other vehicles.
+        for row in &graph.raw[1..] {
+            *met.entry("on_path").or_default() += row[10];
+            *met.entry("matched").or_default() += row[13];
+        }
+        scenes.push(format!("{:?} {:?}", step.observation.scene, graph.raw));
         obs = step.observation;
         if let Some(outcome) = step.outcome {
+            assert!(met.values().all(|&n| n > 0.0), "{}: a leader and a foe were seen: {met:?}", s.name);
             return (rewards, outcome, scenes);
         }
     }
@@ -125,7 +134,10 @@ async fn an_env_on_libsumo_gives_the_same_episodes_as_on_traci() {
     let mut results = Vec::new();
     for backend in [Backend::Traci, Backend::Libsumo] {
         // One env per backend for all episodes: later episodes reuse the simulation (load).
-        let mut env = Env::new(EnvConfig { backend, ..EnvConfig::default() });
+        // With the map features, so that they too are checked the same on both backends.
+        let mut observation = dqgat::obs::ObservationSpec::default();
+        observation.graph.features = dqgat::obs::GraphFeatures::Map;
+        let mut env = Env::new(EnvConfig { backend, observation, ..EnvConfig::default() });
         let mut runs = Vec::new();
         for (name, seed) in episodes {
             runs.push(episode(&mut env, cat.get(name).unwrap(), seed).await);

@@ -46,6 +46,8 @@ pub struct BevReport {
     pub bev_frames_per_s: f64,
     /// Vehicle graphs (32 nodes) per second.
     pub graph_frames_per_s: f64,
+    /// Vehicle graphs with the map-relative features (23 columns) per second.
+    pub map_graph_frames_per_s: f64,
     /// BEV plus graph per second.
     pub both_frames_per_s: f64,
     /// The two static channels alone (the affine warp).
@@ -63,6 +65,7 @@ impl BevReport {
         format!(
             "| work (one core, {} vehicles in view, `{}` map) | frames/s | µs/frame |\n|---|---:|---:|\n\
              | BEV 200×280×3 (static warp + vehicles) | {:.0} | {:.1} |\n| vehicle graph (32 nodes) | {:.0} | {:.1} |\n\
+             | vehicle graph with map features (`features = \"map\"`) | {:.0} | {:.1} |\n\
              | both | {:.0} | {:.1} |\n| of the BEV: the two static channels alone | {:.0} | {:.1} |\n\
              | of the BEV: the vehicle channel alone | {:.0} | {:.1} |\n\nStatic map: {} pixels at 0.125 m/px, built once in {:.1} ms. Best of 5 rounds of {} frames each.\n",
             self.vehicles,
@@ -71,6 +74,8 @@ impl BevReport {
             us(self.bev_frames_per_s),
             self.graph_frames_per_s,
             us(self.graph_frames_per_s),
+            self.map_graph_frames_per_s,
+            us(self.map_graph_frames_per_s),
             self.both_frames_per_s,
             us(self.both_frames_per_s),
             self.static_frames_per_s,
@@ -120,6 +125,12 @@ impl BevBench {
         let graph_fps = timed(&mut |s| {
             std::hint::black_box(graph.build(s));
         });
+        let with_map = GraphConfig { features: crate::obs::GraphFeatures::Map, ..GraphConfig::default() };
+        let conflicts = std::sync::Arc::new(crate::obs::ConflictMap::new(scenario));
+        let mut map_graph = GraphBuilder::new(with_map, cfg.clone()).with_map(conflicts);
+        let map_graph_fps = timed(&mut |s| {
+            std::hint::black_box(map_graph.build(s));
+        });
         let both_fps = timed(&mut |s| {
             renderer.render_into(s, &mut bev.data);
             std::hint::black_box(graph.build(s));
@@ -140,6 +151,7 @@ impl BevBench {
             map_pixels,
             bev_frames_per_s: bev_fps,
             graph_frames_per_s: graph_fps,
+            map_graph_frames_per_s: map_graph_fps,
             both_frames_per_s: both_fps,
             static_frames_per_s: static_fps,
             vehicles_frames_per_s: vehicles_fps,

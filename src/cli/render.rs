@@ -29,9 +29,9 @@ pub struct RenderArgs {
 struct GraphFile<'a> {
     time: f64,
     ids: &'a [String],
-    features: [&'a str; 10],
-    raw: &'a [[f64; 10]],
-    normalised: Vec<[f32; 10]>,
+    features: Vec<&'static str>,
+    raw: &'a [Vec<f64>],
+    normalised: Vec<Vec<f32>>,
     mask: Vec<f32>,
 }
 
@@ -104,7 +104,7 @@ fn write_frame(out: &Path, step: usize, obs: &Observation, ego_only: &BevRendere
     let rgb = colour(&obs.bev, &ego_only.render(&obs.scene));
     save_png(&rgb, &out.join(format!("bev_{step:05}.png")))?;
     let g = &obs.graph;
-    let names = ["x", "y", "d", "psi", "vx", "vy", "ax", "ay", "w", "l"];
+    let names = g.features.names();
     let json = GraphFile {
         time: obs.scene.time,
         ids: &g.ids,

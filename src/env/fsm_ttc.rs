@@ -8,9 +8,9 @@
 //! around the ego) and, from the scenario, the lane geometry and the net's right-of-way matrix
 //! ([`ConflictMap`]), as a driver knows the road. Nothing else of SUMO.
 
-use super::conflicts::{Conflict, ConflictMap};
 use super::Policy;
-use crate::obs::{Observation, VehicleState};
+use crate::obs::conflicts::{Conflict, ConflictMap};
+use crate::obs::{map_features, Observation, VehicleState};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -20,7 +20,7 @@ use std::sync::Arc;
 const STANDING_MPS: f64 = 0.5;
 
 /// How far ahead along its path the ego looks for vehicles in its way, m.
-const LOOK_AHEAD_M: f64 = 80.0;
+const LOOK_AHEAD_M: f64 = map_features::LOOK_AHEAD_M;
 
 /// Thresholds of FSM-TTC. `accept_gap_s` and `creep` were chosen by a grid on training seeds only
 /// (docs/RESULTS.md has the grid); the rest are physical or geometric settings.
@@ -67,6 +67,8 @@ pub struct FsmTtcConfig {
 }
 
 impl Default for FsmTtcConfig {
+    /// The geometric thresholds are the map features' (`obs::map_features`): the network with map
+    /// features sees a vehicle as FSM-TTC does.
     fn default() -> Self {
         Self {
             cruise_kmh: 40.0,
@@ -79,13 +81,13 @@ impl Default for FsmTtcConfig {
             stop_decel: 2.0,
             abort_decel: 4.0,
             decide_within_m: 12.0,
-            side_margin_m: 0.3,
+            side_margin_m: map_features::SIDE_MARGIN_M,
             headway_s: 0.8,
             min_gap_m: 2.0,
-            clearance_m: 0.5,
-            min_foe_speed: 1.0,
-            match_offset_m: 1.8,
-            match_heading_deg: 40.0,
+            clearance_m: map_features::CLEARANCE_M,
+            min_foe_speed: map_features::MIN_FOE_SPEED,
+            match_offset_m: map_features::MATCH_OFFSET_M,
+            match_heading_deg: map_features::MATCH_HEADING_DEG,
         }
     }
 }
@@ -255,26 +257,8 @@ impl FsmTtc {
     pub fn obstacles(&self, map: &ConflictMap, obs: &Observation, s_e: f64) -> Vec<(f64, f64)> {
         let ego = &obs.scene.ego;
         let half = ego.width / 2.0 + self.config.side_margin_m;
-        let mut out = Vec::new();
-        for v in &obs.scene.others {
-            // The footprint's corners and its centre line (front, middle, rear) stand in for the
-            // whole body: a leader in the ego's lane reaches into its path with its rear centre.
-            let c = v.corners();
-            let rear = [2.0 * v.centre()[0] - v.front[0], 2.0 * v.centre()[1] - v.front[1]];
-            let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
-            let points = c.into_iter().chain([v.front, v.centre(), rear, mid(c[0], c[3]), mid(c[1], c[2])]);
-            let mut nearest: Option<(f64, f64)> = None;
-            for p in points {
-                let Some(pr) = map.ego.line.project_within(p, s_e, s_e + LOOK_AHEAD_M) else { continue };
-                if pr.offset < half && pr.s > s_e + 1e-3 && nearest.is_none_or(|(s, _)| pr.s < s) {
-                    nearest = Some((pr.s, pr.heading));
-                }
-            }
-            if let Some((s, heading)) = nearest {
-                out.push((s, (v.speed * (v.yaw() - heading).cos()).max(0.0)));
-            }
-        }
-        out
+        let others: Vec<&VehicleState> = obs.scene.others.iter().collect();
+        map.ego.intrusions(&others, s_e, half, LOOK_AHEAD_M).iter().map(|i| (i.s, i.speed_along)).collect()
     }
 
     /// The speed that keeps a safe distance to whatever is on the ego's path ahead, m/s.
@@ -299,12 +283,7 @@ impl FsmTtc {
     fn decide(&mut self, map: &ConflictMap, obs: &Observation) -> f64 {
         let cfg = self.config.clone();
         let ego = &obs.scene.ego;
-        let prev = self.s;
-        let pr = match prev {
-            Some(s) => map.ego.line.project_within(ego.front, s - 5.0, s + 20.0),
-            None => map.ego.line.project(ego.front),
-        };
-        let s_e = pr.map_or(prev.unwrap_or(0.0), |p| p.s);
+        let s_e = map.ego.track(ego.front, self.s);
         self.s = Some(s_e);
         let obstacles = self.obstacles(map, obs, s_e);
         let cruise = (cfg.cruise_kmh / 3.6).min(self.follow_speed(&obstacles, s_e));
@@ -393,7 +372,7 @@ mod tests {
     }
 
     /// A vehicle standing or driving at arc length `s` of `line`, heading along it.
-    fn on(line: &crate::env::path::Polyline, id: &str, s: f64, speed: f64) -> VehicleState {
+    fn on(line: &crate::obs::path::Polyline, id: &str, s: f64, speed: f64) -> VehicleState {
         let (p, q) = (line.point_at(s), line.point_at(s + 0.5));
         let yaw = (q[1] - p[1]).atan2(q[0] - p[0]);
         VehicleState {

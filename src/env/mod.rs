@@ -8,19 +8,19 @@
 //! process.
 
 pub mod any;
-pub mod conflicts;
 pub mod episode;
 pub mod fsm_ttc;
 pub mod junction_check;
 pub mod objective;
-pub mod path;
 pub mod pid;
 pub mod policy;
 pub mod seeds;
 pub mod worker;
 
 pub use any::AnyEnv;
-pub use conflicts::ConflictMap;
+// The junction geometry FSM-TTC reads lives with the observation (the map features read it too).
+pub use crate::obs::conflicts::ConflictMap;
+pub use crate::obs::{conflicts, path};
 pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use objective::Objective;

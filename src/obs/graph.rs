@@ -9,11 +9,17 @@
 //!   its heading plus the centripetal part `v·ω` sideways, with the yaw rate `ω` from its heading
 //!   change since the previous step this builder saw it (0 on first sight).
 //! - `w, l`: width and length, m.
+//!
+//! With `features = "map"` each row goes on with the 13 map-relative columns of
+//! [`super::map_features`] (on the ego's path, its leader, timing to the conflict area, right of way).
 
 use super::bev::BevConfig;
+use super::conflicts::ConflictMap;
+use super::map_features::{self, MapFeatures, MAP_FEATURES, MAP_NAMES};
 use super::scene::{Scene, VehicleState};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Features per node: `x, y, d, ψ, vx, vy, ax, ay, w, l` (see the module docs).
 pub const FEATURES: usize = 10;
@@ -23,6 +29,44 @@ pub const FEATURES: usize = 10;
 /// length by 15 m.
 pub const NORMALISATION: [f64; FEATURES] = [35.0, 35.0, 50.0, std::f64::consts::PI, 15.0, 15.0, 5.0, 5.0, 3.0, 15.0];
 
+/// The paper's column names.
+pub const NAMES: [&str; FEATURES] = ["x", "y", "d", "psi", "vx", "vy", "ax", "ay", "w", "l"];
+
+/// Which columns each node carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GraphFeatures {
+    /// The paper's 10 kinematic features.
+    #[default]
+    Paper,
+    /// The paper's 10 and the 13 map-relative ones ([`super::map_features`]).
+    Map,
+}
+
+impl GraphFeatures {
+    /// Columns per node.
+    pub fn count(self) -> usize {
+        match self {
+            GraphFeatures::Paper => FEATURES,
+            GraphFeatures::Map => FEATURES + MAP_FEATURES,
+        }
+    }
+
+    /// Column names, in order.
+    pub fn names(self) -> Vec<&'static str> {
+        let map: &[&str] = if self == GraphFeatures::Map { &MAP_NAMES } else { &[] };
+        NAMES.iter().chain(map).copied().collect()
+    }
+
+    /// As configs spell it.
+    pub fn label(self) -> &'static str {
+        match self {
+            GraphFeatures::Paper => "paper",
+            GraphFeatures::Map => "map",
+        }
+    }
+}
+
 /// Which vehicles become nodes, and how many.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -31,11 +75,13 @@ pub struct GraphConfig {
     pub max_nodes: usize,
     /// Keep vehicles within this distance of the ego's centre, m; `None`: inside the BEV region.
     pub radius_m: Option<f64>,
+    /// The paper's kinematic features, or those and the map-relative ones.
+    pub features: GraphFeatures,
 }
 
 impl Default for GraphConfig {
     fn default() -> Self {
-        Self { max_nodes: 32, radius_m: None }
+        Self { max_nodes: 32, radius_m: None, features: GraphFeatures::Paper }
     }
 }
 
@@ -44,19 +90,25 @@ impl Default for GraphConfig {
 pub struct VehicleGraph {
     /// Vehicle ids of the valid nodes, the ego first.
     pub ids: Vec<String>,
-    /// Raw features of the valid nodes.
-    pub raw: Vec<[f64; FEATURES]>,
+    /// Raw features of the valid nodes: the paper's 10, then the map's 13 if `features` is `Map`.
+    pub raw: Vec<Vec<f64>>,
+    /// Which columns the rows hold.
+    pub features: GraphFeatures,
     /// Rows of the graph, valid or padding (the config's `max_nodes`).
     pub max_nodes: usize,
 }
 
 impl VehicleGraph {
-    /// Normalised features, `max_nodes × 10`, zero rows for padding.
-    pub fn normalised(&self) -> Vec<[f32; FEATURES]> {
-        let mut out = vec![[0.0f32; FEATURES]; self.max_nodes];
+    /// Normalised features, `max_nodes` rows of `features.count()`, zero rows for padding.
+    pub fn normalised(&self) -> Vec<Vec<f32>> {
+        let width = self.features.count();
+        let mut out = vec![vec![0.0f32; width]; self.max_nodes];
         for (row, raw) in out.iter_mut().zip(&self.raw) {
             for k in 0..FEATURES {
                 row[k] = (raw[k] / NORMALISATION[k]) as f32;
+            }
+            if let Ok(map) = <&[f64; MAP_FEATURES]>::try_from(&raw[FEATURES..]) {
+                row[FEATURES..].copy_from_slice(&map_features::normalise(map));
             }
         }
         out
@@ -76,17 +128,30 @@ pub struct GraphBuilder {
     region: BevConfig,
     /// Vehicle id → (time, yaw) when last seen.
     last_yaw: HashMap<String, (f64, f64)>,
+    /// The map-relative columns (map features only).
+    map: Option<MapFeatures>,
 }
 
 impl GraphBuilder {
-    /// `region` bounds the nodes when `config.radius_m` is `None`.
+    /// `region` bounds the nodes when `config.radius_m` is `None`. Map features need the
+    /// scenario's geometry: build those graphs with [`GraphBuilder::with_map`] (without it the
+    /// graphs hold the paper's columns, and a network expecting the map's refuses them).
     pub fn new(config: GraphConfig, region: BevConfig) -> Self {
-        Self { config, region, last_yaw: HashMap::new() }
+        Self { config, region, last_yaw: HashMap::new(), map: None }
+    }
+
+    /// Adds the map-relative columns against `map` (the scenario's conflict map).
+    pub fn with_map(mut self, map: Arc<ConflictMap>) -> Self {
+        self.map = Some(MapFeatures::new(map));
+        self
     }
 
     /// Forgets every vehicle (call at an episode's start).
     pub fn reset(&mut self) {
         self.last_yaw.clear();
+        if let Some(m) = &mut self.map {
+            m.reset();
+        }
     }
 
     /// The graph of `scene`: the ego, then the others in the region nearest first, up to `max_nodes`;
@@ -108,10 +173,18 @@ impl GraphBuilder {
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.id.cmp(&b.1.id)));
         candidates.truncate(self.config.max_nodes.saturating_sub(1));
         let mut ids = vec![scene.ego.id.clone()];
-        let mut raw = vec![self.features(scene, &scene.ego, [0.0, 0.0])];
-        for (_, v, p) in candidates {
-            raw.push(self.features(scene, v, p));
+        let mut raw = vec![self.features(scene, &scene.ego, [0.0, 0.0]).to_vec()];
+        for (_, v, p) in &candidates {
+            raw.push(self.features(scene, v, *p).to_vec());
             ids.push(v.id.clone());
+        }
+        let mut features = GraphFeatures::Paper;
+        if let Some(map) = self.map.as_mut().filter(|_| self.config.features == GraphFeatures::Map) {
+            let others: Vec<&VehicleState> = candidates.iter().map(|(_, v, _)| *v).collect();
+            for (row, extra) in raw.iter_mut().zip(map.rows(scene, &others)) {
+                row.extend_from_slice(&extra);
+            }
+            features = GraphFeatures::Map;
         }
         let seen: Vec<(String, f64)> =
             std::iter::once(&scene.ego).chain(&scene.others).map(|v| (v.id.clone(), v.yaw())).collect();
@@ -119,7 +192,7 @@ impl GraphBuilder {
         for (id, yaw) in seen {
             self.last_yaw.insert(id, (scene.time, yaw));
         }
-        VehicleGraph { ids, raw, max_nodes: self.config.max_nodes }
+        VehicleGraph { ids, raw, features, max_nodes: self.config.max_nodes }
     }
 
     fn features(&self, scene: &Scene, v: &VehicleState, p: [f64; 2]) -> [f64; FEATURES] {

@@ -3,15 +3,19 @@
 //! step ([`scene`]).
 
 pub mod bev;
+pub mod conflicts;
 pub mod graph;
 pub mod map;
+pub mod map_features;
 pub mod observer;
+pub mod path;
 pub mod raster;
 pub mod scene;
 pub mod spec;
 
 pub use bev::{Bev, BevConfig, BevRenderer, Layer};
-pub use graph::{GraphBuilder, GraphConfig, VehicleGraph};
+pub use conflicts::ConflictMap;
+pub use graph::{GraphBuilder, GraphConfig, GraphFeatures, VehicleGraph};
 pub use map::StaticMap;
 pub use observer::{Observation, Observer};
 pub use scene::{EgoFrame, Scene, VehicleState, CONTEXT_VARS};

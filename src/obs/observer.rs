@@ -1,9 +1,10 @@
 //! One scenario's observation pipeline: the context subscription to ask SUMO for, and the BEV and
 //! vehicle graph of each step's scene.
 
+use super::conflicts::ConflictMap;
 use super::{
-    context_radius, static_map, Bev, BevConfig, BevRenderer, GraphBuilder, GraphConfig, Scene, VehicleGraph,
-    CONTEXT_VARS,
+    context_radius, static_map, Bev, BevConfig, BevRenderer, GraphBuilder, GraphConfig, GraphFeatures, Scene,
+    VehicleGraph, CONTEXT_VARS,
 };
 use crate::scenario::Scenario;
 use crate::traci::constants as c;
@@ -35,7 +36,12 @@ impl Observer {
     /// Builds the scenario's static map once; clone the observer to share it between envs.
     pub fn new(scenario: &Scenario, bev: BevConfig, graph: GraphConfig) -> Self {
         let map = static_map(scenario, &bev);
-        Self { graph: GraphBuilder::new(graph, bev.clone()), bev: BevRenderer::new(bev, map) }
+        let map_features = graph.features == GraphFeatures::Map;
+        let mut builder = GraphBuilder::new(graph, bev.clone());
+        if map_features {
+            builder = builder.with_map(std::sync::Arc::new(ConflictMap::new(scenario)));
+        }
+        Self { graph: builder, bev: BevRenderer::new(bev, map) }
     }
 
     /// The one subscription the observation needs: every vehicle around `ego_id` (itself included)

@@ -4,7 +4,7 @@
 //! checkpoint's manifest records the spec its network was trained on, and evaluation configures the
 //! env with that spec and checks it, as EnvPool and CleanRL have the env declare its spaces.
 
-use super::graph::FEATURES;
+use super::graph::GraphFeatures;
 use super::{BevConfig, GraphConfig, Layer};
 use serde::{Deserialize, Serialize};
 
@@ -41,9 +41,9 @@ impl ObservationSpec {
         [self.bev.channels.len(), self.bev.height(), self.bev.width()]
     }
 
-    /// Features per graph node (the graph builder's fixed set).
+    /// Features per graph node: the paper's 10, or 23 with the map's.
     pub fn node_features(&self) -> usize {
-        FEATURES
+        self.graph.features.count()
     }
 
     /// Checks that the spec can be rendered and built; the error names the key and its range.
@@ -82,10 +82,13 @@ impl ObservationSpec {
         let b = &self.bev;
         let [c, h, w] = self.bev_shape();
         let layers: Vec<String> = b.channels.iter().map(|l| layer_name(*l)).collect();
-        let sight = match self.graph.radius_m {
+        let mut sight = match self.graph.radius_m {
             Some(r) => format!("within {r} m"),
             None => "inside the BEV box".into(),
         };
+        if self.graph.features == GraphFeatures::Map {
+            sight.push_str(" with map features");
+        }
         format!(
             "{c}×{h}×{w} BEV [{}] at {} m/px ({} m ahead, {} m behind, ±{} m), graph of {} slots {sight}",
             layers.join(", "),
@@ -116,6 +119,7 @@ impl ObservationSpec {
             && close(a.resolution_m, b.resolution_m)
             && a.channels == b.channels
             && self.graph.max_nodes == other.graph.max_nodes
+            && self.graph.features == other.graph.features
             && match (self.graph.radius_m, other.graph.radius_m) {
                 (Some(x), Some(y)) => close(x, y),
                 (x, y) => x == y,
@@ -155,6 +159,21 @@ mod tests {
         let mut far = ObservationSpec::cpu();
         far.graph.radius_m = Some(100.0);
         assert!(model.check_env(&far, "the model").unwrap_err().contains("within 100 m"));
+    }
+
+    #[test]
+    fn a_checkpoint_with_map_features_refuses_an_env_with_paper_features_in_one_line() {
+        let mut model = ObservationSpec::cpu();
+        model.graph.features = GraphFeatures::Map;
+        assert_eq!(model.node_features(), 23);
+        let err = model.check_env(&ObservationSpec::cpu(), "the model in models/x").unwrap_err();
+        assert!(err.contains("with map features") && err.contains("models/x") && !err.contains('\n'), "{err}");
+        model.check_env(&model.clone(), "the model").unwrap();
+        let parsed: ObservationSpec = toml::from_str("[graph]\nfeatures = \"map\"").unwrap();
+        assert_eq!(parsed.graph.features, GraphFeatures::Map);
+        assert!(toml::from_str::<ObservationSpec>("[graph]\nfeatures = \"maps\"").is_err());
+        let old: ObservationSpec = serde_json::from_str(r#"{"graph": {"max_nodes": 48, "radius_m": 100.0}}"#).unwrap();
+        assert_eq!(old.graph.features, GraphFeatures::Paper, "specs written before the key mean the paper's");
     }
 
     #[test]

@@ -264,6 +264,11 @@ mod tests {
     use super::*;
     use crate::agent::nets::Variant;
 
+    /// A shipped config, `configs/<name>`.
+    fn shipped(name: &str) -> TrainConfig {
+        TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap()
+    }
+
     #[test]
     fn defaults_are_the_papers_settings() {
         let c = TrainConfig::default();
@@ -277,11 +282,11 @@ mod tests {
 
     #[test]
     fn paper_toml_resolves_to_the_papers_values() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml");
-        let c = TrainConfig::load(&path).unwrap();
+        let c = shipped("paper.toml");
         assert_eq!(c.net(), QNetConfig::paper(Variant::DqGat));
         assert_eq!(c.observation, crate::obs::ObservationSpec::paper(), "3×200×280 at 0.25 m/px");
         assert_eq!(c.observation.graph.radius_m, None, "graph nodes inside the BEV box");
+        assert_eq!(c.observation.graph.features, crate::obs::GraphFeatures::Paper, "the paper's 10 per node");
         assert_eq!(c.net().max_nodes, 32);
         assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1 });
         assert_eq!(c.reward, RewardConfig { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 });
@@ -305,7 +310,7 @@ mod tests {
         assert!(err.contains("device") && err.contains("gpu"), "{err}");
         assert_eq!(TrainConfig::parse("").unwrap().learner.device, LearnerDevice::Cpu, "the library default");
         for name in ["cpu.toml", "paper.toml"] {
-            let c = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap();
+            let c = shipped(name);
             assert_eq!(c.learner.device, LearnerDevice::Auto, "{name}");
             assert!(c.to_toml().contains("device = \"auto\""), "{name}: kept as written, resolved per machine");
         }
@@ -326,18 +331,40 @@ mod tests {
             let err = TrainConfig::parse(text).unwrap_err().0;
             assert!(err.contains(key), "{text}: {err}");
         }
-        let old = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu-610min.toml")).unwrap();
-        assert_eq!(old.observation.graph, crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0) });
+        let old = shipped("cpu-610min.toml");
+        assert_eq!(
+            old.observation.graph,
+            crate::obs::GraphConfig { max_nodes: 48, radius_m: Some(100.0), ..Default::default() }
+        );
         assert_eq!(old.observation.bev_shape(), [3, 100, 140]);
         assert_eq!(old.net().bev_spec, QNetConfig::cpu(Variant::DqGat).bev_spec, "the CPU net on the 0.5 m/px BEV");
-        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        let cpu = shipped("cpu.toml");
         assert_eq!(cpu.observation.graph, old.observation.graph, "the 2-hour recipe keeps the graph's 100 m sight");
         assert_eq!(cpu.observation.bev_shape(), [3, 50, 70], "the same box at 1 m/px");
     }
 
     #[test]
+    fn general_toml_is_the_two_hour_recipe_on_generated_junctions_with_map_features() {
+        let (general, cpu) = (shipped("general.toml"), shipped("cpu.toml"));
+        assert_eq!(general.observation.graph.features, crate::obs::GraphFeatures::Map);
+        assert_eq!(general.net().nodes.features, 23, "the network takes the map's columns");
+        assert_eq!(general.run.catalogs, [std::path::PathBuf::from("gen/train-16")]);
+        assert!(general.run.scenarios.is_empty() && !general.run.allow_test_junctions);
+        let mut same = general.clone();
+        same.run.catalogs.clear();
+        same.observation.graph.features = crate::obs::GraphFeatures::Paper;
+        assert_eq!(same.to_toml(), cpu.to_toml(), "everything else is the 2-hour recipe");
+        assert_eq!(TrainConfig::parse(&general.to_toml()).unwrap().to_toml(), general.to_toml());
+        // A pool not written yet is refused naming the command that writes it.
+        let mut missing = general;
+        missing.run.catalogs = vec!["gen/no-such-pool".into()];
+        let err = crate::train::run::training_scenarios(&missing, Path::new("sumo-nets")).unwrap_err().to_string();
+        assert!(err.contains("gen/no-such-pool does not exist") && err.contains("dqgat nets generate"), "{err}");
+    }
+
+    #[test]
     fn the_two_hour_recipes_batch_ratio_and_demo_settings_round_trip_through_the_resolved_config() {
-        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        let cpu = shipped("cpu.toml");
         let (l, s, d) = (&cpu.learner, &cpu.schedule, &cpu.demos);
         assert_eq!((l.batch_size, s.updates, s.per_env_steps), (128, 300, 4000));
         assert_eq!(d.demonstrators, [Demonstrator::FsmTtc]);
@@ -438,7 +465,7 @@ mod tests {
         // The resolved config records what "auto" became, so a resume runs the same arithmetic.
         let auto = TrainConfig::parse("[learner]\nbf16 = \"auto\"\n").unwrap();
         assert!(auto.to_toml().contains(&format!("bf16 = {}", auto.learner.bf16)));
-        let cpu = TrainConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cpu.toml")).unwrap();
+        let cpu = shipped("cpu.toml");
         assert_eq!(cpu.learner.bf16, crate::agent::policy::Precision::bf16_is_native(), "cpu.toml says auto");
     }
 

@@ -165,6 +165,14 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
     }
     let families = families(&run.families)?;
     for dir in &run.catalogs {
+        if !dir.is_dir() {
+            return Err(config_error(format!(
+                "key `run.catalogs`: {} does not exist; write the pool first, e.g. `dqgat nets generate --family mixed \
+                 --seed 1 --count 16 --out {}`",
+                dir.display(),
+                dir.display()
+            )));
+        }
         let catalog = Catalog::load(dir).map_err(|e| config_error(format!("key `run.catalogs`: {e}")))?;
         refuse_test_junctions(&catalog, run.allow_test_junctions)?;
         let of_family =

@@ -47,7 +47,10 @@ pub fn small_observation() -> dqgat::obs::ObservationSpec {
         resolution_m: 0.5,
         ..Default::default()
     };
-    dqgat::obs::ObservationSpec { bev, graph: dqgat::obs::GraphConfig { max_nodes: NODES, radius_m: None } }
+    dqgat::obs::ObservationSpec {
+        bev,
+        graph: dqgat::obs::GraphConfig { max_nodes: NODES, radius_m: None, ..Default::default() },
+    }
 }
 
 pub fn small_learner() -> D3qnConfig {

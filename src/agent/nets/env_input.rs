@@ -13,7 +13,6 @@ use super::{NetInput, QNetConfig};
 use crate::agent::replay::HostInput;
 use crate::agent::AgentError;
 use crate::obs::bev::SPEED_SCALE_MPS;
-use crate::obs::graph::FEATURES;
 use crate::obs::{Bev, BevConfig, GraphConfig, Layer, ObservationSpec, VehicleGraph};
 use tch::Tensor;
 
@@ -66,6 +65,7 @@ impl QNetConfig {
         };
         self.bev.in_channels = self.bev_spec.channel_count();
         self.max_nodes = spec.graph.max_nodes as i64;
+        self.nodes.features = spec.node_features() as i64;
         self.validate()?;
         Ok(self)
     }
@@ -75,7 +75,7 @@ impl QNetConfig {
     pub fn check_takes(&self, spec: &ObservationSpec) -> Result<(), AgentError> {
         let want = self.clone().with_observation(spec)?;
         let same = want.bev_spec == self.bev_spec && want.max_nodes == self.max_nodes;
-        if !same || self.nodes.features != FEATURES as i64 {
+        if !same || self.nodes.features != spec.node_features() as i64 {
             return Err(AgentError::Shape(format!(
                 "the network takes a {} BEV and {} nodes of {} features, the observation is {}",
                 spec_label(&self.bev_spec),
@@ -116,7 +116,11 @@ pub fn legacy_observation(cfg: &QNetConfig, graph_radius_m: Option<f64>) -> Resu
     };
     Ok(ObservationSpec {
         bev,
-        graph: GraphConfig { max_nodes: cfg.max_nodes.max(1) as usize, radius_m: graph_radius_m },
+        graph: GraphConfig {
+            max_nodes: cfg.max_nodes.max(1) as usize,
+            radius_m: graph_radius_m,
+            ..GraphConfig::default()
+        },
     })
 }
 
@@ -143,9 +147,12 @@ fn check_bev(bev: &Bev, cfg: &QNetConfig) -> Result<(), AgentError> {
 /// Node features `[N·F]` and mask `[N]` of one graph in the network's `max_nodes` slots.
 fn graph_rows(graph: &VehicleGraph, cfg: &QNetConfig, nodes: &mut [f32], mask: &mut [bool]) -> Result<(), AgentError> {
     let slots = cfg.max_nodes as usize;
-    if cfg.nodes.features != FEATURES as i64 {
+    let width = graph.features.count();
+    if cfg.nodes.features != width as i64 {
         return Err(AgentError::Shape(format!(
-            "the environment's nodes have {FEATURES} features, the network takes {}",
+            "the environment's nodes have {width} features ({} graph features), the network takes {} \
+             (configure the env with the model's observation spec)",
+            graph.features.label(),
             cfg.nodes.features
         )));
     }
@@ -165,7 +172,7 @@ fn graph_rows(graph: &VehicleGraph, cfg: &QNetConfig, nodes: &mut [f32], mask: &
             )));
         }
         mask[k] = true;
-        nodes[k * FEATURES..(k + 1) * FEATURES].copy_from_slice(row);
+        nodes[k * width..(k + 1) * width].copy_from_slice(row);
     }
     Ok(())
 }
@@ -240,7 +247,7 @@ impl HostInput {
             return Err(AgentError::Shape("a binary BEV plane holds values other than 0 and 1".into()));
         }
         let n = cfg.max_nodes as usize;
-        let mut nodes = vec![0f32; n * FEATURES];
+        let mut nodes = vec![0f32; n * cfg.nodes.features.max(0) as usize];
         let mut mask = vec![false; n];
         graph_rows(&obs.graph, cfg, &mut nodes, &mut mask)?;
         Ok(HostInput { bev: obs.bev.data.clone(), nodes, mask })
@@ -286,7 +293,7 @@ mod tests {
         assert_eq!(dense.bev_spec, QNetConfig::paper(Variant::DenseBev).bev_spec);
         assert_eq!(dense.bev.in_channels, 5);
         let mut far = ObservationSpec::cpu();
-        far.graph = GraphConfig { max_nodes: 48, radius_m: Some(100.0) };
+        far.graph = GraphConfig { max_nodes: 48, radius_m: Some(100.0), ..GraphConfig::default() };
         assert_eq!(QNetConfig::cpu(Variant::DqGat).with_observation(&far).unwrap().max_nodes, 48);
         let err = QNetConfig::cpu(Variant::DqGat).with_observation(&ObservationSpec::cpu().with_channels(vec![Ego]));
         assert!(err.unwrap_err().to_string().contains("Ego"));

@@ -276,7 +276,8 @@ mod tests {
             bev: Bev { channels: 3, height: 200, width: 280, data },
             graph: VehicleGraph {
                 ids: vec!["ego".into(), "car.7".into()],
-                raw: vec![[0.1; 10], [-3.0; 10]],
+                raw: vec![vec![0.1; 23], vec![-3.0; 23]],
+                features: crate::obs::GraphFeatures::Map,
                 max_nodes: 32,
             },
         }

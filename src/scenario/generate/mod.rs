@@ -9,6 +9,7 @@
 
 pub mod config;
 pub mod draw;
+pub mod likeness;
 pub mod write;
 
 pub use config::GeneratorConfig;
@@ -330,7 +331,12 @@ pub fn draw_one(requested: Family, seed: u64, index: u32, cfg: &GeneratorConfig)
         }
         f => f,
     };
-    draw::draw(family, cfg, &mut rng)
+    let d = draw::draw(family, cfg, &mut rng)?;
+    // The generalist is tested zero-shot on the canonical junctions: none may be in its pool.
+    match likeness::reproduces(&d) {
+        Some(name) => Err(format!("reproduces the canonical junction {name}")),
+        None => Ok(d),
+    }
 }
 
 /// Generates every scenario of `req` into `req.out` on `req.jobs` threads; `progress` is called

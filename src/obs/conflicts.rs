@@ -3,6 +3,7 @@
 //! that the net's right-of-way matrix marks as a foe, with the point where the two paths meet.
 
 use super::path::Polyline;
+use super::VehicleState;
 use crate::scenario::net::{Connection, Lane, Net};
 use crate::scenario::Scenario;
 
@@ -19,6 +20,77 @@ pub struct EgoPath {
     pub stop_s: f64,
     /// Arc length where it leaves that junction, m.
     pub exit_s: f64,
+    /// The speed limit along the path: (arc length where a lane ends, its limit in m/s), in order.
+    pub limits: Vec<(f64, f64)>,
+}
+
+/// A vehicle whose footprint reaches into the ego's swept path ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrusion {
+    /// Its index in the slice searched.
+    pub index: usize,
+    /// Arc length of its nearest point on the ego's path, m.
+    pub s: f64,
+    /// Its speed along the path there (0 if it drives against it), m/s.
+    pub speed_along: f64,
+}
+
+impl EgoPath {
+    /// The ego's arc length, its front projected near `previous` (−5 m .. +20 m, so a path that
+    /// passes near itself, as round a roundabout, is not confused) or anywhere on the first step.
+    pub fn track(&self, front: [f64; 2], previous: Option<f64>) -> f64 {
+        let pr = match previous {
+            Some(s) => self.line.project_within(front, s - 5.0, s + 20.0),
+            None => self.line.project(front),
+        };
+        pr.map_or(previous.unwrap_or(0.0), |p| p.s)
+    }
+
+    /// The vehicles of `others` whose footprint reaches within `half_width` m of the path between
+    /// the ego's arc length `s_e` and `look_ahead` m beyond (what FSM-TTC treats as obstacles).
+    pub fn intrusions(&self, others: &[&VehicleState], s_e: f64, half_width: f64, look_ahead: f64) -> Vec<Intrusion> {
+        let mut out = Vec::new();
+        for (index, v) in others.iter().enumerate() {
+            // The footprint's corners and its centre line (front, middle, rear) stand in for the
+            // whole body: a leader in the ego's lane reaches into its path with its rear centre.
+            let c = v.corners();
+            let rear = [2.0 * v.centre()[0] - v.front[0], 2.0 * v.centre()[1] - v.front[1]];
+            let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            let points = c.into_iter().chain([v.front, v.centre(), rear, mid(c[0], c[3]), mid(c[1], c[2])]);
+            let mut nearest: Option<(f64, f64)> = None;
+            for p in points {
+                let Some(pr) = self.line.project_within(p, s_e, s_e + look_ahead) else { continue };
+                if pr.offset < half_width && pr.s > s_e + 1e-3 && nearest.is_none_or(|(s, _)| pr.s < s) {
+                    nearest = Some((pr.s, pr.heading));
+                }
+            }
+            if let Some((s, heading)) = nearest {
+                out.push(Intrusion { index, s, speed_along: (v.speed * (v.yaw() - heading).cos()).max(0.0) });
+            }
+        }
+        out
+    }
+}
+
+/// The speed limit at arc length `s` of a path whose lanes end at `limits`' arc lengths, m/s (the
+/// last lane's past the end; 0 for a path without lanes).
+pub fn limit_at(limits: &[(f64, f64)], s: f64) -> f64 {
+    limits.iter().find(|(end, _)| s <= *end).or(limits.last()).map_or(0.0, |(_, v)| *v)
+}
+
+/// Each lane's end along a path drawn through `lanes` and its speed limit, the lanes' lengths
+/// rescaled to the drawn length `drawn` (lane lengths and shapes differ slightly).
+fn limits_of(lanes: &[&Lane], drawn: f64) -> Vec<(f64, f64)> {
+    let total: f64 = lanes.iter().map(|l| l.length).sum();
+    let k = if total > 0.0 { drawn / total } else { 1.0 };
+    let mut at = 0.0;
+    lanes
+        .iter()
+        .map(|l| {
+            at += l.length;
+            (at * k, l.speed)
+        })
+        .collect()
 }
 
 /// Two vehicles' centres closer than this overlap (half the ego's width, half a wide foe's, and
@@ -47,6 +119,8 @@ pub struct Conflict {
     pub ego_yields: bool,
     /// The paths join (merge into one lane) rather than cross.
     pub merge: bool,
+    /// The speed limit along `path` (see [`limit_at`]).
+    pub limits: Vec<(f64, f64)>,
 }
 
 /// A scenario's ego path and every movement that conflicts with it.
@@ -86,22 +160,26 @@ impl ConflictMap {
             lane = Some(c.to_lane);
         }
         let mut shapes: Vec<&[[f64; 2]]> = Vec::new();
+        let mut lanes: Vec<&Lane> = Vec::new();
         let mut interiors = Vec::new(); // (connection, arc start, arc end) of each junction interior
         let mut s_at = 0.0;
         let first_lane = moves.first().map_or(s.ego.start_lane.unwrap_or(0), |c| c.from_lane);
         if let Some(l) = lane_of(net, &route[0], first_lane) {
             shapes.push(&l.shape);
+            lanes.push(l);
             s_at += l.length;
         }
         for c in &moves {
             let start = s_at;
             for l in net.via_chain(&c.via) {
                 shapes.push(&l.shape);
+                lanes.push(l);
                 s_at += l.length;
             }
             interiors.push((*c, start, s_at));
             if let Some(l) = lane_of(net, &c.to, c.to_lane) {
                 shapes.push(&l.shape);
+                lanes.push(l);
                 s_at += l.length;
             }
         }
@@ -116,7 +194,8 @@ impl ConflictMap {
         for (c, a, b) in &interiors {
             conflicts.extend(foes_of(net, c, &line, (a * k, b * k)));
         }
-        ConflictMap { ego: EgoPath { line, stop_s, exit_s }, conflicts }
+        let limits = limits_of(&lanes, line.length());
+        ConflictMap { ego: EgoPath { line, stop_s, exit_s, limits }, conflicts }
     }
 }
 
@@ -146,6 +225,8 @@ fn foes_of(net: &Net, ego: &Connection, line: &Polyline, interior: (f64, f64)) -
             let exit_s = Polyline::new(&shapes).length();
             shapes.extend(to.map(|l| l.shape.as_slice()));
             let path = Polyline::new(&shapes);
+            let lanes: Vec<&Lane> = upstream.iter().copied().chain(interior_lanes.iter().copied()).chain(to).collect();
+            let limits = limits_of(&lanes, path.length());
             // A merge's area ends where the lanes become one: from there on the vehicle behind
             // follows the one ahead, which car following handles.
             let after = if merge { 0.0 } else { AFTER_JUNCTION_M };
@@ -168,6 +249,7 @@ fn foes_of(net: &Net, ego: &Connection, line: &Polyline, interior: (f64, f64)) -
                 ego_out,
                 ego_yields,
                 merge,
+                limits,
             });
         }
     }
