@@ -364,26 +364,12 @@ impl Policy for FsmTtc {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::obs::path::car_on as on;
     use crate::obs::{BevConfig, GraphConfig, Observer, Scene};
     use crate::scenario::Catalog;
 
     fn catalog() -> Catalog {
         Catalog::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
-    }
-
-    /// A vehicle standing or driving at arc length `s` of `line`, heading along it.
-    fn on(line: &crate::obs::path::Polyline, id: &str, s: f64, speed: f64) -> VehicleState {
-        let (p, q) = (line.point_at(s), line.point_at(s + 0.5));
-        let yaw = (q[1] - p[1]).atan2(q[0] - p[0]);
-        VehicleState {
-            id: id.into(),
-            front: p,
-            angle_deg: 90.0 - yaw.to_degrees(),
-            speed,
-            accel: 0.0,
-            length: 4.6,
-            width: 1.9,
-        }
     }
 
     /// The action FSM-TTC takes at the T-junction's stop line (standing) with `others` around.

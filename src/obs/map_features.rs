@@ -168,27 +168,12 @@ pub fn normalise(row: &[f64; MAP_FEATURES]) -> [f32; MAP_FEATURES] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::obs::path::Polyline;
+    use crate::obs::path::car_on as on;
     use crate::obs::{BevConfig, GraphConfig, GraphFeatures, Observer};
     use crate::scenario::Catalog;
 
     fn catalog() -> Catalog {
         Catalog::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap()
-    }
-
-    /// A car at arc length `s` of `line`, heading along it.
-    fn on(line: &Polyline, id: &str, s: f64, speed: f64) -> VehicleState {
-        let (p, q) = (line.point_at(s), line.point_at(s + 0.5));
-        let yaw = (q[1] - p[1]).atan2(q[0] - p[0]);
-        VehicleState {
-            id: id.into(),
-            front: p,
-            angle_deg: 90.0 - yaw.to_degrees(),
-            speed,
-            accel: 0.0,
-            length: 4.6,
-            width: 1.9,
-        }
     }
 
     /// The map columns of the graph an observer with map features builds of `scene` on `name`,

@@ -137,6 +137,23 @@ pub fn angle_between(a: f64, b: f64) -> f64 {
     d.min(std::f64::consts::TAU - d)
 }
 
+/// A 4.6 m × 1.9 m car with its front at arc length `s` of `line`, heading along it (the staged
+/// scenes of FSM-TTC's and the map features' tests).
+#[cfg(test)]
+pub(crate) fn car_on(line: &Polyline, id: &str, s: f64, speed: f64) -> super::VehicleState {
+    let (p, q) = (line.point_at(s), line.point_at(s + 0.5));
+    let yaw = (q[1] - p[1]).atan2(q[0] - p[0]);
+    super::VehicleState {
+        id: id.into(),
+        front: p,
+        angle_deg: 90.0 - yaw.to_degrees(),
+        speed,
+        accel: 0.0,
+        length: 4.6,
+        width: 1.9,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
