@@ -193,16 +193,12 @@ impl FsmTtc {
             // obstacle, not a foe.)
             return None;
         }
-        let pr = c.path.locate(v.front, v.yaw(), cfg.match_offset_m, cfg.match_heading_deg.to_radians())?;
-        let d_in = c.foe_in - cfg.clearance_m - pr.s; // its front to the conflict area
-        let d_out = c.foe_out + cfg.clearance_m + v.length - pr.s; // its rear out of it
-        if d_out < 0.0 {
-            return None; // past it
-        }
+        let on = c.foe_on_path(v, cfg.match_offset_m, cfg.match_heading_deg.to_radians(), cfg.clearance_m)?;
+        let (d_in, d_out) = (on.d_in, on.d_out);
         if !c.ego_yields {
             // The foe gives way: it matters only once it can no longer stop before the junction.
             let stop = v.speed * v.speed / (2.0 * 3.5);
-            if pr.s + stop < c.entry_s {
+            if on.s + stop < c.entry_s {
                 return None;
             }
         }

@@ -123,6 +123,28 @@ pub struct Conflict {
     pub limits: Vec<(f64, f64)>,
 }
 
+/// Where a vehicle drives on a foe movement's path, relative to the conflict area.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FoeOnPath {
+    /// Its front's arc length along the foe path, m.
+    pub s: f64,
+    /// Its front to the conflict area's entry (less the clearance), m; ≤ 0 once inside.
+    pub d_in: f64,
+    /// Its rear to the area's end (plus the clearance), m.
+    pub d_out: f64,
+}
+
+impl Conflict {
+    /// `v` on this foe path (within `max_offset` m and `max_angle` rad of it) and not yet past the
+    /// conflict area widened by `clearance` m at each end; `None` otherwise. FSM-TTC's timing and
+    /// the map features both read foes through this.
+    pub fn foe_on_path(&self, v: &VehicleState, max_offset: f64, max_angle: f64, clearance: f64) -> Option<FoeOnPath> {
+        let pr = self.path.locate(v.front, v.yaw(), max_offset, max_angle)?;
+        let d_out = self.foe_out + clearance + v.length - pr.s;
+        (d_out >= 0.0).then_some(FoeOnPath { s: pr.s, d_in: self.foe_in - clearance - pr.s, d_out })
+    }
+}
+
 /// A scenario's ego path and every movement that conflicts with it.
 #[derive(Debug, Clone)]
 pub struct ConflictMap {

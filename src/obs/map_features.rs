@@ -140,17 +140,13 @@ impl MapFeatures {
 fn best_match<'m>(ahead: &[&'m Conflict], v: &VehicleState) -> Option<Match<'m>> {
     let mut best: Option<Match<'m>> = None;
     for c in ahead {
-        let Some(pr) = c.path.locate(v.front, v.yaw(), MATCH_OFFSET_M, MATCH_HEADING_DEG.to_radians()) else {
+        let Some(on) = c.foe_on_path(v, MATCH_OFFSET_M, MATCH_HEADING_DEG.to_radians(), CLEARANCE_M) else {
             continue;
         };
-        let d_out = c.foe_out + CLEARANCE_M + v.length - pr.s;
-        if d_out < 0.0 {
-            continue; // past it
-        }
-        let d_in = (c.foe_in - CLEARANCE_M - pr.s).max(0.0);
+        let d_in = on.d_in.max(0.0);
         let t_in = d_in / v.speed.max(MIN_FOE_SPEED);
         if best.as_ref().is_none_or(|b| (t_in, d_in) < (b.t_in, b.d_in)) {
-            best = Some(Match { conflict: c, s: pr.s, d_in, t_in });
+            best = Some(Match { conflict: c, s: on.s, d_in, t_in });
         }
     }
     best

@@ -97,9 +97,7 @@ impl Layout {
         let ego = arms
             .iter()
             .map(|a| a.angle_deg)
-            .min_by(|a, b| {
-                relative(*a, start).min(relative(start, *a)).total_cmp(&relative(*b, start).min(relative(start, *b)))
-            })
+            .min_by(|a, b| degrees_apart(*a, start).total_cmp(&degrees_apart(*b, start)))
             .unwrap_or(start);
         for a in &mut arms {
             a.angle_deg = relative(a.angle_deg, ego);
@@ -112,8 +110,7 @@ impl Layout {
     pub fn same_as(&self, other: &Layout) -> bool {
         self.arms.len() == other.arms.len()
             && self.arms.iter().zip(&other.arms).all(|(a, b)| {
-                let turn = (a.angle_deg - b.angle_deg).rem_euclid(360.0);
-                turn.min(360.0 - turn) < SAME_ANGLE_DEG
+                degrees_apart(a.angle_deg, b.angle_deg) < SAME_ANGLE_DEG
                     && a.lanes == b.lanes
                     && (a.speed_kmh - b.speed_kmh).abs() < SAME_SPEED_KMH
             })
@@ -129,6 +126,12 @@ impl Layout {
         arms.sort_by(|a, b| a.angle_deg.total_cmp(&b.angle_deg));
         Layout { arms }
     }
+}
+
+/// The smaller angle between two directions, degrees in [0, 180].
+fn degrees_apart(a: f64, b: f64) -> f64 {
+    let turn = relative(a, b);
+    turn.min(360.0 - turn)
 }
 
 /// `angle` counter-clockwise from `from`, degrees in [0, 360).
