@@ -258,12 +258,12 @@ fn a_generated_catalog_trains_with_the_canonical_scenarios_left_out() {
         &[("run", "env_steps", "400"), ("run", "catalogs", &format!("[\"{}\"]", dir.path().display()))],
     );
     let out = work.path().join("run");
-    // With the map features (configs/general.toml's observation), as the generalist trains.
-    let map = ["--set", "observation.graph.features=\"map\""];
+    // With the map features and a traffic level per episode (configs/general.toml's), as the generalist trains.
+    let map = ["--set", "observation.graph.features=\"map\"", "--set", "run.density={ from = 0.5, to = 2.3 }"];
     let o = run(dqgat().args(["train", "--quiet", "--config"]).arg(&cfg).args(map).arg("--out").arg(&out));
     assert!(o.status.success(), "{}", text(&o));
     let resolved = std::fs::read_to_string(out.join("config.toml")).unwrap();
-    assert!(resolved.contains("features = \"map\""), "{resolved}");
+    assert!(resolved.contains("features = \"map\"") && resolved.contains("from = 0.5"), "{resolved}");
     // The model drives a generated junction, its env configured with the map features it was trained on.
     let junction = Catalog::load(dir.path()).unwrap().scenarios[0].name.clone();
     let results = work.path().join("eval");

@@ -2,8 +2,11 @@
 //! show at every decision why it chose what it chose (paper Fig. 10): the ego's attention to
 //! each neighbour in both GAT layers as lines on the BEV (heads averaged on the main panel, one
 //! thumbnail per layer and head below it) and the saliency |∂ max_a Q / ∂BEV| as a heat overlay.
-//! Writes a PNG per decision, a contact sheet and `explanation.json` (Q-values, actions, weights).
+//! Writes a PNG per decision, a contact sheet and `explanation.json` (Q-values, actions, weights,
+//! each node's features and role), and prints where the ego's attention went by role
+//! ([`super::explain_roles`]: its leader, its path, the foes it yields to, …).
 
+use super::explain_roles::{self, AttentionByRole, Role, RoleReader};
 use super::render::{colour, contact_sheet, ego_renderer, save_png};
 use anyhow::{bail, Context, Result};
 use dqgat::agent::explain::{explain, Explanation, GraphWeights};
@@ -38,6 +41,11 @@ struct NodeInfo {
     x_m: f64,
     y_m: f64,
     speed_kmh: f64,
+    /// Who it is to the ego (from the map features, whatever the model sees).
+    role: Role,
+    /// Every column of its graph row by name, as measured (m, s, m/s, rad) before the network's
+    /// normalisation; the map-relative ones too when the model has them (docs/OBSERVATIONS.md).
+    features: std::collections::BTreeMap<&'static str, f64>,
 }
 
 #[derive(Serialize)]
@@ -68,6 +76,9 @@ struct ExplanationFile {
     decision_steps: u32,
     actions_kmh: Vec<f64>,
     outcome: String,
+    /// Per GAT layer and role: the ego's mean attention on those nodes, their mean count, and in how
+    /// many decisions there was one (none for a GCN or DenseBEV).
+    attention_by_role: Option<AttentionByRole>,
     decisions: Vec<Decision>,
 }
 
@@ -98,6 +109,7 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
     let bev_cfg = config.observation.bev.clone();
     let actions_kmh = config.actions_kmh.clone();
     let mut env = AnyEnv::new(config);
+    let mut roles = RoleReader::new(s);
     let rt = super::runtime()?;
     let (decisions, frames, outcome) = rt.block_on(async {
         let mut obs = env.reset(s, Some(a.density), a.seed).await?;
@@ -114,7 +126,9 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
                 let frame = draw_decision(&obs, &e, &bev_cfg, &ego_only, env.elapsed(), actions_kmh[action], &q)?;
                 save_png(&frame, &a.out.join(&image))?;
                 frames.push(frame);
-                decisions.push(decision(step, env.elapsed(), greedy, actions_kmh[action], q, e, &obs, image));
+                let node_roles = roles.roles(&obs);
+                let d = decision(step, env.elapsed(), greedy, actions_kmh[action], q, e, &obs, &node_roles, image);
+                decisions.push(d);
             }
             let r = env.step(action).await?;
             obs = r.observation;
@@ -127,6 +141,9 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         anyhow::Ok((decisions, frames, outcome))
     })?;
     let ended = outcome.map_or("still running at --steps".to_string(), |o| format!("{o:?}"));
+    let by_role: Vec<(Vec<Role>, Option<&GraphWeights>)> =
+        decisions.iter().map(|d| (d.nodes.iter().map(|n| n.role).collect(), d.graph.as_ref())).collect();
+    let attention_by_role = explain_roles::summarise(&by_role);
     let file = ExplanationFile {
         model: model.display().to_string(),
         scenario: s.name.clone(),
@@ -135,6 +152,7 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         decision_steps: every as u32,
         actions_kmh,
         outcome: ended.clone(),
+        attention_by_role,
         decisions,
     };
     super::write_atomically(&a.out.join("explanation.json"), &serde_json::to_string_pretty(&file)?)?;
@@ -150,6 +168,9 @@ pub fn explain_episode(a: ExplainArgs) -> Result<()> {
         a.out.display(),
         sheet.display()
     );
+    if let Some(summary) = &file.attention_by_role {
+        println!("{}", explain_roles::describe(summary, file.decisions.len()));
+    }
     Ok(())
 }
 
@@ -169,6 +190,7 @@ fn decision(
     q: Vec<f32>,
     e: Explanation,
     obs: &Observation,
+    roles: &[Role],
     image: String,
 ) -> Decision {
     let nodes = obs
@@ -183,6 +205,8 @@ fn decision(
             x_m: f[0],
             y_m: f[1],
             speed_kmh: f[4].hypot(f[5]) * 3.6,
+            role: roles.get(slot).copied().unwrap_or(Role::Other),
+            features: obs.graph.features.names().into_iter().zip(f.iter().copied()).collect(),
         })
         .collect();
     let saliency_max = e.saliency_max();

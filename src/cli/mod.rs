@@ -5,6 +5,7 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod explain;
+mod explain_roles;
 pub mod generate;
 pub mod imitate;
 pub mod plot;

@@ -1,6 +1,8 @@
 //! `dqgat plot DIR`: a training run's learning curves (mean reward and success rate of the last 100
 //! episodes against env steps) from its `scalars.csv`, during or after the run. `dqgat plot RUN…
-//! --out DIR`: several runs on one figure (the paper's Figs. 5 and 6), each labelled.
+//! --out DIR`: several runs on one figure (the paper's Figs. 5 and 6), each labelled. `dqgat plot
+//! --sweep N=CANONICAL,GENERATED … --out DIR`: the N-sweep's held-out S.R. against N
+//! (`eval::sweep`).
 
 use super::UsageError;
 use anyhow::Result;
@@ -10,7 +12,7 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct PlotArgs {
     /// Training output folders (holding scalars.csv and episodes.csv)
-    #[arg(required = true)]
+    #[arg(required_unless_present = "sweep")]
     runs: Vec<PathBuf>,
     /// Draw the runs together into OUT/<name>.svg and .png instead of each run's own curves
     #[arg(long)]
@@ -24,6 +26,14 @@ pub struct PlotArgs {
     /// File name (without extension) of the figure in --out
     #[arg(long, default_value = "learning_curves")]
     name: String,
+    /// The N-sweep instead of learning curves: per model, the number of generated junctions it trained on
+    /// and its two `dqgat eval --out` folders, on the canonical six and on the generated test catalog
+    /// (repeatable); writes sweep.csv, sweep.md and sweep.svg/png into --out
+    #[arg(long, value_name = "N=CANONICAL,GENERATED", conflicts_with = "runs")]
+    sweep: Vec<String>,
+    /// A rule-based policy's two evaluations on the same trials, drawn across the sweep (repeatable)
+    #[arg(long, value_name = "CANONICAL,GENERATED", requires = "sweep")]
+    baseline: Vec<String>,
 }
 
 /// A bad argument: exit status 2.
@@ -31,8 +41,11 @@ macro_rules! usage {
     ($($t:tt)*) => { return Err(UsageError(format!($($t)*)).into()) };
 }
 
-/// Draws the curves and prints the paths written.
+/// Draws the curves (or the sweep) and prints the paths written.
 pub fn plot(a: PlotArgs) -> Result<()> {
+    if !a.sweep.is_empty() {
+        return sweep(&a);
+    }
     for run in &a.runs {
         if !run.join(dqgat::train::scalars::CSV_NAME).is_file() {
             usage!(
@@ -69,6 +82,49 @@ pub fn plot(a: PlotArgs) -> Result<()> {
         }
     };
     for path in written {
+        println!("{}", path.display());
+    }
+    Ok(())
+}
+
+/// Reads the results folder `dir` (a one-line error naming it and what to give instead).
+fn results(dir: &str) -> Result<dqgat::eval::EvalResults> {
+    let path = std::path::Path::new(dir);
+    if !path.join("results.json").is_file() {
+        usage!("no results.json in {dir}: give the folder `dqgat eval --out` wrote");
+    }
+    Ok(dqgat::eval::EvalResults::read(path)?)
+}
+
+/// `CANONICAL,GENERATED` as two results folders.
+fn pair(text: &str, arg: &str) -> Result<(dqgat::eval::EvalResults, dqgat::eval::EvalResults)> {
+    match text.split_once(',') {
+        Some((c, g)) if !c.is_empty() && !g.is_empty() && !g.contains(',') => Ok((results(c)?, results(g)?)),
+        _ => usage!("{arg} `{text}`: give two results folders, CANONICAL,GENERATED"),
+    }
+}
+
+fn sweep(a: &PlotArgs) -> Result<()> {
+    use dqgat::eval::sweep;
+    let Some(out) = &a.out else { usage!("--sweep draws one figure: give it a folder with --out DIR") };
+    let mut rows = Vec::new();
+    for text in &a.sweep {
+        let Some((n, dirs)) = text.split_once('=') else {
+            usage!("--sweep `{text}`: write N=CANONICAL,GENERATED, e.g. 16=docs/results/general-16,docs/results/general-16-generated")
+        };
+        let Ok(n) = n.parse::<u32>() else { usage!("--sweep `{text}`: N `{n}` is not a whole number of junctions") };
+        let (canonical, generated) = pair(dirs, "--sweep")?;
+        rows.push(sweep::row(Some(n), &canonical, &generated, None)?);
+    }
+    rows.sort_by_key(|r| r.n);
+    let first = a.sweep[0].split_once('=').map(|(_, d)| d).unwrap_or_default();
+    let (_, reference) = pair(first, "--sweep")?;
+    let keep = sweep::suite(&reference);
+    for text in &a.baseline {
+        let (canonical, generated) = pair(text, "--baseline")?;
+        rows.push(sweep::row(None, &canonical, &generated, Some((&keep, reference.trials)))?);
+    }
+    for path in sweep::write(&rows, out)? {
         println!("{}", path.display());
     }
     Ok(())

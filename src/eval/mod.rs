@@ -9,6 +9,7 @@ pub mod families;
 pub mod plot;
 pub mod results;
 pub mod run;
+pub mod sweep;
 
 pub use families::FamilySummary;
 pub use results::{CellSummary, EvalResults, TrialRecord};

@@ -203,6 +203,34 @@ impl TrafficSpec {
     }
 }
 
+/// A traffic level between and beyond the two named densities, for training on a continuum of
+/// demand: 1 is regular and 2 is dense, linear between them per approach; below 1 it scales
+/// regular (0.5: half of it) and above 2 it scales dense (2.3: 1.3 times it).
+pub fn level_vph(regular: f64, dense: f64, level: f64) -> f64 {
+    if level <= 1.0 {
+        regular * level.max(0.0)
+    } else if level <= 2.0 {
+        regular + (level - 1.0) * (dense - regular)
+    } else {
+        dense * (level - 1.0)
+    }
+}
+
+impl TrafficSpec {
+    /// This traffic with every approach's demand at `level` ([`level_vph`]) under both density
+    /// names, so an episode drawn at either density drives that demand.
+    pub fn at_level(&self, level: f64) -> TrafficSpec {
+        let mut spec = self.clone();
+        for a in &mut spec.approaches {
+            let vph = level_vph(a.vph_per_lane[&Density::Regular], a.vph_per_lane[&Density::Dense], level);
+            for d in Density::ALL {
+                a.vph_per_lane.insert(d, vph.min(3600.0));
+            }
+        }
+        spec
+    }
+}
+
 /// Arrivals are exact per window of this length, random within it, s.
 pub const ARRIVAL_WINDOW_S: f64 = 60.0;
 
@@ -263,4 +291,38 @@ pub fn check_route(edges: &[String], net: &Net) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Catalog;
+
+    #[test]
+    fn traffic_level_meets_the_named_densities_and_goes_beyond_them() {
+        let (regular, dense) = (300.0, 570.0);
+        assert_eq!(level_vph(regular, dense, 1.0), regular);
+        assert_eq!(level_vph(regular, dense, 2.0), dense);
+        assert_eq!(level_vph(regular, dense, 0.5), 150.0);
+        assert_eq!(level_vph(regular, dense, 1.5), 435.0);
+        assert!((level_vph(regular, dense, 2.3) - 1.3 * dense).abs() < 1e-9);
+        assert_eq!(level_vph(regular, dense, -1.0), 0.0);
+    }
+
+    #[test]
+    fn a_traffic_spec_at_a_level_drives_that_demand_at_either_density() {
+        let cat = Catalog::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap();
+        let spec = &cat.get("int-cross").unwrap().traffic;
+        let at = spec.at_level(1.5);
+        for i in 0..spec.approaches.len() {
+            let want = level_vph(spec.approach_vph(i, Density::Regular), spec.approach_vph(i, Density::Dense), 1.5);
+            for d in Density::ALL {
+                assert!((at.approach_vph(i, d) - want).abs() < 1e-9, "approach {i} {d}");
+            }
+        }
+        // Level 2 is dense: the same vehicles at the same times (the header comment names the density).
+        let body = |x: String| x.lines().filter(|l| !l.starts_with("<!--")).collect::<Vec<_>>().join("\n");
+        let (at_two, dense) = (spec.at_level(2.0), spec.routes_xml(Density::Dense, 7, 200.0, ""));
+        assert_eq!(body(at_two.routes_xml(Density::Regular, 7, 200.0, "")), body(dense));
+    }
 }

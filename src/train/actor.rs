@@ -79,6 +79,8 @@ pub struct ActorPlan {
     pub scenarios: Arc<Vec<Scenario>>,
     /// Densities the actor draws from.
     pub densities: Vec<Density>,
+    /// Or a continuum of traffic levels (`run.density`), which replaces `densities`.
+    pub levels: Option<super::config::LevelRange>,
     /// The env it drives (observation, reward, backend).
     pub env: EnvConfig,
     /// The network its inference requests are for.
@@ -194,10 +196,16 @@ impl Actor {
             let state = ActorState { rng_position: self.rng.get_word_pos().to_string(), episode: self.episode };
             self.shared.set_actor_state(self.plan.id, state);
             let scenario = self.rng.gen_range(0..self.plan.scenarios.len());
-            let density = self.plan.densities[self.rng.gen_range(0..self.plan.densities.len())];
+            let (density, level) = match self.plan.levels {
+                Some(range) => {
+                    let level = range.draw(&mut self.rng);
+                    (super::config::LevelRange::nearest(level), Some(level))
+                }
+                None => (self.plan.densities[self.rng.gen_range(0..self.plan.densities.len())], None),
+            };
             let seed = self.plan.base_seed + self.plan.id as u64 * super::config::SEED_STRIDE + self.episode;
             self.episode += 1;
-            match self.episode_of(scenario, density, seed).await {
+            match self.episode_of(scenario, density, level, seed).await {
                 Ok(EpisodeEnd::Finished(record)) => {
                     failures = 0;
                     if self.tx.send(ToLearner::Episode(record)).is_err() {
@@ -242,9 +250,21 @@ impl Actor {
         Ok(Arc::new(stored))
     }
 
-    async fn episode_of(&mut self, scenario: usize, density: Density, seed: u64) -> Result<EpisodeEnd, EnvError> {
+    async fn episode_of(
+        &mut self,
+        scenario: usize,
+        density: Density,
+        level: Option<f64>,
+        seed: u64,
+    ) -> Result<EpisodeEnd, EnvError> {
         let scenarios = self.plan.scenarios.clone();
-        let s = &scenarios[scenario];
+        // At a drawn traffic level the scenario's demand is that level's under both names.
+        let leveled = level.map(|l| {
+            let mut s = scenarios[scenario].clone();
+            s.traffic = std::sync::Arc::new(s.traffic.at_level(l));
+            s
+        });
+        let s = leveled.as_ref().unwrap_or(&scenarios[scenario]);
         // The episode number was advanced for this one already.
         let demo = self.episode <= self.plan.demos.episodes_per_actor;
         if !demo && !self.wait_for_pretraining() {

@@ -144,6 +144,17 @@ impl TrainConfig {
         if r.densities.is_empty() {
             return Err(ConfigError("key `run.densities`: needs at least one of \"regular\", \"dense\"".into()));
         }
+        if let Some(range) = r.density {
+            let ok = range.from >= 0.0 && range.from <= range.to && range.to <= LevelRange::MAX;
+            if !ok {
+                return Err(ConfigError(format!(
+                    "key `run.density`: needs 0 ≤ from ≤ to ≤ {} (1 = regular, 2 = dense), got from = {}, to = {}",
+                    LevelRange::MAX,
+                    range.from,
+                    range.to
+                )));
+            }
+        }
         // Written to also refuse NaN.
         check(r.wall_s >= 0.0, "run.wall_s", "≥ 0 (0: no limit)", r.wall_s)?;
         let limit = r.episode_time_limit_s;
@@ -327,6 +338,9 @@ mod tests {
             ("[observation.graph]\nradius_m = -1.0\n", "observation: graph.radius_m"),
             ("[observation.bev]\nresolution_m = 0.0\n", "observation: bev.resolution_m"),
             ("[network]\ngraph_radius_m = 100.0\n", "graph_radius_m"),
+            ("[run]\ndensity = { from = 2.0, to = 1.0 }\n", "run.density"),
+            ("[run]\ndensity = { from = 0.5, to = 9.0 }\n", "run.density"),
+            ("[run]\ndensity = { from = 0.5 }\n", "missing field `to`"),
         ] {
             let err = TrainConfig::parse(text).unwrap_err().0;
             assert!(err.contains(key), "{text}: {err}");
@@ -350,8 +364,11 @@ mod tests {
         assert_eq!(general.net().nodes.features, 23, "the network takes the map's columns");
         assert_eq!(general.run.catalogs, [std::path::PathBuf::from("gen/train-16")]);
         assert!(general.run.scenarios.is_empty() && !general.run.allow_test_junctions);
+        let levels = general.run.density.expect("general.toml draws a traffic level per episode");
+        assert_eq!((levels.from, levels.to), (0.5, 2.3), "half regular to 1.3 times dense");
         let mut same = general.clone();
         same.run.catalogs.clear();
+        same.run.density = None;
         same.observation.graph.features = crate::obs::GraphFeatures::Paper;
         assert_eq!(same.to_toml(), cpu.to_toml(), "everything else is the 2-hour recipe");
         assert_eq!(TrainConfig::parse(&general.to_toml()).unwrap().to_toml(), general.to_toml());

@@ -388,6 +388,7 @@ pub(crate) fn spawn_actors(
             base_seed: cfg.run.base_seed,
             scenarios: scenarios.clone(),
             densities: cfg.run.densities.clone(),
+            levels: cfg.run.density,
             env: env.clone(),
             net: cfg.net(),
             codec: codec.clone(),

@@ -151,6 +151,10 @@ pub struct RunConfig {
     pub allow_test_junctions: bool,
     /// Traffic densities the actors draw from (default: regular and dense).
     pub densities: Vec<Density>,
+    /// A continuum of traffic instead: each episode's level drawn uniformly from this range with
+    /// the actor's RNG (1 = regular, 2 = dense, linear between them; 0.5 = half regular, 2.3 = 1.3×
+    /// dense: `scenario::traffic::level_vph`). Replaces `densities` when set.
+    pub density: Option<LevelRange>,
     /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
     pub episode_time_limit_s: f64,
     /// A checkpoint every this many env steps (and at the end, and on Ctrl-C / SIGTERM).
@@ -183,6 +187,7 @@ impl Default for RunConfig {
             families: Vec::new(),
             allow_test_junctions: false,
             densities: Density::ALL.to_vec(),
+            density: None,
             episode_time_limit_s: 0.0,
             checkpoint_every: 50_000,
             checkpoint_every_s: 900.0,
@@ -191,6 +196,39 @@ impl Default for RunConfig {
             torch_threads: 0,
             inference_threads: 1,
             keep_freed_memory: true,
+        }
+    }
+}
+
+/// A range of traffic levels, `{ from = 0.5, to = 2.3 }` (see `RunConfig::density`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LevelRange {
+    /// The lowest level drawn.
+    pub from: f64,
+    /// The highest level drawn.
+    pub to: f64,
+}
+
+impl LevelRange {
+    /// The highest level `run.density` may reach: 4 is three times dense, about six times regular.
+    pub const MAX: f64 = 4.0;
+
+    /// A level drawn uniformly from the range.
+    pub fn draw(&self, rng: &mut impl rand::Rng) -> f64 {
+        if self.to > self.from {
+            rng.gen_range(self.from..=self.to)
+        } else {
+            self.from
+        }
+    }
+
+    /// The named density an episode at `level` is logged under: the nearer one.
+    pub fn nearest(level: f64) -> Density {
+        if level < 1.5 {
+            Density::Regular
+        } else {
+            Density::Dense
         }
     }
 }
