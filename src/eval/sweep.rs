@@ -14,7 +14,6 @@ use crate::scenario::{Density, ScenarioSet};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::BTreeSet;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One model's (or rule's) held-out success on the canonical six and the generated suite.
@@ -120,65 +119,71 @@ pub fn write(rows: &[SweepRow], out: &Path) -> Result<Vec<PathBuf>, EvalError> {
     Ok(written)
 }
 
-fn opt(x: Option<f64>) -> String {
-    x.map_or(String::new(), |v| format!("{v:.2}"))
+impl SweepRow {
+    /// Its S.R. on `family`'s generated junctions, %, if it ran any.
+    pub fn family_sr(&self, family: Family) -> Option<f64> {
+        self.families.iter().find(|(f, _)| *f == family).map(|(_, sr)| *sr)
+    }
+
+    /// The table's columns for this row, numbers with `decimals` and a missing one as `missing`.
+    fn columns(&self, decimals: usize, missing: &str) -> Vec<String> {
+        let num = |x: Option<f64>| x.map_or(missing.to_string(), |v| format!("{v:.decimals$}"));
+        let (c, t) = self.generated_failures;
+        let mut cols = vec![
+            self.n.map_or("rule".to_string(), |n| n.to_string()),
+            self.policy.clone(),
+            self.canonical_cells.to_string(),
+            num(Some(self.canonical_sr)),
+            num(self.unseen_sr),
+            num(self.canonical_ct),
+            self.generated_trials.to_string(),
+            num(Some(self.generated_sr)),
+            c.to_string(),
+            t.to_string(),
+        ];
+        cols.extend(Family::DRAWN.iter().map(|&f| num(self.family_sr(f))));
+        cols
+    }
+}
+
+/// Column names: the same in the CSV (snake case) and the markdown table.
+const COLUMNS: [&str; 10] = [
+    "n",
+    "policy",
+    "canonical_cells",
+    "canonical_sr",
+    "unseen_sr",
+    "canonical_ct_s",
+    "generated_trials",
+    "generated_sr",
+    "generated_collisions",
+    "generated_timeouts",
+];
+
+fn header() -> Vec<String> {
+    COLUMNS.iter().map(|c| c.to_string()).chain(Family::DRAWN.iter().map(|f| format!("sr_{}", f.name()))).collect()
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
 }
 
 fn csv(rows: &[SweepRow]) -> String {
-    let mut s = String::from("n,policy,canonical_cells,canonical_sr,canonical_ct_s,unseen_sr,generated_trials,generated_sr,generated_collisions,generated_timeouts");
-    for f in Family::DRAWN {
-        let _ = write!(s, ",sr_{}", f.name());
-    }
-    s.push('\n');
-    for r in rows {
-        let n = r.n.map_or(String::new(), |n| n.to_string());
-        let (c, t) = r.generated_failures;
-        let _ = write!(
-            s,
-            "{n},{},{},{:.2},{},{},{},{:.2},{c},{t}",
-            r.policy,
-            r.canonical_cells,
-            r.canonical_sr,
-            opt(r.canonical_ct),
-            opt(r.unseen_sr),
-            r.generated_trials,
-            r.generated_sr
-        );
-        for f in Family::DRAWN {
-            let _ = write!(s, ",{}", opt(r.families.iter().find(|(g, _)| *g == f).map(|(_, sr)| *sr)));
-        }
-        s.push('\n');
-    }
-    s
+    let line = |cols: Vec<String>| cols.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n";
+    std::iter::once(line(header())).chain(rows.iter().map(|r| line(r.columns(2, "")))).collect()
 }
 
 fn markdown(rows: &[SweepRow]) -> String {
-    let mut s = String::from("| N | policy | canonical cells | canonical S.R. % | unseen set's S.R. % | C.T. s | generated trials | generated S.R. % (coll. / t.o.) |");
-    for f in Family::DRAWN {
-        let _ = write!(s, " {} |", f.name());
-    }
-    s.push_str("\n|---:|---|---:|---:|---:|---:|---:|---:|");
-    s.push_str(&"---:|".repeat(Family::DRAWN.len()));
-    s.push('\n');
+    let line = |cols: Vec<String>| format!("| {} |\n", cols.join(" | "));
+    let align: Vec<String> = header().iter().map(|h| if h == "policy" { "---" } else { "---:" }.to_string()).collect();
+    let mut s = line(header()) + &format!("|{}|\n", align.join("|"));
     for r in rows {
-        let n = r.n.map_or("rule".to_string(), |n| n.to_string());
-        let (c, t) = r.generated_failures;
-        let _ = write!(
-            s,
-            "| {n} | {} | {} | {:.1} | {} | {} | {} | {:.1} ({c} / {t}) |",
-            r.policy,
-            r.canonical_cells,
-            r.canonical_sr,
-            r.unseen_sr.map_or("–".into(), |v| format!("{v:.1}")),
-            r.canonical_ct.map_or("–".into(), |v| format!("{v:.1}")),
-            r.generated_trials,
-            r.generated_sr
-        );
-        for f in Family::DRAWN {
-            let sr = r.families.iter().find(|(g, _)| *g == f).map(|(_, sr)| *sr);
-            let _ = write!(s, " {} |", sr.map_or("–".into(), |v| format!("{v:.1}")));
-        }
-        s.push('\n');
+        s += &line(r.columns(1, "–"));
     }
     s
 }
@@ -246,12 +251,8 @@ fn panel<DB: DrawingBackend>(
     if per_family {
         for (k, f) in Family::DRAWN.iter().enumerate() {
             let c = color(k + 2).mix(0.7);
-            let fam: Vec<(f64, f64)> = models
-                .iter()
-                .filter_map(|r| {
-                    r.families.iter().find(|(g, _)| g == f).map(|(_, sr)| (f64::from(r.n.unwrap_or(0)), *sr))
-                })
-                .collect();
+            let fam: Vec<(f64, f64)> =
+                models.iter().filter_map(|r| r.family_sr(*f).map(|sr| (f64::from(r.n.unwrap_or(0)), sr))).collect();
             chart
                 .draw_series(LineSeries::new(fam.clone(), c.stroke_width(1)))?
                 .label(f.title())
@@ -357,7 +358,8 @@ mod tests {
         assert_eq!(written.len(), 4);
         let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
         assert_eq!(csv.lines().count(), 4);
-        assert!(csv.lines().nth(2).unwrap().starts_with("64,m,1,90.00,20.00,,10,80.00,0,2"), "{csv}");
+        assert!(csv.lines().nth(2).unwrap().starts_with("64,m,1,90.00,,20.00,10,80.00,0,2"), "{csv}");
+        assert_eq!(csv_field("a,b \"c\""), "\"a,b \"\"c\"\"\"");
         let md = std::fs::read_to_string(dir.path().join("sweep.md")).unwrap();
         assert!(md.contains("| rule | m |"), "{md}");
         assert!(image::open(dir.path().join("sweep.png")).unwrap().width() == 1100);
