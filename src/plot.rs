@@ -126,6 +126,12 @@ pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
         .draw()
 }
 
+/// Series `i`'s colour: [`PALETTE`], repeating after its last.
+pub fn palette_colour(i: usize) -> RGBColor {
+    let (r, g, b) = PALETTE[i % PALETTE.len()];
+    RGBColor(r, g, b)
+}
+
 /// Distinct colours for series (Tableau 10).
 pub const PALETTE: [(u8, u8, u8); 8] = [
     (31, 119, 180),

@@ -5,7 +5,7 @@
 //! model and a map-features one are summarised alike.
 
 use dqgat::agent::explain::GraphWeights;
-use dqgat::obs::map_features::MapFeatures;
+use dqgat::obs::map_features::{MapFeatures, MAP_NAMES};
 use dqgat::obs::{ConflictMap, Observation, VehicleState};
 use dqgat::scenario::Scenario;
 use serde::Serialize;
@@ -49,7 +49,8 @@ impl Role {
     /// From a neighbour's map-feature row (`MAP_NAMES` order): leader first, then on the path,
     /// then a matched conflict by who yields.
     fn of(row: &[f64]) -> Role {
-        match (row[0] > 0.5, row[1] > 0.5, row[3] > 0.5, row[7] > 0.5) {
+        let set = |name: &str| row[MAP_NAMES.iter().position(|n| *n == name).expect("a map-feature column")] > 0.5;
+        match (set("on_path"), set("leader"), set("matched"), set("ego_yields")) {
             (_, true, _, _) => Role::Leader,
             (true, _, _, _) => Role::OnPath,
             (_, _, true, true) => Role::EgoYields,

@@ -7,7 +7,7 @@
 use super::UsageError;
 use anyhow::Result;
 use dqgat::train::compare::XAxis;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct PlotArgs {
@@ -87,19 +87,13 @@ pub fn plot(a: PlotArgs) -> Result<()> {
     Ok(())
 }
 
-/// Reads the results folder `dir` (a one-line error naming it and what to give instead).
-fn results(dir: &str) -> Result<dqgat::eval::EvalResults> {
-    let path = std::path::Path::new(dir);
-    if !path.join("results.json").is_file() {
-        usage!("no results.json in {dir}: give the folder `dqgat eval --out` wrote");
-    }
-    Ok(dqgat::eval::EvalResults::read(path)?)
-}
-
-/// `CANONICAL,GENERATED` as two results folders.
+/// `CANONICAL,GENERATED` as two results folders (a missing or unreadable one is one line naming it).
 fn pair(text: &str, arg: &str) -> Result<(dqgat::eval::EvalResults, dqgat::eval::EvalResults)> {
+    use dqgat::eval::EvalResults;
     match text.split_once(',') {
-        Some((c, g)) if !c.is_empty() && !g.is_empty() && !g.contains(',') => Ok((results(c)?, results(g)?)),
+        Some((c, g)) if !c.is_empty() && !g.is_empty() && !g.contains(',') => {
+            Ok((EvalResults::read(Path::new(c))?, EvalResults::read(Path::new(g))?))
+        }
         _ => usage!("{arg} `{text}`: give two results folders, CANONICAL,GENERATED"),
     }
 }
@@ -107,7 +101,7 @@ fn pair(text: &str, arg: &str) -> Result<(dqgat::eval::EvalResults, dqgat::eval:
 fn sweep(a: &PlotArgs) -> Result<()> {
     use dqgat::eval::sweep;
     let Some(out) = &a.out else { usage!("--sweep draws one figure: give it a folder with --out DIR") };
-    let mut rows = Vec::new();
+    let (mut rows, mut reference) = (Vec::new(), None);
     for text in &a.sweep {
         let Some((n, dirs)) = text.split_once('=') else {
             usage!("--sweep `{text}`: write N=CANONICAL,GENERATED, e.g. 16=docs/results/general-16,docs/results/general-16-generated")
@@ -115,10 +109,11 @@ fn sweep(a: &PlotArgs) -> Result<()> {
         let Ok(n) = n.parse::<u32>() else { usage!("--sweep `{text}`: N `{n}` is not a whole number of junctions") };
         let (canonical, generated) = pair(dirs, "--sweep")?;
         rows.push(sweep::row(Some(n), &canonical, &generated, None)?);
+        // The rules are held to the first model's generated suite and trials.
+        reference.get_or_insert(generated);
     }
     rows.sort_by_key(|r| r.n);
-    let first = a.sweep[0].split_once('=').map(|(_, d)| d).unwrap_or_default();
-    let (_, reference) = pair(first, "--sweep")?;
+    let reference = reference.expect("--sweep is given at least once");
     let keep = sweep::suite(&reference);
     for text in &a.baseline {
         let (canonical, generated) = pair(text, "--baseline")?;

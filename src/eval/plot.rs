@@ -7,7 +7,7 @@
 
 use super::families::{self, FamilySummary};
 use super::{EvalError, EvalResults};
-use crate::plot::{DrawResult, Figure, PALETTE};
+use crate::plot::{palette_colour as color, DrawResult, Figure};
 use crate::scenario::{Density, ScenarioSet};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -132,11 +132,6 @@ fn legend(sets: &[EvalResults], points: &[SetPoint], fam: &[FamilyPoint]) -> Vec
         }
     }
     entries
-}
-
-fn color(index: usize) -> RGBColor {
-    let (r, g, b) = PALETTE[index % PALETTE.len()];
-    RGBColor(r, g, b)
 }
 
 fn set_label(p: &SetPoint) -> String {

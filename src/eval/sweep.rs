@@ -6,9 +6,10 @@
 //! trials. `dqgat plot --sweep N=CANONICAL,GENERATED … --out DIR` writes `sweep.csv`, `sweep.md`
 //! and `sweep.svg` / `.png`.
 
+use super::families::{self, FamilySummary};
 use super::results::{CellSummary, EvalResults};
 use super::EvalError;
-use crate::plot::{DrawResult, Figure, PALETTE};
+use crate::plot::{palette_colour as color, DrawResult, Figure};
 use crate::scenario::generate::Family;
 use crate::scenario::{Density, ScenarioSet};
 use plotters::coord::Shift;
@@ -82,14 +83,17 @@ pub fn row(
             generated.policy
         )));
     }
-    let sum = |f: fn(&CellSummary) -> u32, cs: &[&CellSummary]| cs.iter().map(|c| f(c)).sum::<u32>();
-    let trials = sum(|c| c.trials, &cells);
+    // The eval's own pooling per family × density, then both densities together.
+    let pooled = families::of(cells.iter().copied());
+    let sum = |f: fn(&FamilySummary) -> u32, of: &[&FamilySummary]| of.iter().map(|p| f(p)).sum::<u32>();
+    let all: Vec<&FamilySummary> = pooled.iter().collect();
+    let trials = sum(|p| p.trials, &all);
     let pct = |k: u32, of: u32| 100.0 * k as f64 / of.max(1) as f64;
     let families = Family::DRAWN
         .iter()
         .filter_map(|&f| {
-            let of: Vec<&CellSummary> = cells.iter().copied().filter(|c| c.family == Some(f)).collect();
-            (!of.is_empty()).then(|| (f, pct(sum(|c| c.successes, &of), sum(|c| c.trials, &of))))
+            let of: Vec<&FamilySummary> = pooled.iter().filter(|p| p.family == f).collect();
+            (!of.is_empty()).then(|| (f, pct(sum(|p| p.successes, &of), sum(|p| p.trials, &of))))
         })
         .collect();
     Ok(SweepRow {
@@ -100,8 +104,8 @@ pub fn row(
         canonical_ct: (!cts.is_empty()).then(|| cts.iter().sum::<f64>() / cts.len() as f64),
         unseen_sr: (!unseen.is_empty()).then(|| mean(&unseen)),
         generated_trials: trials,
-        generated_sr: pct(sum(|c| c.successes, &cells), trials),
-        generated_failures: (sum(|c| c.collisions, &cells), sum(|c| c.timeouts, &cells)),
+        generated_sr: pct(sum(|p| p.successes, &all), trials),
+        generated_failures: (sum(|p| p.collisions, &all), sum(|p| p.timeouts, &all)),
         families,
     })
 }
@@ -204,11 +208,6 @@ impl Figure for Sweep<'_> {
 }
 
 type Series = fn(&SweepRow) -> Option<f64>;
-
-fn color(i: usize) -> RGBColor {
-    let (r, g, b) = PALETTE[i % PALETTE.len()];
-    RGBColor(r, g, b)
-}
 
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,

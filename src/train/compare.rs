@@ -5,7 +5,7 @@
 //! runs can be compared while they train.
 
 use super::curves::{line, write_figure_as, DrawResult, Figure, PlotError};
-use crate::plot::PALETTE;
+use crate::plot::palette_colour;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -163,11 +163,6 @@ impl Figure for Comparison {
 }
 
 impl Comparison {
-    fn colour(i: usize) -> RGBColor {
-        let (r, g, b) = PALETTE[i % PALETTE.len()];
-        RGBColor(r, g, b)
-    }
-
     fn reward_panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, x_max: f64) -> DrawResult<DB> {
         let bands = self.runs.iter().flat_map(|r| r.reward.iter());
         let (lo, hi) =
@@ -187,7 +182,7 @@ impl Comparison {
             .label_style(("sans-serif", 14))
             .draw()?;
         for (i, run) in self.runs.iter().enumerate() {
-            let colour = Self::colour(i);
+            let colour = palette_colour(i);
             let upper = run.reward.iter().map(|p| (p.0, p.1 + p.2));
             let lower = run.reward.iter().rev().map(|p| (p.0, p.1 - p.2));
             chart
@@ -214,7 +209,7 @@ impl Comparison {
             .label_style(("sans-serif", 14))
             .draw()?;
         for (i, run) in self.runs.iter().enumerate() {
-            line(&mut chart, &run.success, Self::colour(i), Some(&run.label))?;
+            line(&mut chart, &run.success, palette_colour(i), Some(&run.label))?;
         }
         crate::plot::draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }

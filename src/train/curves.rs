@@ -4,7 +4,7 @@
 //! it can be drawn at any time during or after a run.
 
 use super::scalars::{read_csv, ScalarRow, CSV_NAME, REWARD_MEAN100, SCENARIO_SUCCESS_PREFIX, SUCCESS_RATE100};
-use crate::plot::PALETTE;
+use crate::plot::palette_colour;
 pub use crate::plot::{write_figure_as, DrawResult, Figure, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -219,8 +219,7 @@ fn success_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Curves, 
         .label_style(("sans-serif", 14))
         .draw()?;
     for (i, (name, points)) in c.scenarios.iter().enumerate() {
-        let (r, g, b) = PALETTE[i % PALETTE.len()];
-        line(&mut chart, points, RGBColor(r, g, b), Some(name))?;
+        line(&mut chart, points, palette_colour(i), Some(name))?;
     }
     // Drawn last, so the overall line lies on top of the scenarios'.
     line(&mut chart, &c.success, BLACK, Some("all scenarios"))?;
