@@ -7,10 +7,12 @@
 mod train_cli;
 
 use dqgat::env::junction_check::JunctionCheck;
-use dqgat::env::ConflictMap;
+use dqgat::env::{ConflictMap, Env, EnvConfig};
 use dqgat::scenario::generate::likeness::Layout;
 use dqgat::scenario::generate::{self, Family, GeneratorConfig, Request, Timings, Validator};
 use dqgat::scenario::Catalog;
+use dqgat::scenario::{Density, EGO_ID};
+use dqgat::traci::vehicle;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -119,6 +121,37 @@ fn a_sample_of_every_family_passes_the_checks_and_they_reproduce() {
         assert!(text.contains(&format!("fsm_ttc_try = {}", again.fsm_ttc_try)), "{}", s.name);
         assert!(text.contains(&format!("dense_vehicles = {}", again.dense_vehicles)), "{}", s.name);
     }
+}
+
+/// Regression: with SUMO's `best` departure lane, an ego on a two-lane approach could start on the
+/// lane its map did not follow, so the map features and FSM-TTC lost the car ahead (a rear-end on
+/// a generated roundabout, `on_path = 0` for the car straight ahead). The ego now starts on
+/// `Scenario::start_lane` and keeps it, and its map follows that lane through the junction.
+#[tokio::test(flavor = "current_thread")]
+async fn on_a_two_lane_approach_the_ego_drives_the_lane_its_map_follows() {
+    let (_dir, catalog) = sample();
+    let two_lane: Vec<_> = catalog.scenarios.iter().filter(|s| s.net.edges[&s.ego.route[0]].lanes.len() >= 2).collect();
+    assert!(two_lane.len() >= 3, "the sample has two-lane approaches: {}", two_lane.len());
+    let mut env = Env::new(EnvConfig::default());
+    for s in two_lane.iter().take(6) {
+        let map = ConflictMap::new(s);
+        for seed in 0..3 {
+            let obs = env.reset(s, Some(Density::Dense), seed).await.unwrap();
+            let lane = env.sumo().unwrap().traci().unwrap().exec(vehicle::lane_index(EGO_ID)).await.unwrap();
+            assert_eq!(lane, s.ego.start_lane as i32, "{} seed {seed}: inserted on its start lane", s.name);
+            let mut at = obs.scene.ego.centre();
+            for _ in 0..300 {
+                let off = map.ego.line.project(at).unwrap().offset;
+                assert!(off < 1.0, "{} seed {seed}: {off:.2} m off its mapped path at {at:?}", s.name);
+                let r = env.step(3).await.unwrap();
+                if r.outcome.is_some() {
+                    break;
+                }
+                at = r.observation.scene.ego.centre();
+            }
+        }
+    }
+    env.close().await.unwrap();
 }
 
 /// Generates `count` crosses of one right-of-way rule through the library.

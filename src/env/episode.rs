@@ -46,6 +46,8 @@ const SIM_VARS: [u8; 3] =
 
 /// SUMO's speed mode with every check on: safe speed, the acceleration limits, right of way.
 const SPEED_MODE_ALL_CHECKS: i32 = 31;
+/// Lane-change mode 0: no strategic, cooperative, speed-gain or keep-right changes.
+const EGO_KEEPS_ITS_LANE: i32 = 0;
 
 /// Observers (static maps) an env keeps for the scenarios it drives.
 pub const OBSERVER_CACHE: usize = 32;
@@ -182,6 +184,8 @@ impl Env {
                 seconds: self.config.insert_timeout_s,
             });
         }
+        // The ego keeps the lane it was inserted on, the one its map follows (`Scenario::start_lane`).
+        client.set_lane_change_mode(EGO_ID, EGO_KEEPS_ITS_LANE).await?;
         let observer = &mut self.observers.get_mut(&s.name).expect("inserted above").0;
         match self.driver {
             Driver::Policy => {

@@ -173,7 +173,7 @@ impl ConflictMap {
         let route = &s.ego.route;
         // The connection the ego takes out of each route edge, lane by lane.
         let mut moves: Vec<&Connection> = Vec::new();
-        let mut lane = s.ego.start_lane;
+        let mut lane = Some(s.ego.start_lane);
         for w in route.windows(2) {
             let options: Vec<&Connection> =
                 net.connections.iter().filter(|c| c.from == w[0] && c.to == w[1] && !c.via.is_empty()).collect();
@@ -185,7 +185,7 @@ impl ConflictMap {
         let mut lanes: Vec<&Lane> = Vec::new();
         let mut interiors = Vec::new(); // (connection, arc start, arc end) of each junction interior
         let mut s_at = 0.0;
-        let first_lane = moves.first().map_or(s.ego.start_lane.unwrap_or(0), |c| c.from_lane);
+        let first_lane = moves.first().map_or(s.ego.start_lane, |c| c.from_lane);
         if let Some(l) = lane_of(net, &route[0], first_lane) {
             shapes.push(&l.shape);
             lanes.push(l);

@@ -127,8 +127,11 @@ pub struct Origin {
 pub struct EgoTask {
     /// Edge IDs of the ego's route, from the approach to the exit.
     pub route: Vec<String>,
-    /// Lane index on the first edge (0 = rightmost); `None`: SUMO's best lane for the route.
-    pub start_lane: Option<u32>,
+    /// Lane index on the first edge (0 = rightmost): the scenario's `start_lane`, else the first
+    /// lane that connects to the route's second edge. The ego is inserted on it and keeps it, and
+    /// the map (`obs::conflicts`) follows it: with SUMO's `best` lane, a two-lane approach put the
+    /// ego on a lane the map did not follow, and the car ahead went unseen.
+    pub start_lane: u32,
     /// Departure position on the first edge, m from its start.
     pub start_pos_m: f64,
     /// Where the ego appears, this far before the end of the first edge (the stop line), m.
@@ -357,11 +360,27 @@ fn resolve_ego(raw: &EgoFile, net: &Net, junction: &str) -> Result<EgoTask, Stri
             first.length()
         ));
     }
-    if let Some(lane) = raw.start_lane {
-        if lane as usize >= first.lanes.len() {
+    let connecting: Vec<u32> = net
+        .connections
+        .iter()
+        .filter(|c| c.from == raw.route[0] && c.to == raw.route[1] && !c.via.is_empty())
+        .map(|c| c.from_lane)
+        .collect();
+    let start_lane = match raw.start_lane {
+        Some(lane) if lane as usize >= first.lanes.len() => {
             return Err(format!("start_lane {lane} does not exist on `{}` ({} lanes)", first.id, first.lanes.len()));
         }
-    }
+        Some(lane) if !connecting.contains(&lane) => {
+            return Err(format!(
+                "start_lane {lane} of `{}` does not connect to `{}` (lanes that do: {connecting:?})",
+                first.id, raw.route[1]
+            ));
+        }
+        Some(lane) => lane,
+        None => {
+            *connecting.first().ok_or_else(|| format!("no lane of `{}` connects to `{}`", first.id, raw.route[1]))?
+        }
+    };
     if raw.goal_after_exit_m < MIN_GOAL_AFTER_EXIT_M || raw.goal_after_exit_m > last.length() {
         return Err(format!(
             "goal_after_exit_m = {} must be >= {MIN_GOAL_AFTER_EXIT_M} and within `{}` ({:.1} m long)",
@@ -372,7 +391,7 @@ fn resolve_ego(raw: &EgoFile, net: &Net, junction: &str) -> Result<EgoTask, Stri
     }
     Ok(EgoTask {
         route: raw.route.clone(),
-        start_lane: raw.start_lane,
+        start_lane,
         start_pos_m: start_pos,
         start_before_stop_line_m: raw.start_before_stop_line_m,
         goal_pos_m: raw.goal_after_exit_m,

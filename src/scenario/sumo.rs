@@ -112,7 +112,7 @@ impl Scenario {
     pub fn ego_departure(&self) -> Departure {
         Departure {
             type_id: "ego".into(),
-            depart_lane: self.ego.start_lane.map_or("best".into(), |l| l.to_string()),
+            depart_lane: self.ego.start_lane.to_string(),
             depart_pos: format!("{:.2}", self.ego.start_pos_m),
             depart_speed: "0".into(),
             ..Departure::on_route("ego")

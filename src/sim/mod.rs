@@ -88,6 +88,9 @@ pub trait Simulation: Send {
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> impl Future<Output = Result<(), TraciError>> + Send;
     /// SUMO's speed-mode bit set.
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> impl Future<Output = Result<(), TraciError>> + Send;
+    /// SUMO's lane-change-mode bit set (0: the vehicle keeps its lane).
+    fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32)
+        -> impl Future<Output = Result<(), TraciError>> + Send;
     /// m/s.
     fn set_max_speed(&mut self, vehicle: &str, speed: f64) -> impl Future<Output = Result<(), TraciError>> + Send;
     /// This step's collisions.
@@ -195,6 +198,9 @@ impl Simulation for Sim {
     }
     async fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), TraciError> {
         forward!(self, set_speed_mode(vehicle, mode))
+    }
+    async fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), TraciError> {
+        forward!(self, set_lane_change_mode(vehicle, mode))
     }
     async fn set_max_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), TraciError> {
         forward!(self, set_max_speed(vehicle, speed))

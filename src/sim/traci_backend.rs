@@ -79,6 +79,10 @@ impl Simulation for Client {
         self.exec(vehicle::set_speed_mode(id, mode)).await
     }
 
+    async fn set_lane_change_mode(&mut self, id: &str, mode: i32) -> Result<(), TraciError> {
+        self.exec(vehicle::set_lane_change_mode(id, mode)).await
+    }
+
     async fn set_max_speed(&mut self, id: &str, speed: f64) -> Result<(), TraciError> {
         self.exec(vehicle::set_max_speed(id, speed)).await
     }

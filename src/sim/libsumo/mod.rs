@@ -259,6 +259,14 @@ impl Simulation for LibSumo {
         ready(self.with_id("vehicle.setSpeedMode", vehicle, |a, id| unsafe { (a.set_speed_mode)(id, mode) }))
     }
 
+    fn set_lane_change_mode(
+        &mut self,
+        vehicle: &str,
+        mode: i32,
+    ) -> impl Future<Output = Result<(), TraciError>> + Send {
+        ready(self.with_id("vehicle.setLaneChangeMode", vehicle, |a, id| unsafe { (a.set_lane_change_mode)(id, mode) }))
+    }
+
     fn set_max_speed(&mut self, vehicle: &str, speed: f64) -> impl Future<Output = Result<(), TraciError>> + Send {
         ready(self.with_id("vehicle.setMaxSpeed", vehicle, |a, id| unsafe { (a.set_max_speed)(id, speed) }))
     }

@@ -353,6 +353,10 @@ int dq_set_speed_mode(const char* id, int mode) {
     return guarded([&] { libsumo::Vehicle::setSpeedMode(id, mode); });
 }
 
+int dq_set_lane_change_mode(const char* id, int mode) {
+    return guarded([&] { libsumo::Vehicle::setLaneChangeMode(id, mode); });
+}
+
 int dq_set_max_speed(const char* id, double v) {
     return guarded([&] { libsumo::Vehicle::setMaxSpeed(id, v); });
 }
