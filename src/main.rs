@@ -361,7 +361,27 @@ fn one_line(e: &anyhow::Error) -> String {
     line
 }
 
+/// `dqgat scenarios | head` closes the pipe early; `println!` then panics. The reader has what it
+/// wanted, so exit quietly, as `ls | head` does. (SIGPIPE stays ignored: a worker or SUMO that
+/// died must reach us as a write error, not kill dqgat without a word.)
+fn exit_quietly_on_a_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info)
+    }));
+}
+
 fn main() {
+    exit_quietly_on_a_closed_stdout();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)

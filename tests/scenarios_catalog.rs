@@ -257,6 +257,22 @@ fn rewrite(path: &Path, from: &str, to: &str) {
     std::fs::write(path, text.replace(from, to)).unwrap();
 }
 
+/// Why the start-lane fix leaves the paper's tables alone: on every canonical approach one lane
+/// continues along the ego's route (or the scenario names it), so SUMO's `best` lane was that lane.
+#[test]
+fn every_canonical_ego_starts_on_the_one_lane_that_continues_its_route() {
+    for s in &catalog().scenarios {
+        let continuing: Vec<u32> = s
+            .net
+            .connections
+            .iter()
+            .filter(|c| c.from == s.ego.route[0] && c.to == s.ego.route[1] && !c.via.is_empty())
+            .map(|c| c.from_lane)
+            .collect();
+        assert_eq!(continuing, vec![s.ego.start_lane], "{}: the lanes that continue", s.name);
+    }
+}
+
 #[test]
 fn catalog_errors_name_the_file_and_the_problem() {
     let e = broken("unknown-key", |r| {
@@ -279,6 +295,13 @@ fn catalog_errors_name_the_file_and_the_problem() {
         rewrite(&r.join("routes/t-junction.toml"), "[\"W2C\", \"C2E\"]", "[\"W2C\", \"C2W\"]")
     });
     assert!(e.contains("t-junction.toml") && e.contains("no connection from `W2C` to `C2W`"), "{e}");
+    let e = broken("start-lane-off-route", |r| {
+        rewrite(&r.join("sumo-nets/int-left/scenario.toml"), "start_lane = 1", "start_lane = 0")
+    });
+    assert!(
+        e.contains("int-left/scenario.toml") && e.contains("start_lane 0") && e.contains("does not connect"),
+        "{e}"
+    );
     let e = broken("too-close", |r| {
         rewrite(
             &r.join("sumo-nets/t-merge/scenario.toml"),
@@ -340,4 +363,21 @@ fn cli_input_errors_are_one_line_with_exit_code_2() {
     assert_eq!(rows.as_array().unwrap().len(), 6);
     assert!(rows[0]["ego_route_length_m"].as_f64().unwrap() > 80.0);
     let _ = std::fs::remove_dir_all(root);
+}
+
+/// Regression: `dqgat scenarios | head` panicked ("failed printing to stdout: Broken pipe") when
+/// the reader had gone before the listing was written.
+#[test]
+fn listing_into_a_closed_pipe_exits_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dqgat"))
+        .args(["scenarios", "--json"])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader closes before dqgat has read the catalog
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "{:?}: {err}", out.status);
 }

@@ -267,7 +267,7 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
         if cfg.network.size == train::config::NetSize::Cpu { "cpu-sized" } else { "paper-sized" },
         super::count(cfg.run.actors, "actor"),
         ranks.map_or(String::new(), |n| format!(" on MPI ranks 1..{} (rank 0 learns)", n - 1)),
-        plan.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        scenario_list(&plan.scenarios),
         dqgat::traci::describe_sumo()?,
         plan.out.display(),
         match (&plan.resume, &plan.init) {
@@ -277,6 +277,22 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
         },
     );
     Ok(())
+}
+
+/// The scenarios by name, or for a large pool their count per family (`cross-12` is a `cross`).
+fn scenario_list(scenarios: &[dqgat::scenario::Scenario]) -> String {
+    const NAMED_UP_TO: usize = 12;
+    if scenarios.len() <= NAMED_UP_TO {
+        return scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ");
+    }
+    let mut families: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    for s in scenarios {
+        let family =
+            s.name.rsplit_once('-').filter(|(_, n)| n.parse::<u64>().is_ok()).map_or(s.name.as_str(), |(f, _)| f);
+        *families.entry(family).or_default() += 1;
+    }
+    let counts: Vec<String> = families.iter().map(|(f, n)| format!("{n} {f}")).collect();
+    format!("{} scenarios ({})", scenarios.len(), counts.join(", "))
 }
 
 /// Which side held the run back: the learner's shares of wall time, and the actors' seconds at

@@ -122,6 +122,13 @@ fn due(next: &mut u64, now: u64, every: u64) -> bool {
     reached
 }
 
+/// Whether a checkpoint by env steps is due (`every` 0: never). The 2-hour recipe checkpoints by
+/// wall time only: every 50K env steps was 70 checkpoints of 2.1 GB in a 90-minute run, 10 % of the
+/// learner's time.
+fn checkpoint_due(next: &mut u64, now: u64, every: u64) -> bool {
+    every > 0 && due(next, now, every)
+}
+
 /// When a checkpoint by wall time is next due after `from`: none when `every_s` is 0, or in a
 /// run that writes no checkpoints of its own (a benchmark).
 fn timed_checkpoint_after(from: Instant, every_s: f64, checkpoints: bool) -> Option<Instant> {
@@ -178,7 +185,7 @@ impl Learner {
             if due(&mut next_log, self.state.env_steps, self.cfg.run.log_every) {
                 self.log_scalars()?;
             }
-            if due(&mut next_checkpoint, self.state.env_steps, self.cfg.run.checkpoint_every) {
+            if checkpoint_due(&mut next_checkpoint, self.state.env_steps, self.cfg.run.checkpoint_every) {
                 self.checkpoint()?;
             } else {
                 self.checkpoint_if_time()?;
@@ -446,4 +453,18 @@ fn step(
     demos.update_priorities(demo_rows, demo_td);
     replay.update_priorities(agent_rows, agent_td);
     Ok((stats, sample_s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checkpoints_by_env_steps_come_every_n_steps_and_never_at_zero() {
+        let mut next = 100;
+        let fired: Vec<u64> = (0..=350).step_by(50).filter(|&now| checkpoint_due(&mut next, now, 100)).collect();
+        assert_eq!(fired, vec![100, 200, 300]);
+        let mut next = 0;
+        assert!((0..1000).all(|now| !checkpoint_due(&mut next, now, 0)), "0 writes none by env steps");
+    }
 }

@@ -157,7 +157,8 @@ pub struct RunConfig {
     pub density: Option<LevelRange>,
     /// Shortens every scenario's time limit to this, s (0: the scenario's own, 60 s).
     pub episode_time_limit_s: f64,
-    /// A checkpoint every this many env steps (and at the end, and on Ctrl-C / SIGTERM).
+    /// A checkpoint every this many env steps (0: none by env steps), and at the end, and on
+    /// Ctrl-C / SIGTERM.
     pub checkpoint_every: u64,
     /// And one at least every this many seconds of wall time, during the demonstrations and the
     /// pre-training too (0: none by time), so a lost machine costs at most this much.
