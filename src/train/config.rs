@@ -159,7 +159,6 @@ impl TrainConfig {
         check(r.wall_s >= 0.0, "run.wall_s", "≥ 0 (0: no limit)", r.wall_s)?;
         let limit = r.episode_time_limit_s;
         check(limit >= 0.0 && limit.is_finite(), "run.episode_time_limit_s", "≥ 0 (0: the scenario's own)", limit)?;
-        check(r.checkpoint_every >= 1, "run.checkpoint_every", "≥ 1", r.checkpoint_every)?;
         let every_s = r.checkpoint_every_s;
         check(every_s >= 0.0 && every_s.is_finite(), "run.checkpoint_every_s", "≥ 0 (0: none by time)", every_s)?;
         check(r.keep_checkpoints >= 1, "run.keep_checkpoints", "≥ 1", r.keep_checkpoints)?;

@@ -54,8 +54,8 @@ impl TrainPlan {
                 "this config has an [imitation] section: it configures `dqgat imitate`, not `dqgat train`".into(),
             ));
         }
-        let scenarios = training_scenarios(&cfg, catalog_dir)?;
-        let options = option_models(&cfg)?;
+        // The resume point first: a shipped model's config names a pool the user may not have,
+        // and "this folder cannot be resumed" is the error that saves them generating it.
         let resume = match resume {
             Some(path) => {
                 let dir = checkpoint::resolve(path)?;
@@ -95,6 +95,8 @@ impl TrainPlan {
                 None
             }
         };
+        let scenarios = training_scenarios(&cfg, catalog_dir)?;
+        let options = option_models(&cfg)?;
         Ok(TrainPlan {
             cfg,
             out,
