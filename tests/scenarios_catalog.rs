@@ -262,13 +262,8 @@ fn rewrite(path: &Path, from: &str, to: &str) {
 #[test]
 fn every_canonical_ego_starts_on_the_one_lane_that_continues_its_route() {
     for s in &catalog().scenarios {
-        let continuing: Vec<u32> = s
-            .net
-            .connections
-            .iter()
-            .filter(|c| c.from == s.ego.route[0] && c.to == s.ego.route[1] && !c.via.is_empty())
-            .map(|c| c.from_lane)
-            .collect();
+        let continuing: Vec<u32> =
+            s.net.driven_connections(&s.ego.route[0], &s.ego.route[1]).map(|c| c.from_lane).collect();
         assert_eq!(continuing, vec![s.ego.start_lane], "{}: the lanes that continue", s.name);
     }
 }

@@ -279,7 +279,8 @@ fn start_line(plan: &TrainPlan, ranks: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// The scenarios by name, or for a large pool their count per family (`cross-12` is a `cross`).
+/// The scenarios by name, or for a large pool their count per generated family (hand-written
+/// scenarios count as `hand-written`).
 fn scenario_list(scenarios: &[dqgat::scenario::Scenario]) -> String {
     const NAMED_UP_TO: usize = 12;
     if scenarios.len() <= NAMED_UP_TO {
@@ -287,8 +288,7 @@ fn scenario_list(scenarios: &[dqgat::scenario::Scenario]) -> String {
     }
     let mut families: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
     for s in scenarios {
-        let family =
-            s.name.rsplit_once('-').filter(|(_, n)| n.parse::<u64>().is_ok()).map_or(s.name.as_str(), |(f, _)| f);
+        let family = s.generated.as_ref().map_or("hand-written", |g| g.family.name());
         *families.entry(family).or_default() += 1;
     }
     let counts: Vec<String> = families.iter().map(|(f, n)| format!("{n} {f}")).collect();

@@ -175,8 +175,7 @@ impl ConflictMap {
         let mut moves: Vec<&Connection> = Vec::new();
         let mut lane = Some(s.ego.start_lane);
         for w in route.windows(2) {
-            let options: Vec<&Connection> =
-                net.connections.iter().filter(|c| c.from == w[0] && c.to == w[1] && !c.via.is_empty()).collect();
+            let options: Vec<&Connection> = net.driven_connections(&w[0], &w[1]).collect();
             let Some(c) = options.iter().find(|c| Some(c.from_lane) == lane).or(options.first()) else { break };
             moves.push(c);
             lane = Some(c.to_lane);

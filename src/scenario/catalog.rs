@@ -360,12 +360,7 @@ fn resolve_ego(raw: &EgoFile, net: &Net, junction: &str) -> Result<EgoTask, Stri
             first.length()
         ));
     }
-    let connecting: Vec<u32> = net
-        .connections
-        .iter()
-        .filter(|c| c.from == raw.route[0] && c.to == raw.route[1] && !c.via.is_empty())
-        .map(|c| c.from_lane)
-        .collect();
+    let connecting: Vec<u32> = net.driven_connections(&raw.route[0], &raw.route[1]).map(|c| c.from_lane).collect();
     let start_lane = match raw.start_lane {
         Some(lane) if lane as usize >= first.lanes.len() => {
             return Err(format!("start_lane {lane} does not exist on `{}` ({} lanes)", first.id, first.lanes.len()));

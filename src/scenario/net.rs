@@ -235,6 +235,13 @@ impl Net {
         self.edges.get(edge)?.lanes.iter().find(|l| l.id == id)
     }
 
+    /// The connections from edge `from` to edge `to` that a vehicle drives through a junction
+    /// interior (those with a `via` lane), in the net's order: the first is the lane a route takes
+    /// unless it names another.
+    pub fn driven_connections<'n>(&'n self, from: &'n str, to: &'n str) -> impl Iterator<Item = &'n Connection> + 'n {
+        self.connections.iter().filter(move |c| c.from == from && c.to == to && !c.via.is_empty())
+    }
+
     /// The internal lanes a connection drives from its `via` lane on (junctions with an internal
     /// waiting position split a connection's interior in two).
     pub fn via_chain(&self, via: &str) -> Vec<&Lane> {
