@@ -182,7 +182,13 @@ async fn same_seed_same_episode() {
 async fn a_decision_interval_sums_its_steps_rewards() {
     let cat = catalog();
     let s = cat.get("int-cross").unwrap();
-    let reward = dqgat::env::RewardConfig { collision: -10.0, per_kmh: 0.01, success: 2.0, per_second: 0.5 };
+    let reward = dqgat::env::RewardConfig {
+        collision: -10.0,
+        per_kmh: 0.01,
+        success: 2.0,
+        per_second: 0.5,
+        blocking_per_second: 0.0,
+    };
     let config = EnvConfig { reward: reward.clone(), ..EnvConfig::default() };
     let mut single = Env::new(config.clone());
     let (outcome, rewards, speeds) = run(&mut single, s, None, 1, 4).await;
@@ -213,4 +219,50 @@ async fn a_decision_interval_sums_its_steps_rewards() {
     assert_eq!(k, rewards.len(), "the decisions cover the episode's steps");
     single.close().await.unwrap();
     decisions.close().await.unwrap();
+}
+
+/// The ego that froze past its stop line locked the junction for the rest of the episode at a
+/// price of 0.05 per second (docs/RESULTS.md, "Blocking the box"): standing on a junction's
+/// internal lane now costs `blocking_per_second` on top, and only there.
+#[tokio::test(flavor = "current_thread")]
+async fn an_ego_standing_inside_the_junction_pays_the_blocking_price() {
+    let cat = catalog();
+    let s = cat.get("int-cross").unwrap();
+    let reward = dqgat::env::RewardConfig {
+        collision: -10.0,
+        per_kmh: 0.0,
+        success: 0.0,
+        per_second: 0.5,
+        blocking_per_second: 3.0,
+    };
+    let mut env = Env::new(EnvConfig { reward, ..EnvConfig::default() });
+    env.reset(s, None, 1).await.unwrap();
+    let mut approach = 0;
+    loop {
+        let step = env.step(1).await.unwrap();
+        assert!(step.outcome.is_none(), "the empty road ends before the junction: {:?}", step.outcome);
+        if step.in_junction {
+            break;
+        }
+        assert!((step.reward - -0.05).abs() < 1e-9, "on the approach: the time price only ({})", step.reward);
+        approach += 1;
+    }
+    assert!(approach > 20, "the ego drove its approach before the junction ({approach} steps)");
+    let mut standing = 0;
+    for _ in 0..40 {
+        let step = env.step(0).await.unwrap();
+        assert!(step.in_junction, "stopping from 10 km/h keeps the ego inside the junction");
+        if step.observation.scene.ego.speed < dqgat::env::BLOCKING_SPEED_MPS {
+            assert!((step.reward - -0.35).abs() < 1e-9, "standing inside: (0.5 + 3) per s ({})", step.reward);
+            standing += 1;
+        }
+    }
+    assert!(standing >= 30, "the ego stood inside the junction ({standing} of 40 steps)");
+    let outcome = loop {
+        if let Some(o) = env.step(4).await.unwrap().outcome {
+            break o;
+        }
+    };
+    assert_eq!(outcome, Outcome::Success, "the empty junction lets the ego drive on");
+    env.close().await.unwrap();
 }

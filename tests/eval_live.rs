@@ -223,8 +223,9 @@ fn eval_on_a_generated_catalog_reports_per_family() {
 
 #[test]
 fn bad_eval_arguments_are_one_line_and_exit_2() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (&["eval", "--policy", "fsm"], "unknown policy `fsm`"),
+        (&["eval", "--policy", "sumo", "--tuning", "--seed-base", "1000000000"], "that is an evaluation seed"),
         (&["eval", "--policy", "sumo", "--scenarios", "t-left,nowhere"], "nowhere"),
         (&["eval", "--policy", "dqgat", "--model", "/nonexistent/model"], "/nonexistent/model"),
         (&["eval", "--policy", "sumo", "--seed-base", "5"], "outside the evaluation range"),
@@ -259,4 +260,19 @@ fn bad_eval_arguments_are_one_line_and_exit_2() {
         assert_eq!(stderr.trim().lines().count(), 1, "one line, got {stderr}");
         assert!(stderr.contains(dir.to_str().unwrap()), "names the folder: {stderr}");
     }
+}
+
+/// `--tuning` alone used to run on the evaluation seeds (the default base), so a tuning run saw the
+/// trials of the tables it tuned for; it now defaults to training seeds.
+#[test]
+fn tuning_without_a_seed_base_runs_on_training_seeds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out").display().to_string();
+    let args = ["eval", "--policy", "constant:40", "--scenarios", "t-merge", "--traffic", "regular", "--trials", "1"];
+    let (code, _, stderr) = dqgat(&[&args[..], &["--tuning", "--quiet", "--out", &out]].concat());
+    assert_eq!(code, 0, "{stderr}");
+    let r = EvalResults::read(&tmp.path().join("out")).unwrap();
+    let seed = r.records[0].seed;
+    let training = dqgat::env::seeds::TUNING_BASE..dqgat::env::seeds::EVALUATION.start;
+    assert!(training.contains(&seed), "a tuning trial's seed {seed} is a training seed from the tuning base");
 }

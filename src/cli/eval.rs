@@ -36,9 +36,10 @@ pub struct EvalArgs {
     /// Trials per scenario and density.
     #[arg(long, default_value_t = 300)]
     pub trials: u32,
-    /// First seed; evaluation seeds start at 1000000000 (training never uses them).
-    #[arg(long, default_value_t = dqgat::env::seeds::EVALUATION_BASE)]
-    pub seed_base: u64,
+    /// First seed (default 1000000000, the first evaluation seed, which training never uses; with
+    /// --tuning 900000000, training seeds).
+    #[arg(long)]
+    pub seed_base: Option<u64>,
     /// Timeouts are rerun with a fresh seed up to this often (the paper's recount).
     #[arg(long, default_value_t = eval::DEFAULT_MAX_RECOUNTS)]
     pub max_recounts: u32,
@@ -68,6 +69,22 @@ pub struct EvalArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The first seed: evaluation seeds unless `--tuning`, which defaults to training seeds and
+/// refuses an evaluation-range base (a tuning run must not see the seeds of the tables).
+fn seed_base(given: Option<u64>, tuning: bool) -> Result<u64, EvalError> {
+    use dqgat::env::seeds::{is_evaluation, EVALUATION, EVALUATION_BASE, TUNING_BASE};
+    match (given, tuning) {
+        (None, false) => Ok(EVALUATION_BASE),
+        (None, true) => Ok(TUNING_BASE),
+        (Some(base), true) if is_evaluation(base, 1) => Err(EvalError::Input(format!(
+            "--tuning with --seed-base {base}: that is an evaluation seed ({}..{}); drop --seed-base to tune on \
+             training seeds from {TUNING_BASE}, or drop --tuning to evaluate",
+            EVALUATION.start, EVALUATION.end
+        ))),
+        (Some(base), _) => Ok(base),
+    }
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {
@@ -149,7 +166,7 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         scenarios,
         densities,
         trials: a.trials,
-        seed_base: a.seed_base,
+        seed_base: seed_base(a.seed_base, a.tuning)?,
         max_recounts: a.max_recounts,
         jobs,
         env,

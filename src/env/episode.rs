@@ -2,12 +2,12 @@
 //! and reads everything from subscriptions: the observation's context around the ego, the ego's
 //! road position, and the simulation's colliding / teleporting / arrived vehicles.
 
-use super::{Driver, EnvConfig, EnvError, Outcome, Pid};
+use super::{Driver, EgoStep, EnvConfig, EnvError, Outcome, Pid};
 use crate::obs::{Observation, Observer, Scene};
 use crate::scenario::{Density, EpisodeFiles, Scenario, SumoOptions, TrafficDraw, EGO_ID};
 use crate::sim::{Sim, Simulation};
 use crate::traci::constants as c;
-use crate::traci::SubscriptionResponse;
+use crate::traci::{SubscriptionResponse, VarResults};
 use std::collections::HashMap;
 
 /// Where an env's time went since it was created, s (for `dqgat bench env`).
@@ -32,6 +32,19 @@ pub struct StepResult {
     pub reward: f64,
     /// `Some` on the last step of the episode.
     pub outcome: Option<Outcome>,
+    /// The ego ended the step on a junction's internal lane (for the reward's blocking price and
+    /// the objective audit of `dqgat eval`).
+    pub in_junction: bool,
+}
+
+/// The ego's own variable subscription in a step's results (absent once it has left).
+fn ego_vars(subs: &[SubscriptionResponse]) -> Option<&VarResults> {
+    subs.iter().filter(|r| r.object_id == EGO_ID).find_map(SubscriptionResponse::variables)
+}
+
+/// The edge the ego is on (`:`-prefixed inside a junction).
+fn ego_road(subs: &[SubscriptionResponse]) -> Option<String> {
+    ego_vars(subs)?.get(c::VAR_ROAD_ID).and_then(Result::ok)
 }
 
 /// The simulation settings of every episode: collisions stay observable (`warn`: the ego is not
@@ -248,13 +261,14 @@ impl Env {
             _ => self.last.clone().ok_or(EnvError::NotRunning)?,
         };
         let outcome = self.outcome(&subs, &observation.scene).await?;
-        let reward = self.config.reward.step(self.speed, outcome.as_ref());
+        let in_junction = ego_road(&subs).is_some_and(|road| road.starts_with(':'));
+        let reward = self.config.reward.step(EgoStep { speed_mps: self.speed, in_junction }, outcome.as_ref());
         if outcome.is_some() {
             self.running = false;
         }
         self.last = Some(observation.clone());
         self.times.observe_s += t1.elapsed().as_secs_f64();
-        Ok(StepResult { observation, reward, outcome })
+        Ok(StepResult { observation, reward, outcome, in_junction })
     }
 
     /// Holds `action` for one decision of up to `steps` SUMO steps (fewer if the episode ends):
@@ -292,8 +306,7 @@ impl Env {
             return Ok(Some(Outcome::Collision { other, kind, lane }));
         }
         let scenario = self.scenario.as_ref().ok_or(EnvError::NotRunning)?;
-        let ego = subs.iter().find(|r| r.object_id == EGO_ID && r.variables().is_some()).and_then(|r| r.variables());
-        if let Some(vars) = ego {
+        if let Some(vars) = ego_vars(subs) {
             let edge: String = vars.get(c::VAR_ROAD_ID).and_then(Result::ok).unwrap_or_default();
             let pos: f64 = vars.get(c::VAR_LANEPOSITION).and_then(Result::ok).unwrap_or(0.0);
             if scenario.ego.reached_goal(&edge, pos) {

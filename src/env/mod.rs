@@ -72,20 +72,40 @@ pub struct RewardConfig {
     /// Subtracted per simulated second on every step but a collision's (0 in the paper): a price on
     /// time that, unlike the speed term, also charges standing still.
     pub per_second: f64,
+    /// Subtracted per simulated second the ego stands (below [`BLOCKING_SPEED_MPS`]) inside a junction,
+    /// on one of its internal lanes (0 in the paper): the price of blocking the box. SUMO's drivers
+    /// wait for a car standing in their way, so an ego that stops past its stop line and waits for
+    /// them locks the junction until the time limit, which the time price alone (discounted, about
+    /// `per_second × 0.5 s / (1 − γ)` for waiting forever) cannot outweigh against a collision.
+    pub blocking_per_second: f64,
 }
+
+/// What the reward sees of a step's end: the ego's speed and whether it is inside a junction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EgoStep {
+    /// The ego's speed, m/s.
+    pub speed_mps: f64,
+    /// On a junction's internal lane (SUMO's lane IDs that start with `:`).
+    pub in_junction: bool,
+}
+
+/// Below this speed the ego stands (for [`RewardConfig::blocking_per_second`]), m/s.
+pub const BLOCKING_SPEED_MPS: f64 = 1.0;
 
 impl Default for RewardConfig {
     /// The paper: −50 on a collision, `v/40` (km/h) otherwise.
     fn default() -> Self {
-        Self { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 }
+        Self { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0, blocking_per_second: 0.0 }
     }
 }
 
 impl RewardConfig {
-    /// The reward of one 0.1 s step that ends with the ego at `speed_mps` and, on the episode's
+    /// The reward of one 0.1 s step that ends with the ego as `ego` says and, on the episode's
     /// last step, `outcome`.
-    pub fn step(&self, speed_mps: f64, outcome: Option<&Outcome>) -> f64 {
-        let running = self.per_kmh * speed_mps * 3.6 - self.per_second * STEP_S;
+    pub fn step(&self, ego: EgoStep, outcome: Option<&Outcome>) -> f64 {
+        let blocking = ego.in_junction && ego.speed_mps < BLOCKING_SPEED_MPS;
+        let price = self.per_second + if blocking { self.blocking_per_second } else { 0.0 };
+        let running = self.per_kmh * ego.speed_mps * 3.6 - price * STEP_S;
         match outcome {
             Some(Outcome::Collision { .. }) => self.collision,
             Some(Outcome::Success) => running + self.success,

@@ -10,6 +10,11 @@ pub const EVALUATION: Range<u64> = 1_000_000_000..2_000_000_000;
 /// The default first evaluation seed.
 pub const EVALUATION_BASE: u64 = EVALUATION.start;
 
+/// The default first seed of a tuning run (`dqgat eval --tuning`): training seeds, below the
+/// evaluation range with room for the recounts (`base + k·10⁶ + i`), and above the few thousand
+/// that training's actors start from (`run.base_seed + id`, then per episode).
+pub const TUNING_BASE: u64 = 900_000_000;
+
 /// Whether `first..first + count` lies inside the evaluation range.
 pub fn is_evaluation(first: u64, count: u64) -> bool {
     first >= EVALUATION.start && first.saturating_add(count) <= EVALUATION.end
@@ -48,5 +53,6 @@ mod tests {
         assert!(check_training(EVALUATION.end, 100).is_ok());
         assert!(is_evaluation(EVALUATION_BASE, 300));
         assert!(!is_evaluation(1, 300));
+        assert!(!overlaps_evaluation(TUNING_BASE, 6_000_000 + 300), "a tuning run's recounts stay clear");
     }
 }

@@ -487,7 +487,7 @@ fn describe(o: &Objective, from: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvConfig, RewardConfig};
+    use crate::env::{EgoStep, EnvConfig, RewardConfig};
     use crate::scenario::Catalog;
 
     fn plan(objective: Objective) -> EvalPlan {
@@ -512,9 +512,9 @@ mod tests {
     /// `run::trial` scores it.
     fn trial(o: &Objective, density: Density, i: u32, kmh: &[f64], outcome: Outcome) -> TrialRecord {
         let mut r = TrialRecord::new("t-left", density, i);
-        let speeds: Vec<f64> = kmh.iter().map(|v| v / 3.6).collect();
-        r.finish(&outcome, speeds.len() as f64 * 0.1, 0.0, speeds.len() as u32);
-        r.discounted_return = o.episode_return(&speeds, &outcome);
+        let steps: Vec<EgoStep> = kmh.iter().map(|v| EgoStep { speed_mps: v / 3.6, in_junction: false }).collect();
+        r.finish(&outcome, steps.len() as f64 * 0.1, 0.0, steps.len() as u32);
+        r.discounted_return = o.episode_return(&steps, &outcome);
         r
     }
 

@@ -4,7 +4,7 @@
 
 use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
-use crate::env::{AnyEnv, EnvError, Outcome, Policy};
+use crate::env::{AnyEnv, EgoStep, EnvError, Outcome, Policy};
 use crate::scenario::{Density, Scenario};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -173,6 +173,9 @@ fn crashed_trial(plan: &EvalPlan, job: &Job<'_>, e: &EnvError) -> Done {
     Done { record, env_steps: 0 }
 }
 
+/// A timeout's detail when the ego froze on a junction's internal lane.
+const FROZE_IN_JUNCTION: &str = "froze inside the junction: the ego stood past its stop line, in the way of traffic";
+
 /// On the plan's backend: in this thread over TraCI, or in a worker process on libsumo.
 fn new_env(plan: &EvalPlan, policy: &dyn Policy) -> AnyEnv {
     let mut env = AnyEnv::new(plan.env.clone());
@@ -201,8 +204,8 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
         };
         policy.reset(s, seed);
         let (mut reward, mut steps) = (0.0, 0u32);
-        // The ego's speed after each step: the objective audit scores the episode from these.
-        let mut speeds = Vec::new();
+        // The ego after each step: the objective audit scores the episode from these.
+        let mut steps_seen = Vec::new();
         let outcome = loop {
             let action = policy.act(&obs);
             if let Some(why) = policy.failure() {
@@ -211,7 +214,7 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
             let step = env.step(action).await?;
             reward += step.reward;
             steps += 1;
-            speeds.push(step.observation.scene.ego.speed);
+            steps_seen.push(EgoStep { speed_mps: step.observation.scene.ego.speed, in_junction: step.in_junction });
             obs = step.observation;
             if let Some(o) = step.outcome {
                 break o;
@@ -219,9 +222,14 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
         };
         env_steps += steps as u64;
         record.finish(&outcome, env.elapsed(), reward, steps);
+        if outcome == (Outcome::Timeout { jammed: false }) && steps_seen.last().is_some_and(|e| e.in_junction) {
+            // The commonest freeze of a trained model: it stopped past its stop line, and SUMO's
+            // drivers wait for it while it waits for them (docs/RESULTS.md, "Blocking the box").
+            record.detail = FROZE_IN_JUNCTION.into();
+        }
         record.background_collisions = env.background_collisions();
         // Overwritten by a later attempt: only the episode that counts is scored.
-        record.discounted_return = plan.objective.episode_return(&speeds, &outcome);
+        record.discounted_return = plan.objective.episode_return(&steps_seen, &outcome);
         if outcome == (Outcome::Timeout { jammed: true }) && attempt < plan.max_recounts {
             record.recounted += 1;
             continue;

@@ -299,7 +299,14 @@ mod tests {
         assert_eq!(c.observation.graph.features, crate::obs::GraphFeatures::Paper, "the paper's 10 per node");
         assert_eq!(c.net().max_nodes, 32);
         assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1 });
-        assert_eq!(c.reward, RewardConfig { collision: -50.0, per_kmh: 1.0 / 40.0, success: 0.0, per_second: 0.0 });
+        let paper_reward = RewardConfig {
+            collision: -50.0,
+            per_kmh: 1.0 / 40.0,
+            success: 0.0,
+            per_second: 0.0,
+            blocking_per_second: 0.0,
+        };
+        assert_eq!(c.reward, paper_reward);
         let l = &c.learner;
         assert_eq!((l.learning_rate, l.gamma, l.batch_size, l.target_sync_every), (1e-4, 0.99, 128, 1500));
         assert_eq!((l.target_tau, l.huber_delta), (None, None), "hard syncs, squared TD error");

@@ -148,6 +148,13 @@ impl TrainPlan {
     }
 }
 
+/// The junction count a missing pool's folder names (`gen/train-64`: 64), else 16: the size of the
+/// command the refusal suggests.
+fn pool_size_hint(dir: &Path) -> u32 {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    name.rsplit('-').next().and_then(|n| n.parse().ok()).filter(|&n| n > 0).unwrap_or(16)
+}
+
 /// The scenarios a config trains on (`run.scenarios`, default the catalog's training set), with
 /// `run.episode_time_limit_s` applied.
 pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<Scenario>, TrainError> {
@@ -170,8 +177,9 @@ pub fn training_scenarios(cfg: &TrainConfig, catalog_dir: &Path) -> Result<Vec<S
         if !dir.is_dir() {
             return Err(config_error(format!(
                 "key `run.catalogs`: {} does not exist; write the pool first, e.g. `dqgat nets generate --family mixed \
-                 --seed 1 --count 16 --out {}`",
+                 --seed 1 --count {} --out {}`",
                 dir.display(),
+                pool_size_hint(dir),
                 dir.display()
             )));
         }
@@ -526,5 +534,18 @@ pub(crate) fn summarize(
         actors,
         learner: end.times,
         inference,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_pools_suggested_command_writes_as_many_junctions_as_its_name_says() {
+        assert_eq!(pool_size_hint(Path::new("gen/train-64")), 64);
+        assert_eq!(pool_size_hint(Path::new("gen/train-256/")), 256);
+        assert_eq!(pool_size_hint(Path::new("gen/pool")), 16);
+        assert_eq!(pool_size_hint(Path::new("gen/train-0")), 16);
     }
 }

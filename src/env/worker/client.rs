@@ -137,7 +137,7 @@ impl WorkerEnv {
                 }
                 let outcome = step.outcome.map(Into::into);
                 let observation = self.unpack("step", step.observation)?;
-                Ok((StepResult { observation, reward: step.reward, outcome }, taken))
+                Ok((StepResult { observation, reward: step.reward, outcome, in_junction: step.in_junction }, taken))
             }
             other => Err(self.unexpected("step", other)),
         }

@@ -80,8 +80,12 @@ async fn handle(env: &mut Option<Env>, request: Request) -> Reply {
 }
 
 fn step_reply(env: &Env, step: StepResult, taken: u32) -> Reply {
-    let step =
-        WireStep { observation: step.observation.into(), reward: step.reward, outcome: step.outcome.map(Into::into) };
+    let step = WireStep {
+        observation: step.observation.into(),
+        reward: step.reward,
+        outcome: step.outcome.map(Into::into),
+        in_junction: step.in_junction,
+    };
     Reply::Step { step: Box::new(step), taken, status: status(env) }
 }
 

@@ -107,6 +107,8 @@ pub struct WireStep {
     pub reward: f64,
     /// `Some` on the episode's last step.
     pub outcome: Option<WireOutcome>,
+    /// The ego ended the step inside a junction.
+    pub in_junction: bool,
 }
 
 /// What the parent mirrors after every reply, so that `elapsed`, `times` and `sumo_pid` need no
@@ -297,6 +299,7 @@ mod tests {
                 observation: observation(i as u8).into(),
                 reward: 0.1 + 1e-17,
                 outcome: outcome.map(Into::into),
+                in_junction: i % 2 == 1,
             };
             let reply = Reply::Step { step: Box::new(step.clone()), taken: 3, status: Status::default() };
             let frame = encode(&reply).unwrap();
