@@ -260,8 +260,10 @@ impl Env {
             }
             _ => self.last.clone().ok_or(EnvError::NotRunning)?,
         };
-        let outcome = self.outcome(&subs, &observation.scene).await?;
-        let in_junction = ego_road(&subs).is_some_and(|road| road.starts_with(':'));
+        // The ego's edge, read once: the goal check and the blocking price both need it.
+        let road = ego_road(&subs);
+        let outcome = self.outcome(&subs, road.as_deref(), &observation.scene).await?;
+        let in_junction = road.is_some_and(|road| road.starts_with(':'));
         let reward = self.config.reward.step(EgoStep { speed_mps: self.speed, in_junction }, outcome.as_ref());
         if outcome.is_some() {
             self.running = false;
@@ -289,7 +291,13 @@ impl Env {
 
     /// Collision first, then success, then the ego's disappearance, then the time limit.
     /// `scene` is this step's (for telling a jam from a frozen policy at the time limit).
-    async fn outcome(&mut self, subs: &[SubscriptionResponse], scene: &Scene) -> Result<Option<Outcome>, EnvError> {
+    /// `road` is the ego's edge this step ([`ego_road`]).
+    async fn outcome(
+        &mut self,
+        subs: &[SubscriptionResponse],
+        road: Option<&str>,
+        scene: &Scene,
+    ) -> Result<Option<Outcome>, EnvError> {
         let sim = subs.iter().find(|r| r.object_id.is_empty()).and_then(|r| r.variables());
         let ids = |var: u8| -> Vec<String> { sim.and_then(|v| v.get(var)).and_then(Result::ok).unwrap_or_default() };
         let colliding = ids(c::VAR_COLLIDING_VEHICLES_IDS);
@@ -307,9 +315,8 @@ impl Env {
         }
         let scenario = self.scenario.as_ref().ok_or(EnvError::NotRunning)?;
         if let Some(vars) = ego_vars(subs) {
-            let edge: String = vars.get(c::VAR_ROAD_ID).and_then(Result::ok).unwrap_or_default();
             let pos: f64 = vars.get(c::VAR_LANEPOSITION).and_then(Result::ok).unwrap_or(0.0);
-            if scenario.ego.reached_goal(&edge, pos) {
+            if scenario.ego.reached_goal(road.unwrap_or_default(), pos) {
                 return Ok(Some(Outcome::Success));
             }
         } else {
