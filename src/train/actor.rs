@@ -9,7 +9,7 @@ use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
 use crate::agent::nets::QNetConfig;
 use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec};
-use crate::env::{AnyEnv, EnvConfig, EnvError, Outcome};
+use crate::env::{AnyEnv, EgoStep, EnvConfig, EnvError, Outcome};
 use crate::scenario::{Density, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -50,7 +50,7 @@ pub struct EpisodeRecord {
     pub density: Density,
     /// Traffic seed of the episode.
     pub seed: u64,
-    /// success, collision, timeout, jam or error.
+    /// success, collision, timeout, jam, error or gridlock ([`OUTCOME_NAMES`]).
     pub outcome: &'static str,
     /// Env steps (0.1 s) the ego drove.
     pub steps: u32,
@@ -286,6 +286,7 @@ impl Actor {
         let mut obs = self.encode(&raw)?;
         let mut nstep = super::nstep::NStep::new(self.plan.mdp.n_step, self.plan.gamma);
         let (mut total, mut steps, mut unsent) = (0.0, 0u32, 0u32);
+        let mut gridlock = GridlockClock::default();
         loop {
             if !demo && !self.wait_for_gate() {
                 return Ok(EpisodeEnd::Stopped);
@@ -303,7 +304,10 @@ impl Actor {
             };
             let env = self.env.as_mut().expect("reset above");
             let (step, k) = env.step_decision(speed, self.plan.mdp.decision_steps).await?;
-            let (reward, outcome, last) = (step.reward, step.outcome, step.observation);
+            let ego = EgoStep { speed_mps: step.observation.scene.ego.speed, in_junction: step.in_junction };
+            let gridlocked = step.outcome.is_none() && gridlock.tick(ego, k, self.plan.mdp.gridlock_after_s);
+            let penalty = if gridlocked { self.plan.mdp.gridlock_reward } else { 0.0 };
+            let (reward, outcome, last) = (step.reward + penalty, step.outcome, step.observation);
             let action = match sumo_drives {
                 true => self.label_sumo_decision(&raw, &last, k) as i64,
                 false => action,
@@ -313,9 +317,9 @@ impl Actor {
             steps += k;
             unsent += k;
             self.shared.env_steps.fetch_add(k as u64, Ordering::Relaxed);
-            // Only collisions and arrivals end the MDP; a time limit truncates it (bootstrap).
-            let done = matches!(outcome, Some(Outcome::Success) | Some(Outcome::Collision { .. }));
-            for t in nstep.push(obs, action, reward, &next, done, outcome.is_some()) {
+            // Only collisions, arrivals and gridlocks end the MDP; a time limit truncates it (bootstrap).
+            let done = gridlocked || matches!(outcome, Some(Outcome::Success) | Some(Outcome::Collision { .. }));
+            for t in nstep.push(obs, action, reward, &next, done, outcome.is_some() || gridlocked) {
                 let msg = ToLearner::Step {
                     actor: self.plan.id as u32,
                     obs: t.obs,
@@ -335,14 +339,19 @@ impl Actor {
                 }
             }
             (obs, raw) = (next, last);
-            if let Some(outcome) = outcome {
+            let name = match (&outcome, gridlocked) {
+                (Some(outcome), _) => Some(outcome_name(outcome)),
+                (None, true) => Some(GRIDLOCK),
+                (None, false) => None,
+            };
+            if let Some(outcome) = name {
                 let env = self.env.as_ref().expect("reset above");
                 let record = EpisodeRecord {
                     actor: self.plan.id,
                     scenario: s.name.clone(),
                     density,
                     seed,
-                    outcome: outcome_name(&outcome),
+                    outcome,
                     steps,
                     reward: total,
                     time_s: env.elapsed(),
@@ -411,8 +420,28 @@ impl Actor {
     }
 }
 
-/// Every name [`outcome_name`] gives.
-pub const OUTCOME_NAMES: [&str; 5] = ["success", "collision", "timeout", "jam", "error"];
+/// Every name an [`EpisodeRecord`] gives its outcome: [`outcome_name`]'s and [`GRIDLOCK`].
+pub const OUTCOME_NAMES: [&str; 6] = ["success", "collision", "timeout", "jam", "error", GRIDLOCK];
+
+/// A training episode the actor ended at a gridlock (`mdp.gridlock_after_s`), not the env.
+pub const GRIDLOCK: &str = "gridlock";
+
+/// How long the ego has stood inside a junction, decision by decision (`mdp.gridlock_after_s`).
+#[derive(Debug, Default)]
+struct GridlockClock {
+    stood_s: f64,
+}
+
+impl GridlockClock {
+    /// Adds a decision of `steps` SUMO steps that ended with the ego as `ego` says: true once it
+    /// has stood inside the junction for `after_s` (never when `after_s` is 0). A decision that
+    /// ends moving, or outside, restarts the clock.
+    fn tick(&mut self, ego: EgoStep, steps: u32, after_s: f64) -> bool {
+        let standing = ego.in_junction && ego.speed_mps < crate::env::BLOCKING_SPEED_MPS;
+        self.stood_s = if standing { self.stood_s + f64::from(steps) * crate::env::STEP_S } else { 0.0 };
+        after_s > 0.0 && self.stood_s >= after_s - 1e-9
+    }
+}
 
 /// An episode outcome's name in logs (`success`, `collision`, `timeout`, `jam`, `error`).
 pub fn outcome_name(outcome: &Outcome) -> &'static str {
@@ -422,5 +451,42 @@ pub fn outcome_name(outcome: &Outcome) -> &'static str {
         Outcome::Timeout { jammed: false } => "timeout",
         Outcome::Timeout { jammed: true } => "jam",
         Outcome::Error { .. } => "error",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ego(speed_mps: f64, in_junction: bool) -> EgoStep {
+        EgoStep { speed_mps, in_junction }
+    }
+
+    #[test]
+    fn the_gridlock_clock_counts_only_an_unbroken_standstill_inside_the_junction() {
+        let mut clock = GridlockClock::default();
+        // 5 decisions of 5 steps standing inside: 2.5 s, under a 3 s limit.
+        assert!((0..5).all(|_| !clock.tick(ego(0.2, true), 5, 3.0)));
+        // Moving once restarts it; standing outside the junction never counts.
+        assert!(!clock.tick(ego(2.0, true), 5, 3.0));
+        assert!((0..20).all(|_| !clock.tick(ego(0.0, false), 5, 3.0)));
+        assert!((0..5).all(|_| !clock.tick(ego(0.0, true), 5, 3.0)));
+        assert!(clock.tick(ego(0.0, true), 5, 3.0), "the sixth half second inside reaches 3 s");
+        let mut off = GridlockClock::default();
+        assert!((0..1000).all(|_| !off.tick(ego(0.0, true), 5, 0.0)), "0 s: never");
+    }
+
+    #[test]
+    fn every_record_outcome_name_is_listed() {
+        for o in [
+            Outcome::Success,
+            Outcome::Collision { other: String::new(), kind: String::new(), lane: String::new() },
+            Outcome::Timeout { jammed: false },
+            Outcome::Timeout { jammed: true },
+            Outcome::Error { reason: String::new() },
+        ] {
+            assert!(OUTCOME_NAMES.contains(&outcome_name(&o)), "{o:?}");
+        }
+        assert!(OUTCOME_NAMES.contains(&GRIDLOCK));
     }
 }

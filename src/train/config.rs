@@ -186,6 +186,10 @@ impl TrainConfig {
         check((1..=100).contains(&m.decision_steps), "mdp.decision_steps", "1 to 100", m.decision_steps)?;
         let max_n = crate::agent::replay::MAX_BOOTSTRAP_STEPS as u32;
         check(m.n_step >= 1 && m.n_step <= max_n, "mdp.n_step", "1 to 127", m.n_step)?;
+        let after = m.gridlock_after_s;
+        check(after.is_finite() && after >= 0.0, "mdp.gridlock_after_s", "a duration ≥ 0 s (0: off)", after)?;
+        let r = m.gridlock_reward;
+        check(r.is_finite() && r <= 0.0, "mdp.gridlock_reward", "a finite penalty ≤ 0", r)?;
         let d = &self.demos;
         check((0.0..=1.0).contains(&d.batch_fraction), "demos.batch_fraction", "in [0, 1]", d.batch_fraction)?;
         if let Some(end) = d.batch_fraction_end {
@@ -298,7 +302,7 @@ mod tests {
         assert_eq!(c.observation.graph.radius_m, None, "graph nodes inside the BEV box");
         assert_eq!(c.observation.graph.features, crate::obs::GraphFeatures::Paper, "the paper's 10 per node");
         assert_eq!(c.net().max_nodes, 32);
-        assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1 });
+        assert_eq!(c.mdp, MdpConfig { decision_steps: 1, n_step: 1, gridlock_after_s: 0.0, gridlock_reward: 0.0 });
         let paper_reward = RewardConfig {
             collision: -50.0,
             per_kmh: 1.0 / 40.0,
@@ -338,6 +342,8 @@ mod tests {
         for (text, key) in [
             ("[mdp]\ndecision_steps = 0\n", "mdp.decision_steps"),
             ("[mdp]\nn_step = 200\n", "mdp.n_step"),
+            ("[mdp]\ngridlock_after_s = -1.0\n", "mdp.gridlock_after_s"),
+            ("[mdp]\ngridlock_reward = 5.0\n", "mdp.gridlock_reward"),
             ("[learner]\ntarget_tau = 1.5\n", "learner.target_tau"),
             ("[demos]\nbatch_fraction = 2.0\n", "demos.batch_fraction"),
             ("[observation.graph]\nmax_nodes = 80\n", "observation: graph.max_nodes"),

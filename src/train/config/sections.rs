@@ -26,11 +26,26 @@ pub struct MdpConfig {
     /// n of n-step returns: a transition's target sums n decisions' rewards, discounted, then
     /// bootstraps with γⁿ (cut at a terminal, bootstrapped early at a time limit; the paper: 1).
     pub n_step: u32,
+    /// In training only, end an episode as a failure (terminal: no bootstrap) once the ego has
+    /// stood, below [`crate::env::BLOCKING_SPEED_MPS`], on a junction's internal lane for this
+    /// long, s (0: never; not in the paper). Such a standstill is a gridlock: SUMO's drivers wait
+    /// for the car in their way and the ego yields to them, until the time limit truncates the
+    /// episode at the small discounted cost of waiting. Evaluation keeps the time limit.
+    pub gridlock_after_s: f64,
+    /// Added to the reward of the decision that ends a gridlocked episode (e.g. half a collision's).
+    pub gridlock_reward: f64,
 }
 
 impl Default for MdpConfig {
     fn default() -> Self {
-        MdpConfig { decision_steps: 1, n_step: 1 }
+        MdpConfig { decision_steps: 1, n_step: 1, gridlock_after_s: 0.0, gridlock_reward: 0.0 }
+    }
+}
+
+impl MdpConfig {
+    /// Whether a training episode ends at a gridlock.
+    pub fn ends_gridlocks(&self) -> bool {
+        self.gridlock_after_s > 0.0
     }
 }
 
