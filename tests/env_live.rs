@@ -187,7 +187,7 @@ async fn a_decision_interval_sums_its_steps_rewards() {
         per_kmh: 0.01,
         success: 2.0,
         per_second: 0.5,
-        blocking_per_second: 0.0,
+        ..dqgat::env::RewardConfig::default()
     };
     let config = EnvConfig { reward: reward.clone(), ..EnvConfig::default() };
     let mut single = Env::new(config.clone());

@@ -37,6 +37,13 @@ pub struct StepResult {
     pub in_junction: bool,
 }
 
+impl StepResult {
+    /// The ego at the step's end, as the reward sees it.
+    pub fn ego(&self) -> EgoStep {
+        EgoStep { speed_mps: self.observation.scene.ego.speed, in_junction: self.in_junction }
+    }
+}
+
 /// The ego's own variable subscription in a step's results (absent once it has left).
 fn ego_vars(subs: &[SubscriptionResponse]) -> Option<&VarResults> {
     subs.iter().filter(|r| r.object_id == EGO_ID).find_map(SubscriptionResponse::variables)

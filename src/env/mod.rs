@@ -89,6 +89,14 @@ pub struct EgoStep {
     pub in_junction: bool,
 }
 
+impl EgoStep {
+    /// The ego stands (below [`BLOCKING_SPEED_MPS`]) on a junction's internal lane: what the
+    /// blocking price charges and what a training run's gridlock clock counts.
+    pub fn stands_in_junction(&self) -> bool {
+        self.in_junction && self.speed_mps < BLOCKING_SPEED_MPS
+    }
+}
+
 /// Below this speed the ego stands (for [`RewardConfig::blocking_per_second`]), m/s.
 pub const BLOCKING_SPEED_MPS: f64 = 1.0;
 
@@ -103,8 +111,7 @@ impl RewardConfig {
     /// The reward of one 0.1 s step that ends with the ego as `ego` says and, on the episode's
     /// last step, `outcome`.
     pub fn step(&self, ego: EgoStep, outcome: Option<&Outcome>) -> f64 {
-        let blocking = ego.in_junction && ego.speed_mps < BLOCKING_SPEED_MPS;
-        let price = self.per_second + if blocking { self.blocking_per_second } else { 0.0 };
+        let price = self.per_second + if ego.stands_in_junction() { self.blocking_per_second } else { 0.0 };
         let running = self.per_kmh * ego.speed_mps * 3.6 - price * STEP_S;
         match outcome {
             Some(Outcome::Collision { .. }) => self.collision,

@@ -4,7 +4,7 @@
 
 use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
-use crate::env::{AnyEnv, EgoStep, EnvError, Outcome, Policy};
+use crate::env::{AnyEnv, EnvError, Outcome, Policy};
 use crate::scenario::{Density, Scenario};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -214,7 +214,7 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
             let step = env.step(action).await?;
             reward += step.reward;
             steps += 1;
-            steps_seen.push(EgoStep { speed_mps: step.observation.scene.ego.speed, in_junction: step.in_junction });
+            steps_seen.push(step.ego());
             obs = step.observation;
             if let Some(o) = step.outcome {
                 break o;

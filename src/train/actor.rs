@@ -304,8 +304,7 @@ impl Actor {
             };
             let env = self.env.as_mut().expect("reset above");
             let (step, k) = env.step_decision(speed, self.plan.mdp.decision_steps).await?;
-            let ego = EgoStep { speed_mps: step.observation.scene.ego.speed, in_junction: step.in_junction };
-            let gridlocked = step.outcome.is_none() && gridlock.tick(ego, k, self.plan.mdp.gridlock_after_s);
+            let gridlocked = step.outcome.is_none() && gridlock.tick(step.ego(), k, self.plan.mdp.gridlock_after_s);
             let penalty = if gridlocked { self.plan.mdp.gridlock_reward } else { 0.0 };
             let (reward, outcome, last) = (step.reward + penalty, step.outcome, step.observation);
             let action = match sumo_drives {
@@ -437,8 +436,8 @@ impl GridlockClock {
     /// has stood inside the junction for `after_s` (never when `after_s` is 0). A decision that
     /// ends moving, or outside, restarts the clock.
     fn tick(&mut self, ego: EgoStep, steps: u32, after_s: f64) -> bool {
-        let standing = ego.in_junction && ego.speed_mps < crate::env::BLOCKING_SPEED_MPS;
-        self.stood_s = if standing { self.stood_s + f64::from(steps) * crate::env::STEP_S } else { 0.0 };
+        self.stood_s =
+            if ego.stands_in_junction() { self.stood_s + f64::from(steps) * crate::env::STEP_S } else { 0.0 };
         after_s > 0.0 && self.stood_s >= after_s - 1e-9
     }
 }
