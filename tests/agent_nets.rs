@@ -166,3 +166,31 @@ fn a_wrong_observation_shape_is_an_error_not_a_panic() {
 fn clone(o: &NetInput) -> NetInput {
     NetInput { bev: o.bev.copy(), nodes: o.nodes.copy(), mask: o.mask.copy() }
 }
+
+/// The learner's bf16 autocast once rounded Q itself to bf16 (steps of 0.016 at |Q| ≈ 2, coarser
+/// than one decision's reward): the trunk may run in bf16, the dueling head must not.
+#[test]
+fn q_values_under_the_learners_bf16_autocast_are_fp32_not_rounded_to_bf16() {
+    for variant in VARIANTS {
+        let cfg = small(variant);
+        let (vs, net) = build(&cfg, 4);
+        let obs = random_obs(&cfg, &[1, 3, 6, 2]);
+        let exact = net.q_values(&obs, Mode::EVAL).unwrap();
+        let q = dqgat::agent::autocast::bf16_on(Device::Cpu, || net.q_values(&obs, Mode::EVAL)).unwrap().unwrap();
+        assert_eq!(q.kind(), Kind::Float, "{variant:?}");
+        let rounded = q.to_kind(Kind::BFloat16).to_kind(Kind::Float);
+        assert!(max_diff(&q, &rounded) > 0.0, "{variant:?}: every Q is a bf16 number, the head ran in bf16");
+        let scale = exact.abs().max().double_value(&[]).max(1e-3);
+        assert!(max_diff(&q, &exact) < 0.1 * scale, "{variant:?}: the bf16 trunk only rounds");
+        // The mixed-precision graph still trains every parameter (random per-action weights, as
+        // in `gradients_reach_every_parameter`).
+        let weights = Tensor::randn([4, 5], (Kind::Float, Device::Cpu));
+        let q = dqgat::agent::autocast::bf16_on(Device::Cpu, || net.q_values(&obs, Mode::TRAIN)).unwrap().unwrap();
+        (q * weights).sum(Kind::Float).backward();
+        for (name, var) in vs.variables().into_iter().filter(|(_, v)| v.requires_grad()) {
+            let grad = var.grad();
+            assert!(grad.defined(), "{variant:?}: {name} got no gradient");
+            assert!(grad.abs().sum(Kind::Float).double_value(&[]) > 0.0, "{variant:?}: {name} has a zero gradient");
+        }
+    }
+}

@@ -360,6 +360,28 @@ fn cli_input_errors_are_one_line_with_exit_code_2() {
     let _ = std::fs::remove_dir_all(root);
 }
 
+/// Regression: run from outside the checkout, `dqgat eval --policy fsm-ttc` said only "cannot
+/// read sumo-nets: No such file or directory", naming neither the places tried nor the fix.
+#[test]
+fn outside_the_checkout_a_missing_catalog_names_the_places_tried_and_the_fix() {
+    let elsewhere = std::env::temp_dir().join(format!("dqgat-no-catalog-{}", std::process::id()));
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_dqgat"))
+        .args(["eval", "--policy", "fsm-ttc", "--trials", "1"])
+        .current_dir(&elsewhere)
+        .env_remove("CARGO_MANIFEST_DIR")
+        .env_remove("DQGAT_CATALOG")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error: no scenario catalog: none of ") && err.trim().lines().count() == 1, "{err}");
+    assert!(err.contains(&elsewhere.join("sumo-nets").display().to_string()), "the working directory's: {err}");
+    assert!(err.contains("share/dqgat/sumo-nets"), "the installed data's: {err}");
+    assert!(err.contains("--catalog DIR") && err.contains("DQGAT_CATALOG"), "the fix: {err}");
+    let _ = std::fs::remove_dir_all(elsewhere);
+}
+
 /// Regression: `dqgat scenarios | head` panicked ("failed printing to stdout: Broken pipe") when
 /// the reader had gone before the listing was written.
 #[test]

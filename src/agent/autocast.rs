@@ -77,7 +77,53 @@ pub fn bf16_on<T>(device: tch::Device, f: impl FnOnce() -> T) -> Result<T, Agent
         (s.set_enabled)(kind, true);
     }
     let _off = Off(s, kind);
+    let _active = Active::set(kind);
     Ok(f())
+}
+
+thread_local! {
+    /// The device kind whose autocast [`bf16_on`] turned on on this thread, if any.
+    static ACTIVE: std::cell::Cell<Option<i8>> = const { std::cell::Cell::new(None) };
+}
+
+/// Marks autocast on for `kind` on this thread until dropped.
+struct Active(Option<i8>);
+
+impl Active {
+    fn set(kind: i8) -> Active {
+        Active(ACTIVE.with(|a| a.replace(Some(kind))))
+    }
+}
+
+impl Drop for Active {
+    fn drop(&mut self) {
+        ACTIVE.with(|a| a.set(self.0));
+    }
+}
+
+/// Runs `f` in fp32 inside a [`bf16_on`] section (and simply runs it outside one): for the layers
+/// whose outputs must keep more than bf16's 8 significant bits. The Q-values are such: at |Q| ≈ 2
+/// bf16 steps by 0.016, coarser than the reward of one 0.5 s decision (≈ 0.025) and than many
+/// action gaps, so Q, its TD targets and the argmax of double DQN would move in those steps.
+pub fn fp32_within<T>(f: impl FnOnce() -> T) -> T {
+    let (Some(kind), Some(s)) = (ACTIVE.with(|a| a.get()), switches()) else { return f() };
+    struct On(&'static Switches, i8);
+    impl Drop for On {
+        fn drop(&mut self) {
+            // SAFETY: libtorch's switch, turned back on on the thread that turned it off.
+            unsafe { (self.0.set_enabled)(self.1, true) }
+        }
+    }
+    // SAFETY: libtorch's switch on this thread; `On` turns it on again (also on unwinding).
+    unsafe { (s.set_enabled)(kind, false) }
+    let _on = On(s, kind);
+    let _inactive = Active(ACTIVE.with(|a| a.replace(None)));
+    f()
+}
+
+/// Whether a [`bf16_on`] section is open on this thread (and not paused by [`fp32_within`]).
+pub fn active() -> bool {
+    ACTIVE.with(|a| a.get().is_some())
 }
 
 #[cfg(test)]
@@ -93,5 +139,21 @@ mod tests {
         assert_eq!(a.matmul(&a).kind(), Kind::Float, "autocast is off again");
         let diff = (inside.to_kind(Kind::Float) - a.matmul(&a)).abs().max().double_value(&[]);
         assert!(diff > 0.0 && diff < 0.5, "bf16 rounding only: {diff}");
+    }
+
+    #[test]
+    fn an_fp32_section_inside_autocast_runs_in_fp32_and_autocast_resumes_after_it() {
+        let a = Tensor::randn([8, 8], (Kind::Float, Device::Cpu));
+        let (kinds, flags) = bf16_on(Device::Cpu, || {
+            let before = a.matmul(&a).kind();
+            let (within, active_within) = fp32_within(|| (a.matmul(&a).kind(), active()));
+            let after = a.matmul(&a).kind();
+            ((before, within, after), (active(), active_within))
+        })
+        .unwrap();
+        assert_eq!(kinds, (Kind::BFloat16, Kind::Float, Kind::BFloat16));
+        assert_eq!(flags, (true, false));
+        assert!(!active(), "closed with its section");
+        assert_eq!(fp32_within(|| a.matmul(&a).kind()), Kind::Float, "outside autocast it simply runs");
     }
 }

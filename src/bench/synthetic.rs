@@ -165,14 +165,51 @@ pub fn codec_for(
         channels: 3,
         height: cfg.bev_spec.height as usize,
         width: cfg.bev_spec.width as usize,
-        nodes: NODES,
-        features: FEATURES,
+        nodes: cfg.max_nodes as usize,
+        features: cfg.nodes.features as usize,
         speed_planes: 0,
     })
 }
 
-/// The episode's next frame at `cfg`'s resolution (200 × 280 or a whole fraction of it).
+/// The episode's next frame at `cfg`'s resolution (200 × 280 or a whole fraction of it), its
+/// graph fitted to `cfg`'s node slots and features per node (extra features, such as the map
+/// features, are 0: nothing on the ego's path).
 pub fn frame_for(cfg: &crate::agent::nets::QNetConfig, episode: &mut Episode) -> HostInput {
     let k = (HEIGHT as i64 / cfg.bev_spec.height.max(1)).max(1) as usize;
-    downsample(&episode.next_frame(), k)
+    let frame = downsample(&episode.next_frame(), k);
+    fit_graph(frame, cfg.max_nodes as usize, cfg.nodes.features as usize)
+}
+
+/// `frame` with `nodes` slots of `features` each: slots and features cut or zero-padded.
+fn fit_graph(frame: HostInput, nodes: usize, features: usize) -> HostInput {
+    if nodes == NODES && features == FEATURES {
+        return frame;
+    }
+    let mut fitted = vec![0f32; nodes * features];
+    let keep = features.min(FEATURES);
+    for k in 0..nodes.min(NODES) {
+        fitted[k * features..][..keep].copy_from_slice(&frame.nodes[k * FEATURES..][..keep]);
+    }
+    let mask = (0..nodes).map(|k| frame.mask.get(k).copied().unwrap_or(false)).collect();
+    HostInput { bev: frame.bev, nodes: fitted, mask }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: `dqgat bench learner --config configs/general.toml` refused its own network
+    /// ("nodes [128, 32, 10] … takes nodes [B, N, 23]"): the synthetic graph ignored the config's.
+    #[test]
+    fn a_synthetic_frame_fits_the_networks_node_slots_and_features() {
+        let mut cfg = crate::agent::nets::QNetConfig::cpu(crate::agent::nets::Variant::DqGat);
+        (cfg.max_nodes, cfg.nodes.features) = (48, 23);
+        let frame = frame_for(&cfg, &mut Episode::new(3));
+        assert_eq!((frame.nodes.len(), frame.mask.len()), (48 * 23, 48));
+        let plain = downsample(&Episode::new(3).next_frame(), 1);
+        assert_eq!(&frame.nodes[23..33], &plain.nodes[10..20], "the first vehicle's 10 kinematic features kept");
+        assert!(frame.nodes[33..46].iter().all(|&v| v == 0.0), "its map features are 0");
+        assert!(frame.mask[..plain.mask.len()] == plain.mask[..] && !frame.mask[40], "slots past 32 are empty");
+        assert!(codec_for(&cfg).is_ok());
+    }
 }

@@ -11,8 +11,15 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 pub fn catalog(dir: Option<PathBuf>) -> Result<Catalog> {
-    let dir = dir.unwrap_or_else(dqgat::scenario::default_catalog_dir);
-    Ok(Catalog::load(&dir)?)
+    Ok(Catalog::load(&catalog_dir(dir)?)?)
+}
+
+/// `--catalog`, else the default catalog (an input error naming where it looked).
+fn catalog_dir(dir: Option<PathBuf>) -> Result<PathBuf> {
+    Ok(match dir {
+        Some(dir) => dir,
+        None => dqgat::scenario::default_catalog_dir()?,
+    })
 }
 
 #[derive(Serialize)]
@@ -191,7 +198,7 @@ fn print_mean(reports: &[TrafficReport]) {
 }
 
 pub fn nets_build(dir: Option<PathBuf>, check: bool) -> Result<()> {
-    let dir = dir.unwrap_or_else(dqgat::scenario::default_catalog_dir);
+    let dir = catalog_dir(dir)?;
     let results = build_all(&dir, check)?;
     let mut stale = Vec::new();
     for r in &results {

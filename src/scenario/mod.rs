@@ -79,6 +79,15 @@ pub enum ScenarioError {
     /// SUMO failed or refused a command while running a scenario (measuring its traffic, say).
     #[error(transparent)]
     Traci(#[from] crate::traci::TraciError),
+    /// No `--catalog` and no `sumo-nets` folder where a checkout or an installed dqgat keeps it.
+    #[error(
+        "no scenario catalog: none of {} is a folder; run dqgat from its checkout, pass --catalog DIR, or set DQGAT_CATALOG=DIR",
+        tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    )]
+    NoCatalog {
+        /// Every place looked in, as absolute paths, in order.
+        tried: Vec<PathBuf>,
+    },
 }
 
 impl ScenarioError {
@@ -110,11 +119,15 @@ pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
 
 /// The catalog directory: `$DQGAT_CATALOG`, else the first `sumo-nets` of
 /// [`crate::data::candidates`] (the working directory, the data installed with the binary, the
-/// checkout of `cargo run`), else `./sumo-nets` (whose absence the loader then reports).
-pub fn default_catalog_dir() -> PathBuf {
+/// checkout of `cargo run`), else [`ScenarioError::NoCatalog`] naming every place tried and the fix.
+pub fn default_catalog_dir() -> Result<PathBuf, ScenarioError> {
     if let Some(dir) = std::env::var_os("DQGAT_CATALOG") {
-        return PathBuf::from(dir);
+        return Ok(PathBuf::from(dir));
     }
     let tried = crate::data::candidates_here("sumo-nets");
-    tried.iter().find(|d| d.is_dir()).cloned().unwrap_or_else(|| PathBuf::from("sumo-nets"))
+    if let Some(found) = tried.iter().find(|d| d.is_dir()) {
+        return Ok(found.clone());
+    }
+    let cwd = std::env::current_dir().unwrap_or_default();
+    Err(ScenarioError::NoCatalog { tried: tried.iter().map(|p| cwd.join(p)).collect() })
 }

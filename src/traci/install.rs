@@ -18,16 +18,44 @@ pub const INSTALL_HINT: &str = "install SUMO with `sudo apt-get install sumo sum
 /// The TraCI API levels dqgat supports without a warning: 20 (SUMO 1.15) to 22 (SUMO 1.20–1.28).
 pub const SUPPORTED_API: std::ops::RangeInclusive<i32> = 20..=22;
 
-/// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`.
+/// Locates a SUMO tool (`sumo`, `netconvert`, ...): `$SUMO_HOME/bin` first, then `PATH`. A
+/// SUMO_HOME without the tool is warned about (once per tool), never silently passed over.
 pub fn find_sumo_tool(name: &str) -> Result<PathBuf, TraciError> {
-    let home = std::env::var_os("SUMO_HOME").map(|h| PathBuf::from(h).join("bin").join(name));
-    let on_path = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).map(|d| d.join(name)).collect::<Vec<_>>())
-        .unwrap_or_default();
-    home.into_iter()
-        .chain(on_path)
-        .find(|p| is_executable(p))
-        .ok_or_else(|| TraciError::Start(format!("`{name}` not found on PATH or in $SUMO_HOME/bin: {INSTALL_HINT}")))
+    let home = std::env::var_os("SUMO_HOME").map(PathBuf::from);
+    let path: Vec<PathBuf> = std::env::var_os("PATH").map(|p| std::env::split_paths(&p).collect()).unwrap_or_default();
+    let (found, warning) = pick_sumo_tool(name, home.as_deref(), &path);
+    if let Some(w) = warning {
+        static WARNED: Mutex<Vec<String>> = Mutex::new(Vec::new());
+        let mut warned = WARNED.lock().unwrap_or_else(|e| e.into_inner());
+        if !warned.iter().any(|n| n == name) {
+            warned.push(name.to_string());
+            tracing::warn!("{w}");
+        }
+    }
+    found.ok_or_else(|| {
+        let home = home.map(|h| format!(" (SUMO_HOME={})", h.display())).unwrap_or_default();
+        TraciError::Start(format!("`{name}` not found on PATH or in $SUMO_HOME/bin{home}: {INSTALL_HINT}"))
+    })
+}
+
+/// [`find_sumo_tool`]'s choice among `home/bin` and the `path` folders, and the warning a
+/// `home` without the tool deserves.
+fn pick_sumo_tool(name: &str, home: Option<&Path>, path: &[PathBuf]) -> (Option<PathBuf>, Option<String>) {
+    let in_home = home.map(|h| h.join("bin").join(name));
+    if let Some(p) = in_home.as_ref().filter(|p| is_executable(p)) {
+        return (Some(p.clone()), None);
+    }
+    let found = path.iter().map(|d| d.join(name)).find(|p| is_executable(p));
+    let warning = in_home.map(|p| {
+        let using = found.as_ref().map(|f| format!("using {} from PATH", f.display()));
+        format!(
+            "SUMO_HOME has no executable {}: {}; point SUMO_HOME at a SUMO installation (the folder with bin/ and \
+             data/) or unset it",
+            p.display(),
+            using.unwrap_or_else(|| "and PATH has none either".into())
+        )
+    });
+    (found, warning)
 }
 
 /// Debian installs binaries in /usr/bin and data in /usr/share/sumo; a SUMO build keeps `bin/` beside its data.
@@ -111,5 +139,30 @@ mod tests {
         assert_eq!(parse_version(pypi).as_deref(), Some("1.28.0"));
         assert_eq!(parse_version("Eclipse SUMO sumo v1_20_0+1234-abcdef\n").as_deref(), Some("v1_20_0+1234-abcdef"));
         assert_eq!(parse_version("usage: something else\n"), None);
+    }
+
+    /// Regression: a SUMO_HOME without `bin/sumo` was passed over for PATH's without a word.
+    #[test]
+    fn a_sumo_home_without_the_tool_is_warned_about_and_path_is_used() {
+        let root = std::env::temp_dir().join(format!("dqgat-sumo-home-{}", std::process::id()));
+        let (home, good, bin) = (root.join("empty-home"), root.join("home"), root.join("on-path"));
+        for d in [&home, &good.join("bin"), &bin] {
+            std::fs::create_dir_all(d).unwrap();
+        }
+        for tool in [good.join("bin/sumo"), bin.join("sumo")] {
+            std::fs::write(&tool, "#!/bin/sh\n").unwrap();
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&tool, std::fs::Permissions::from_mode(0o755)).unwrap();
+        }
+        let path = [bin.clone()];
+        let (found, warning) = pick_sumo_tool("sumo", Some(&home), &path);
+        assert_eq!(found, Some(bin.join("sumo")));
+        let w = warning.expect("a warning");
+        assert!(w.contains(&home.join("bin/sumo").display().to_string()) && w.contains("from PATH"), "{w}");
+        assert_eq!(pick_sumo_tool("sumo", Some(&good), &path), (Some(good.join("bin/sumo")), None), "SUMO_HOME first");
+        assert_eq!(pick_sumo_tool("sumo", None, &path), (Some(bin.join("sumo")), None), "no SUMO_HOME: PATH, quietly");
+        let (none, w) = pick_sumo_tool("sumo", Some(&home), &[]);
+        assert!(none.is_none() && w.is_some_and(|w| w.contains("PATH has none")));
+        let _ = std::fs::remove_dir_all(root);
     }
 }

@@ -322,7 +322,15 @@ impl QNet {
                 }
             }
         };
-        Ok(QOutput { q: self.head.forward(&graph_out, mode.noise_kind()).q, attention })
+        // The head in fp32 under the learner's bf16 autocast: bf16 Q-values would step by 0.016
+        // at |Q| ≈ 2, coarser than one decision's reward (autocast::fp32_within).
+        // (Outside autocast the features keep their kind: a bf16 inference copy stays bf16.)
+        let autocast = crate::agent::autocast::active();
+        let q = crate::agent::autocast::fp32_within(|| {
+            let h = if autocast { graph_out.to_kind(Kind::Float) } else { graph_out };
+            self.head.forward(&h, mode.noise_kind()).q
+        });
+        Ok(QOutput { q, attention })
     }
 
     fn check_nodes(&self, obs: &NetInput) -> Result<(), AgentError> {

@@ -231,6 +231,11 @@ pub enum WireScenario {
     Stale(String),
     /// [`ScenarioError::Traci`].
     Traci(WireTraci),
+    /// [`ScenarioError::NoCatalog`].
+    NoCatalog {
+        /// The places looked in.
+        tried: Vec<PathBuf>,
+    },
 }
 
 impl From<&EnvError> for WireError {
@@ -349,6 +354,7 @@ impl From<&ScenarioError> for WireScenario {
             }
             ScenarioError::Stale(m) => WireScenario::Stale(m.clone()),
             ScenarioError::Traci(t) => WireScenario::Traci(t.into()),
+            ScenarioError::NoCatalog { tried } => WireScenario::NoCatalog { tried: tried.clone() },
         }
     }
 }
@@ -364,6 +370,7 @@ impl From<WireScenario> for ScenarioError {
             WireScenario::Netconvert { path, message } => ScenarioError::Netconvert { path, message },
             WireScenario::Stale(m) => ScenarioError::Stale(m),
             WireScenario::Traci(t) => ScenarioError::Traci(t.into()),
+            WireScenario::NoCatalog { tried } => ScenarioError::NoCatalog { tried },
         }
     }
 }

@@ -11,6 +11,9 @@
 //! only "Process Error". So each start and load runs with stderr captured, and a failure is
 //! reported with SUMO's own `Error:` lines; after a success the captured text goes on to stderr.
 
+// Every call into the shim says why it is sound (issue 39 found 17 that did not).
+#![deny(clippy::undocumented_unsafe_blocks)]
+
 mod ffi;
 mod stderr;
 
@@ -50,6 +53,8 @@ impl LibSumo {
             ));
         }
         let mut sim = LibSumo { api, version: String::new(), broken: None };
+        // SAFETY: `p` holds `n` NUL-terminated strings that `with_cstrings` keeps alive through the
+        // call, which copies them; RUNNING above guarantees no other simulation in this process.
         let (status, said) = stderr::captured(|| ffi::with_cstrings(args, |p, n| unsafe { (api.start)(p, n) }));
         if Status::from(status) != Status::Ok {
             // `sim` drops here and frees the slot; nothing runs.
@@ -69,6 +74,7 @@ impl LibSumo {
 
     fn read_version(&mut self) -> Result<String, TraciError> {
         let mut api_level = 0;
+        // SAFETY: the shim writes one c_int through a pointer to a live local.
         self.call("simulation.getVersion", |a| unsafe { (a.version)(&mut api_level) })?;
         Ok(String::from_utf8_lossy(self.api.buffer()).into_owned())
     }
@@ -106,6 +112,7 @@ impl LibSumo {
     }
 
     fn step_now(&mut self, time: f64) -> Result<Vec<SubscriptionResponse>, TraciError> {
+        // SAFETY: a plain value argument; the results go to the shim's own buffer.
         self.call("simulation.step", |a| unsafe { (a.step)(time) })?;
         self.step_results("simulation.step")
     }
@@ -115,6 +122,7 @@ impl LibSumo {
             return Err(TraciError::fatal("simulation.load", Fatal::Broken(why.clone())));
         }
         let api = self.api;
+        // SAFETY: as in `start`: `n` live NUL-terminated strings, copied by the call.
         let (status, said) = stderr::captured(|| ffi::with_cstrings(args, |p, n| unsafe { (api.load)(p, n) }));
         match Status::from(status) {
             Status::Ok => {
@@ -146,6 +154,7 @@ impl LibSumo {
 
     fn collisions_now(&mut self) -> Result<Vec<Collision>, TraciError> {
         const COMMAND: &str = "simulation.collisions";
+        // SAFETY: no arguments; the results go to the shim's own buffer.
         self.call(COMMAND, |a| unsafe { (a.collisions)() })?;
         let value = self.decode(COMMAND, Value::decode)?;
         Vec::<Collision>::from_value(value).map_err(|mismatch| TraciError::Type { command: COMMAND.into(), mismatch })
@@ -155,6 +164,8 @@ impl LibSumo {
         let id = cstring("vehicle.add", id)?;
         let c_fields = d.fields().iter().map(|s| cstring("vehicle.add", s)).collect::<Result<Vec<_>, _>>()?;
         let ptrs: Vec<*const c_char> = c_fields.iter().map(|s| s.as_ptr()).collect();
+        // SAFETY: `id` and the `Departure::fields` strings behind `ptrs` (as many as the shim
+        // reads) are NUL-terminated and outlive the call, which copies them.
         self.call("vehicle.add", |a| unsafe { (a.add_vehicle)(id.as_ptr(), ptrs.as_ptr()) })
     }
 
@@ -162,6 +173,7 @@ impl LibSumo {
         if self.broken.is_some() {
             return Ok(());
         }
+        // SAFETY: no arguments; `broken` below keeps every later call from reaching the shim.
         let result = self.call("simulation.close", |a| unsafe { (a.close)() });
         self.broken = Some("closed".into());
         result
@@ -204,6 +216,7 @@ impl Simulation for LibSumo {
         speed: f64,
     ) -> impl Future<Output = Result<Vec<SubscriptionResponse>, TraciError>> + Send {
         let result = self
+            // SAFETY: `with_id` passes a NUL-terminated id that lives through the call.
             .with_id("vehicle.setSpeed+simulation.step", vehicle, |a, id| unsafe { (a.set_speed_and_step)(id, speed) })
             .and_then(|()| self.step_results("simulation.step"));
         ready(result)
@@ -211,11 +224,13 @@ impl Simulation for LibSumo {
 
     fn time(&mut self) -> impl Future<Output = Result<f64, TraciError>> + Send {
         let mut t = 0.0;
+        // SAFETY: the shim writes one f64 through a pointer to a live local.
         ready(self.call("simulation.getTime", |a| unsafe { (a.time)(&mut t) }).map(|()| t))
     }
 
     fn subscribe(&mut self, domain: u8, id: &str, vars: &[u8]) -> impl Future<Output = Result<(), TraciError>> + Send {
         let n = vars.len() as i32;
+        // SAFETY: a live NUL-terminated id (`with_id`) and `vars`, `n` bytes long, borrowed through the call.
         ready(self.with_id("subscribe", id, |a, id| unsafe { (a.subscribe)(domain.into(), id, vars.as_ptr(), n) }))
     }
 
@@ -228,6 +243,7 @@ impl Simulation for LibSumo {
         vars: &[u8],
     ) -> impl Future<Output = Result<(), TraciError>> + Send {
         let n = vars.len() as i32;
+        // SAFETY: as in `subscribe`: a live id and `n` bytes of `vars`.
         ready(self.with_id("subscribe_context", id, |a, id| unsafe {
             (a.subscribe_context)(domain.into(), id, context_domain.into(), radius, vars.as_ptr(), n)
         }))
@@ -238,6 +254,7 @@ impl Simulation for LibSumo {
             let edges = edges.iter().map(|e| cstring("route.add", e)).collect::<Result<Vec<_>, _>>()?;
             let ptrs: Vec<*const c_char> = edges.iter().map(|s| s.as_ptr()).collect();
             let n = ptrs.len() as i32;
+            // SAFETY: a live id and `n` pointers to the NUL-terminated `edges`, alive through the call.
             self.with_id("route.add", id, |a, id| unsafe { (a.add_route)(id, ptrs.as_ptr(), n) })
         })();
         ready(result)
@@ -248,14 +265,17 @@ impl Simulation for LibSumo {
     }
 
     fn vehicle_ids(&mut self) -> impl Future<Output = Result<Vec<String>, TraciError>> + Send {
+        // SAFETY: no arguments; the list goes to the shim's own buffer.
         ready(self.string_list("vehicle.getIDList", |a| unsafe { (a.vehicle_ids)() }))
     }
 
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> impl Future<Output = Result<(), TraciError>> + Send {
+        // SAFETY: `with_id` passes a NUL-terminated id that lives through the call.
         ready(self.with_id("vehicle.setSpeed", vehicle, |a, id| unsafe { (a.set_speed)(id, speed) }))
     }
 
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> impl Future<Output = Result<(), TraciError>> + Send {
+        // SAFETY: `with_id` passes a NUL-terminated id that lives through the call.
         ready(self.with_id("vehicle.setSpeedMode", vehicle, |a, id| unsafe { (a.set_speed_mode)(id, mode) }))
     }
 
@@ -264,10 +284,12 @@ impl Simulation for LibSumo {
         vehicle: &str,
         mode: i32,
     ) -> impl Future<Output = Result<(), TraciError>> + Send {
+        // SAFETY: `with_id` passes a NUL-terminated id that lives through the call.
         ready(self.with_id("vehicle.setLaneChangeMode", vehicle, |a, id| unsafe { (a.set_lane_change_mode)(id, mode) }))
     }
 
     fn set_max_speed(&mut self, vehicle: &str, speed: f64) -> impl Future<Output = Result<(), TraciError>> + Send {
+        // SAFETY: `with_id` passes a NUL-terminated id that lives through the call.
         ready(self.with_id("vehicle.setMaxSpeed", vehicle, |a, id| unsafe { (a.set_max_speed)(id, speed) }))
     }
 
@@ -276,6 +298,7 @@ impl Simulation for LibSumo {
     }
 
     fn arrived_ids(&mut self) -> impl Future<Output = Result<Vec<String>, TraciError>> + Send {
+        // SAFETY: no arguments; the list goes to the shim's own buffer.
         ready(self.string_list("simulation.getArrivedIDList", |a| unsafe { (a.arrived_ids)() }))
     }
 

@@ -13,8 +13,10 @@ pub fn captured<R>(f: impl FnOnce() -> R) -> (R, String) {
     let _ = std::io::stderr().flush();
     // SAFETY: plain descriptor calls; fd 2 is restored before returning.
     let saved = unsafe { libc::dup(2) };
+    // SAFETY: both descriptors are open (the file's, and fd 2 or the failed `saved`, checked).
     if saved < 0 || unsafe { libc::dup2(file.as_raw_fd(), 2) } < 0 {
         if saved >= 0 {
+            // SAFETY: `saved` is the descriptor `dup` just returned, closed once.
             unsafe { libc::close(saved) };
         }
         return (f(), String::new());
