@@ -42,13 +42,6 @@ impl Default for MdpConfig {
     }
 }
 
-impl MdpConfig {
-    /// Whether a training episode ends at a gridlock.
-    pub fn ends_gridlocks(&self) -> bool {
-        self.gridlock_after_s > 0.0
-    }
-}
-
 /// Demonstrations (DQfD, Hester et al. 2018): each actor first drives `episodes_per_actor`
 /// episodes with the `demonstrators` in turn; their transitions go to a protected replay that is
 /// never overwritten, the learner pre-trains on them alone for `pretrain_steps`, then every batch
