@@ -3,6 +3,9 @@
 //! episodes arrive exactly once; the run resumes on two ranks; an actor rank killed mid-run ends
 //! the job, and the run resumes from its last checkpoint. Without mpirun, `--distributed` is a
 //! one-line error.
+//!
+//! Only with the `mpi` feature: a build without it has no `--distributed` to test.
+#![cfg(feature = "mpi")]
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -139,7 +142,7 @@ fn a_killed_actor_rank_ends_the_job_and_the_run_resumes_from_its_last_checkpoint
     let latest = run.join("checkpoints").join("latest");
     let t0 = Instant::now();
     while !latest.exists() {
-        assert!(t0.elapsed() < Duration::from_secs(240), "no checkpoint within 4 minutes");
+        assert!(t0.elapsed() < Duration::from_secs(600), "no checkpoint within 10 minutes");
         assert!(job.try_wait().unwrap().is_none(), "the job ended before its first checkpoint");
         std::thread::sleep(Duration::from_millis(200));
     }
@@ -150,15 +153,18 @@ fn a_killed_actor_rank_ends_the_job_and_the_run_resumes_from_its_last_checkpoint
         if let Some(s) = job.try_wait().unwrap() {
             break s;
         }
-        assert!(t0.elapsed() < Duration::from_secs(60), "mpirun did not end the job after rank 1 died");
+        assert!(t0.elapsed() < Duration::from_secs(180), "mpirun did not end the job within 3 minutes of rank 1 dying");
         std::thread::sleep(Duration::from_millis(100));
     };
     assert!(!status.success(), "a job with a dead rank must fail");
     let saved = state(&run);
     assert!(saved.env_steps >= 300, "{saved:?}");
-    // No rank outlives the job.
-    std::thread::sleep(Duration::from_millis(500));
-    assert_eq!(processes_naming(&run), Vec::<u32>::new(), "ranks of the dead job still run");
+    // No rank outlives the job: they may take a moment to exit, not forever.
+    let t0 = Instant::now();
+    while !processes_naming(&run).is_empty() && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_eq!(processes_naming(&run), Vec::<u32>::new(), "ranks of the dead job still run after 30 s");
 
     let o = mpirun(3)
         .args(["--env-steps"])

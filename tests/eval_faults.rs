@@ -4,6 +4,7 @@
 //! every trial still fails the command. The crash comes from a `sumo` wrapper in a `SUMO_HOME`
 //! of the test's own that aborts whenever its arguments name a scenario folder `crashes-sumo`.
 
+use dqgat::env::OutcomeKind;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -71,12 +72,12 @@ fn a_trial_that_crashes_sumo_every_time_is_an_error_and_the_eval_goes_on() {
     let crashed = of("crashes-sumo");
     assert_eq!(crashed.len(), 2);
     for t in crashed {
-        assert_eq!(t.outcome, "error", "{t:?}");
+        assert_eq!(t.outcome, OutcomeKind::Error, "{t:?}");
         assert!(t.detail.starts_with("SUMO died on every try") && t.detail.contains("SIGABRT"), "{}", t.detail);
     }
     let fine = of("int-left");
     assert_eq!(fine.len(), 2);
-    assert!(fine.iter().all(|t| t.outcome != "error"), "{fine:?}");
+    assert!(fine.iter().all(|t| t.outcome != OutcomeKind::Error), "{fine:?}");
 }
 
 #[test]

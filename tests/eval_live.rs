@@ -7,7 +7,7 @@
 mod eval_plan;
 
 use dqgat::agent::policy::Precision;
-use dqgat::env::FsmTtcConfig;
+use dqgat::env::{FsmTtcConfig, OutcomeKind};
 use dqgat::eval::{self, EvalResults, RECOUNT_STRIDE};
 use dqgat::policy::PolicySpec;
 use dqgat::scenario::Density;
@@ -15,7 +15,6 @@ use eval_plan::{catalog, objective_of, plan, untrained_model};
 use std::process::Command;
 
 const ALL: [&str; 6] = ["t-left", "t-merge", "int-left", "int-cross", "five-way", "roundabout"];
-const OUTCOMES: [&str; 5] = ["success", "collision", "timeout", "error", "unstarted"];
 
 #[test]
 fn a_bf16_model_drives_and_its_results_say_so() {
@@ -35,7 +34,7 @@ fn a_bf16_model_drives_and_its_results_say_so() {
     };
     let r = eval::run(&plan(spec, &["int-cross"], &[Density::Regular], 2, dqgat::env::seeds::EVALUATION_BASE)).unwrap();
     assert_eq!(r.records.len(), 2);
-    assert!(r.records.iter().all(|t| t.outcome != "error" && t.steps > 0), "{:?}", r.records);
+    assert!(r.records.iter().all(|t| t.outcome != OutcomeKind::Error && t.steps > 0), "{:?}", r.records);
     assert_eq!(r.policy_config["precision"], "bf16");
 }
 
@@ -58,11 +57,12 @@ fn every_policy_drives_every_scenario() {
         assert_eq!(r.cells.len(), 12);
         let cat = catalog();
         for t in &r.records {
-            assert!(OUTCOMES.contains(&t.outcome.as_str()), "{}: {t:?}", r.policy);
+            // The table's vocabulary: a jam left after the recounts is a timeout; gridlocks end training episodes only.
+            assert!(!matches!(t.outcome, OutcomeKind::Jam | OutcomeKind::Gridlock), "{}: {t:?}", r.policy);
             let limit = cat.get(&t.scenario).unwrap().time_limit_s;
             match t.completion_s {
-                Some(ct) => assert!(t.outcome == "success" && ct > 0.0 && ct <= limit, "{t:?}"),
-                None => assert_ne!(t.outcome, "success", "{t:?}"),
+                Some(ct) => assert!(t.outcome == OutcomeKind::Success && ct > 0.0 && ct <= limit, "{t:?}"),
+                None => assert_ne!(t.outcome, OutcomeKind::Success, "{t:?}"),
             }
             assert!(t.steps > 0 && t.seed >= base, "{t:?}");
         }
@@ -103,7 +103,7 @@ fn jammed_timeouts_are_recounted_with_the_trials_next_seeds() {
     for t in &r.records {
         assert_eq!(t.attempts, 1 + t.recounted + t.not_inserted, "{t:?}");
         assert_eq!(t.seed, 1 + (t.attempts as u64 - 1) * RECOUNT_STRIDE + t.trial as u64, "{t:?}");
-        if t.outcome == "timeout" && t.detail.starts_with("jammed") {
+        if t.outcome == OutcomeKind::Timeout && t.detail.starts_with("jammed") {
             assert_eq!(t.attempts, 1 + eval::DEFAULT_MAX_RECOUNTS, "a jam is final only when the recounts ran out");
         }
     }

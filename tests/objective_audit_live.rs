@@ -7,7 +7,7 @@
 #[path = "common/eval_plan.rs"]
 mod eval_plan;
 
-use dqgat::env::{FsmTtcConfig, Objective};
+use dqgat::env::{FsmTtcConfig, Objective, OutcomeKind};
 use dqgat::eval;
 use dqgat::policy::PolicySpec;
 use dqgat::scenario::Density;
@@ -67,7 +67,7 @@ fn returns_are_computed_under_the_paper_objective() {
         // At most 1 per step (40 km/h / 40), so below Σ 0.99^i = 100; a collision costs 50.
         let g = t.discounted_return;
         assert!(g.is_finite() && g != 0.0 && g > -50.0 && g < 100.0, "{t:?}");
-        assert!(t.outcome != "success" || g > 0.0, "{t:?}");
+        assert!(t.outcome != OutcomeKind::Success || g > 0.0, "{t:?}");
     }
     let mean = r.records.iter().map(|t| t.discounted_return).sum::<f64>() / 2.0;
     assert!((r.cells[0].return_mean.unwrap() - mean).abs() < 1e-9);

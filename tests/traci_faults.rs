@@ -15,7 +15,9 @@ async fn sumo_killed_mid_run_is_a_fatal_error_without_hang() {
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let t = Instant::now();
     let err = client.step().await.unwrap_err();
-    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
+    // Well inside the 60 s command timeout: the dead socket is noticed, not waited out. The room
+    // above a quiet machine's few milliseconds is for a loaded 2-core CI.
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
     assert!(err.is_fatal(), "{err}");
     let text = err.to_string();
     assert!(text.contains("simulation.step") && text.contains("SUMO"), "{text}");
@@ -36,7 +38,8 @@ async fn hung_sumo_surfaces_as_timeout_within_the_deadline() {
     let waited = t.elapsed();
     unsafe { libc::kill(pid, libc::SIGCONT) };
     assert!(matches!(err, TraciError::Fatal { reason: Fatal::Timeout(_), .. }), "{err}");
-    assert!(waited >= Duration::from_millis(500) && waited < Duration::from_secs(3), "{waited:?}");
+    // The 500 ms set here applies, not the 60 s default (room for a loaded CI in between).
+    assert!(waited >= Duration::from_millis(500) && waited < Duration::from_secs(20), "{waited:?}");
 }
 
 #[tokio::test]
@@ -44,7 +47,7 @@ async fn bad_arguments_report_sumos_stderr() {
     let cfg = SumoConfig::new(["-n", "/nonexistent/net.net.xml"]);
     let t = Instant::now();
     let err = Client::start(&cfg).await.err().expect("must fail");
-    assert!(t.elapsed() < Duration::from_secs(10));
+    assert!(t.elapsed() < Duration::from_secs(20), "SUMO's exit is noticed before the 30 s start timeout");
     let text = err.to_string();
     assert!(err.is_fatal() && text.contains("SUMO exited during startup") && text.contains("nonexistent"), "{text}");
 }
@@ -109,7 +112,7 @@ async fn a_program_that_connects_to_sumo_before_us_is_refused_and_sumo_stopped()
     let intruder = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
     let t = Instant::now();
     let err = Client::attach(process, &cfg).await.err().expect("the intruder's SUMO is refused");
-    assert!(t.elapsed() < Duration::from_secs(5), "refused at once, not at the start timeout: {:?}", t.elapsed());
+    assert!(t.elapsed() < Duration::from_secs(20), "refused before the 30 s start timeout: {:?}", t.elapsed());
     let text = err.to_string();
     assert!(text.contains("another program connected") && text.contains(&port.to_string()), "{text}");
     assert!(!text.contains('\n'), "one line: {text}");

@@ -142,9 +142,7 @@ pub fn filled_replay(
 }
 
 fn resident_bytes() -> f64 {
-    let statm = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    let pages: f64 = statm.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0.0);
-    pages * 4096.0
+    crate::train::procstat::resident_mb().unwrap_or(0.0) * 1e6
 }
 
 /// Warm-up steps of the CPU-sized net: the first steps pay for oneDNN kernel generation and for

@@ -12,6 +12,7 @@ pub mod episode;
 pub mod fsm_ttc;
 pub mod junction_check;
 pub mod objective;
+pub mod outcome;
 pub mod pid;
 pub mod policy;
 pub mod seeds;
@@ -24,40 +25,12 @@ pub use crate::obs::{conflicts, path};
 pub use episode::{Env, EnvTimes, StepResult};
 pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use objective::Objective;
+pub use outcome::{Outcome, OutcomeKind};
 pub use pid::{Pid, PidConfig};
 pub use policy::{Constant, Driver, Hold, Policy, Random, SumoDriver};
 pub use worker::{WorkerEnv, WorkerError, WorkerOptions};
 
 use serde::{Deserialize, Serialize};
-
-/// Why an episode ended.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", tag = "outcome")]
-pub enum Outcome {
-    /// The ego reached its goal without a collision.
-    Success,
-    /// The ego collided (as collider or victim), junction interiors included.
-    Collision {
-        /// ID of the other vehicle.
-        other: String,
-        /// SUMO's collision type: `collision`, `frontal`, `junction`, `sharedLane`, ...
-        kind: String,
-        /// Lane it happened on (an internal `:junction_n_m` lane inside a junction).
-        lane: String,
-    },
-    /// The time limit passed. `jammed`: the ego stood behind a standing vehicle at the end (a
-    /// traffic jam, which the paper recounts with a fresh seed); otherwise the policy froze.
-    Timeout {
-        /// The ego stood behind a standing vehicle when time ran out.
-        jammed: bool,
-    },
-    /// The ego left the simulation without reaching its goal or colliding (teleported or removed):
-    /// must not happen; counted separately, with SUMO's reason.
-    Error {
-        /// How the ego left, e.g. "the ego was teleported".
-        reason: String,
-    },
-}
 
 /// The per-step reward: a collision penalty, a speed term and optional success bonus and time price.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

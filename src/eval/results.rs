@@ -4,7 +4,7 @@
 
 use super::families::{self, FamilySummary};
 use super::{EvalError, EvalPlan};
-use crate::env::{Objective, Outcome};
+use crate::env::{Objective, Outcome, OutcomeKind};
 use crate::policy::PolicySpec;
 use crate::scenario::generate::Family;
 use crate::scenario::{Density, Scenario, ScenarioSet};
@@ -29,8 +29,9 @@ pub struct TrialRecord {
     pub recounted: u32,
     /// Seeds whose ego SUMO could not insert (its start blocked).
     pub not_inserted: u32,
-    /// success, collision, timeout, error, or unstarted (no seed let the ego in).
-    pub outcome: String,
+    /// Success, collision, timeout (a jam that outlived its recounts included: the detail says
+    /// so), error, or unstarted (no seed let the ego in; also a trial not run yet).
+    pub outcome: OutcomeKind,
     /// Time from the ego's appearance to its goal, s (successes only).
     pub completion_s: Option<f64>,
     /// Undiscounted sum of the counted episode's step rewards.
@@ -49,7 +50,7 @@ pub struct TrialRecord {
 }
 
 impl TrialRecord {
-    /// A trial not run yet: no attempts, no outcome.
+    /// A trial not run yet: no attempts, no episode ([`OutcomeKind::Unstarted`]).
     pub fn new(scenario: &str, density: Density, trial: u32) -> Self {
         Self {
             scenario: scenario.into(),
@@ -59,7 +60,7 @@ impl TrialRecord {
             attempts: 0,
             recounted: 0,
             not_inserted: 0,
-            outcome: String::new(),
+            outcome: OutcomeKind::Unstarted,
             completion_s: None,
             reward: 0.0,
             steps: 0,
@@ -72,17 +73,16 @@ impl TrialRecord {
     /// Records how the counted episode ended: outcome and detail, completion time (successes, rounded
     /// to the 0.1 s step), reward and steps.
     pub fn finish(&mut self, outcome: &Outcome, elapsed_s: f64, reward: f64, steps: u32) {
-        let (name, detail) = match outcome {
-            Outcome::Success => ("success", String::new()),
-            Outcome::Collision { other, kind, lane } => ("collision", format!("{other} ({kind} on {lane})")),
-            Outcome::Timeout { jammed: true } => ("timeout", "jammed: queued behind a standing vehicle".into()),
-            Outcome::Timeout { jammed: false } => ("timeout", "froze: nothing stood ahead of the ego".into()),
-            Outcome::Error { reason } => ("error", reason.clone()),
+        self.detail = match outcome {
+            Outcome::Success => String::new(),
+            Outcome::Collision { other, kind, lane } => format!("{other} ({kind} on {lane})"),
+            Outcome::Timeout { jammed: true } => "jammed: queued behind a standing vehicle".into(),
+            Outcome::Timeout { jammed: false } => "froze: nothing stood ahead of the ego".into(),
+            Outcome::Error { reason } => reason.clone(),
         };
-        self.outcome = name.into();
-        self.detail = detail;
+        self.outcome = outcome.kind().counted();
         // Rounded to the 0.1 s step so that the figure is exact whatever float noise accumulated.
-        self.completion_s = (name == "success").then_some((elapsed_s * 10.0).round() / 10.0);
+        self.completion_s = (self.outcome == OutcomeKind::Success).then_some((elapsed_s * 10.0).round() / 10.0);
         self.reward = reward;
         self.steps = steps;
     }
@@ -141,7 +141,7 @@ impl CellSummary {
     /// The summary of `records`' trials in scenario `s` at `density`.
     pub fn of(s: &Scenario, density: Density, records: &[TrialRecord]) -> CellSummary {
         let rs: Vec<&TrialRecord> = records.iter().filter(|r| r.scenario == s.name && r.density == density).collect();
-        let count = |o: &str| rs.iter().filter(|r| r.outcome == o).count() as u32;
+        let count = |o: OutcomeKind| rs.iter().filter(|r| r.outcome == o).count() as u32;
         let cts: Vec<f64> = rs.iter().filter_map(|r| r.completion_s).collect();
         let (completion_mean_s, completion_std_s) = mean_std(&cts);
         let n = rs.len().max(1) as f64;
@@ -153,13 +153,13 @@ impl CellSummary {
             generation_seed: s.generated.as_ref().map(|o| o.seed),
             density,
             trials: rs.len() as u32,
-            successes: count("success"),
-            collisions: count("collision"),
-            timeouts: count("timeout"),
-            errors: count("error"),
-            unstarted: count("unstarted"),
+            successes: count(OutcomeKind::Success),
+            collisions: count(OutcomeKind::Collision),
+            timeouts: count(OutcomeKind::Timeout),
+            errors: count(OutcomeKind::Error),
+            unstarted: count(OutcomeKind::Unstarted),
             recounted: rs.iter().map(|r| r.recounted).sum(),
-            success_rate: 100.0 * count("success") as f64 / n,
+            success_rate: 100.0 * count(OutcomeKind::Success) as f64 / n,
             completion_mean_s,
             completion_std_s,
             reward_mean: rs.iter().map(|r| r.reward).sum::<f64>() / n,
@@ -531,7 +531,7 @@ mod tests {
         let records = vec![
             trial(o, Density::Regular, 0, &[40.0, 40.0, 20.0], Outcome::Success),
             trial(o, Density::Regular, 1, &[40.0, 40.0], crash()),
-            TrialRecord { outcome: "unstarted".into(), ..TrialRecord::new("t-left", Density::Regular, 2) },
+            TrialRecord { outcome: OutcomeKind::Unstarted, ..TrialRecord::new("t-left", Density::Regular, 2) },
             trial(o, Density::Dense, 0, &[20.0, 20.0], Outcome::Timeout { jammed: false }),
         ];
         let timing = Timing { wall_s: 1.0, jobs: 1, env_steps: 7, env_steps_per_s: 7.0, backend: Default::default() };

@@ -4,7 +4,7 @@
 
 use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
-use crate::env::{AnyEnv, EnvError, Outcome, Policy};
+use crate::env::{AnyEnv, EnvError, Outcome, OutcomeKind, Policy};
 use crate::scenario::{Density, Scenario};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -196,7 +196,7 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
         let mut obs = match env.reset(s, Some(density), seed).await {
             Err(EnvError::EgoNotInserted { .. }) => {
                 record.not_inserted += 1;
-                record.outcome = "unstarted".into();
+                record.outcome = OutcomeKind::Unstarted;
                 record.discounted_return = 0.0; // no episode ran, so none counts
                 continue;
             }

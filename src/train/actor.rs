@@ -9,7 +9,7 @@ use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
 use crate::agent::nets::QNetConfig;
 use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec};
-use crate::env::{AnyEnv, EgoStep, EnvConfig, EnvError, Outcome};
+use crate::env::{AnyEnv, EgoStep, EnvConfig, EnvError, Outcome, OutcomeKind};
 use crate::scenario::{Density, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -50,8 +50,8 @@ pub struct EpisodeRecord {
     pub density: Density,
     /// Traffic seed of the episode.
     pub seed: u64,
-    /// success, collision, timeout, jam, error or gridlock ([`OUTCOME_NAMES`]).
-    pub outcome: &'static str,
+    /// How it ended (a jam is its own kind here; [`OutcomeKind::Gridlock`] when the actor ended it).
+    pub outcome: OutcomeKind,
     /// Env steps (0.1 s) the ego drove.
     pub steps: u32,
     /// Undiscounted sum of its rewards.
@@ -65,7 +65,7 @@ pub struct EpisodeRecord {
 impl EpisodeRecord {
     /// Whether the ego reached its goal.
     pub fn success(&self) -> bool {
-        self.outcome == "success"
+        self.outcome == OutcomeKind::Success
     }
 }
 
@@ -141,7 +141,7 @@ pub fn run(plan: ActorPlan, shared: Arc<Shared>, infer: InferenceClient, tx: Sen
     let mut actor = Actor::new(plan, shared, infer, tx);
     let result = rt.block_on(actor.run());
     if let Err(e) = result {
-        actor.shared.stop.store(true, Ordering::SeqCst);
+        actor.shared.request_stop();
         let _ = actor.tx.send(ToLearner::Failed(e));
     }
     let mut times = actor.times;
@@ -227,7 +227,7 @@ impl Actor {
                     }
                     tracing::warn!("actor {}: SUMO failed in {name} seed {seed}: {e}; restarting it", self.plan.id);
                     self.drop_env();
-                    std::thread::sleep(Duration::from_millis(250 << failures.min(4)));
+                    tokio::time::sleep(Duration::from_millis(250 << failures.min(4))).await;
                 }
                 Err(e) => return Err(format!("actor {}: {e}", self.plan.id)),
             }
@@ -339,8 +339,8 @@ impl Actor {
             }
             (obs, raw) = (next, last);
             let name = match (&outcome, gridlocked) {
-                (Some(outcome), _) => Some(outcome_name(outcome)),
-                (None, true) => Some(GRIDLOCK),
+                (Some(outcome), _) => Some(outcome.kind()),
+                (None, true) => Some(OutcomeKind::Gridlock),
                 (None, false) => None,
             };
             if let Some(outcome) = name {
@@ -393,11 +393,10 @@ impl Actor {
             self.shared.demo_actors_done.fetch_add(1, Ordering::SeqCst);
         }
         let t0 = Instant::now();
-        while !self.shared.pretrained.load(Ordering::Relaxed) {
-            if self.shared.stop.load(Ordering::Relaxed) {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(5));
+        let shared = &self.shared;
+        shared.wake.wait_until(|| shared.pretrained.load(Ordering::Relaxed) || shared.stop.load(Ordering::Relaxed));
+        if !shared.pretrained.load(Ordering::Relaxed) {
+            return false;
         }
         self.times.gate_s += t0.elapsed().as_secs_f64();
         true
@@ -406,24 +405,14 @@ impl Actor {
     /// Waits while the actors are ahead of the update ratio; false when training stops.
     fn wait_for_gate(&mut self) -> bool {
         let t0 = Instant::now();
-        while !self.shared.gate_open() {
-            if self.shared.stop.load(Ordering::Relaxed) {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        let shared = &self.shared;
+        shared.wake.wait_until(|| shared.gate_open() || shared.stop.load(Ordering::Relaxed));
         let waited = t0.elapsed();
         self.times.gate_s += waited.as_secs_f64();
         self.shared.actor_gate_us.fetch_add(waited.as_micros() as u64, Ordering::Relaxed);
         !self.shared.stop.load(Ordering::Relaxed)
     }
 }
-
-/// Every name an [`EpisodeRecord`] gives its outcome: [`outcome_name`]'s and [`GRIDLOCK`].
-pub const OUTCOME_NAMES: [&str; 6] = ["success", "collision", "timeout", "jam", "error", GRIDLOCK];
-
-/// A training episode the actor ended at a gridlock (`mdp.gridlock_after_s`), not the env.
-pub const GRIDLOCK: &str = "gridlock";
 
 /// How long the ego has stood inside a junction, decision by decision (`mdp.gridlock_after_s`).
 #[derive(Debug, Default)]
@@ -439,17 +428,6 @@ impl GridlockClock {
         self.stood_s =
             if ego.stands_in_junction() { self.stood_s + f64::from(steps) * crate::env::STEP_S } else { 0.0 };
         after_s > 0.0 && self.stood_s >= after_s - 1e-9
-    }
-}
-
-/// An episode outcome's name in logs (`success`, `collision`, `timeout`, `jam`, `error`).
-pub fn outcome_name(outcome: &Outcome) -> &'static str {
-    match outcome {
-        Outcome::Success => "success",
-        Outcome::Collision { .. } => "collision",
-        Outcome::Timeout { jammed: false } => "timeout",
-        Outcome::Timeout { jammed: true } => "jam",
-        Outcome::Error { .. } => "error",
     }
 }
 
@@ -473,19 +451,5 @@ mod tests {
         assert!(clock.tick(ego(0.0, true), 5, 3.0), "the sixth half second inside reaches 3 s");
         let mut off = GridlockClock::default();
         assert!((0..1000).all(|_| !off.tick(ego(0.0, true), 5, 0.0)), "0 s: never");
-    }
-
-    #[test]
-    fn every_record_outcome_name_is_listed() {
-        for o in [
-            Outcome::Success,
-            Outcome::Collision { other: String::new(), kind: String::new(), lane: String::new() },
-            Outcome::Timeout { jammed: false },
-            Outcome::Timeout { jammed: true },
-            Outcome::Error { reason: String::new() },
-        ] {
-            assert!(OUTCOME_NAMES.contains(&outcome_name(&o)), "{o:?}");
-        }
-        assert!(OUTCOME_NAMES.contains(&GRIDLOCK));
     }
 }

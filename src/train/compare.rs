@@ -5,6 +5,7 @@
 //! runs can be compared while they train.
 
 use super::curves::{line, write_figure_as, DrawResult, Figure, PlotError};
+use crate::env::OutcomeKind;
 use crate::plot::palette_colour;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -97,7 +98,8 @@ pub fn read_episodes(run: &Path) -> Result<Vec<EpisodePoint>, PlotError> {
         let bad = || format!("{} line {}: not an episode row: {line}", path.display(), i + 2);
         let env_steps = f.get(steps).and_then(|v| v.parse().ok()).ok_or_else(bad)?;
         let reward = f.get(reward).and_then(|v| v.parse().ok()).ok_or_else(bad)?;
-        let success = *f.get(outcome).ok_or_else(bad)? == "success";
+        let kind = f.get(outcome).and_then(|o| OutcomeKind::parse(o)).ok_or_else(bad)?;
+        let success = kind == OutcomeKind::Success;
         episodes.push(EpisodePoint { env_steps, reward, success });
     }
     if episodes.is_empty() {

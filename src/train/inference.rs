@@ -329,8 +329,44 @@ mod tests {
             }
         });
         let stats = service.stop();
+        // Every request answered once, in at most one batch each. How many shared a batch is
+        // the scheduler's choice on a loaded machine, not a property to assert: `dqgat bench
+        // train` reports the mean batch.
         assert_eq!(stats.requests, 120);
-        assert!(stats.batches < 120, "some requests were batched: {stats:?}");
+        assert!((1..=120).contains(&stats.batches), "{stats:?}");
+    }
+
+    #[test]
+    fn requests_already_waiting_share_one_forward_pass() {
+        let cfg = small();
+        let codec = codec(&cfg);
+        tch::manual_seed(12);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = QNet::new(&(vs.root() / "q"), &cfg).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (tx, rx) = mpsc::channel();
+        let mut answers = Vec::new();
+        let mut expected = Vec::new();
+        // Six actors' requests queued before the service looks: one batch, whatever the scheduler.
+        for _ in 0..6 {
+            let obs = random_obs(&codec, &mut rng);
+            let q = tch::no_grad(|| net.q_values(&codec.decode_batch(&[&obs]), Mode::EVAL)).unwrap();
+            expected.push(Vec::<f32>::try_from(q.squeeze_dim(0)).unwrap());
+            let (reply, answer) = mpsc::sync_channel(1);
+            tx.send(Message::Act(Request { obs: Arc::new(obs), reply })).unwrap();
+            answers.push(answer);
+        }
+        drop(tx);
+        let mut acting = nn::VarStore::new(Device::Cpu);
+        let acting_net = QNet::with_noise_seed(&(acting.root() / "q"), &cfg, 1).unwrap();
+        apply(&mut acting, &snapshot(&vs)).unwrap();
+        let stats = serve(acting, acting_net, codec, rx, 6, Mode::EVAL);
+        assert_eq!((stats.batches, stats.requests), (1, 6), "{stats:?}");
+        for (answer, q) in answers.iter().zip(&expected) {
+            let action = answer.recv().unwrap().unwrap() as usize;
+            let best = q.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+            assert!(q[action] >= best - 1e-4, "got {action}, Q = {q:?}");
+        }
     }
 
     #[test]

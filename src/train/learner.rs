@@ -221,7 +221,7 @@ impl Learner {
 
     /// Stops the actors, stores what they still send, then logs and checkpoints a last time.
     fn finish(&mut self, rx: &Receiver<ToLearner>) -> Result<(), TrainError> {
-        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.request_stop();
         // The actors finish their step and exit; what they sent is still stored.
         loop {
             match rx.recv_timeout(Duration::from_secs(120)) {
@@ -305,6 +305,7 @@ impl Learner {
         self.shared.pretrain_steps.store(taken, Ordering::SeqCst);
         self.state.pretrained = true;
         self.shared.pretrained.store(true, Ordering::SeqCst);
+        self.shared.counters_changed();
         Ok(())
     }
 
@@ -349,6 +350,7 @@ impl Learner {
         self.times.learn_s += t0.elapsed().as_secs_f64();
         let grad = self.d3qn.grad_steps();
         self.shared.grad_steps.store(grad, Ordering::Relaxed);
+        self.shared.counters_changed();
         self.state.grad_steps = grad;
         self.report.add_step(&stats);
         if grad % self.cfg.schedule.publish_every == 0 {

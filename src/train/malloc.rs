@@ -46,8 +46,27 @@ pub(crate) struct HeapUse {
 mod tests {
     use super::*;
 
-    /// The two tests here measure the process's allocator: one at a time.
-    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    /// Set in the child process that runs one allocator test alone.
+    const ALONE: &str = "DQGAT_MALLOC_TEST_ALONE";
+
+    /// Runs `body` in a fresh copy of this test binary that runs only the test `name` of this
+    /// module: the allocator's arenas and counts are the process's, and other tests' threads
+    /// allocating meanwhile would move them by any amount.
+    fn alone_in_a_process(name: &str, body: impl FnOnce()) {
+        if std::env::var_os(ALONE).is_some() {
+            return body();
+        }
+        let module = module_path!().split_once("::").map_or(module_path!(), |(_, rest)| rest);
+        let test = format!("{module}::{name}");
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([test.as_str(), "--exact", "--test-threads=1", "--nocapture"])
+            .env(ALONE, "1")
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{test} alone: {text}");
+        assert!(text.contains("1 passed"), "{test} ran in the child: {text}");
+    }
 
     /// This thread's minor page faults so far (`/proc/thread-self/stat`, field 10).
     fn minor_faults() -> u64 {
@@ -66,27 +85,26 @@ mod tests {
 
     #[test]
     fn memory_a_step_freed_is_not_faulted_in_again_by_the_next() {
-        let _alone = ONE_AT_A_TIME.lock().unwrap();
-        assert!(keep_freed_memory(), "glibc refused a threshold");
-        // The first step may find pages that this thread's arena kept from another test.
-        let first = faults_of_a_step();
-        let again = faults_of_a_step();
-        // glibc's defaults fault all 8,192 pages again here.
-        assert!(again < 256, "the next step reuses them: {again} faults (the first had {first})");
+        alone_in_a_process("memory_a_step_freed_is_not_faulted_in_again_by_the_next", || {
+            assert!(keep_freed_memory(), "glibc refused a threshold");
+            let first = faults_of_a_step();
+            let again = faults_of_a_step();
+            // glibc's defaults fault all 8,192 pages again here.
+            assert!(again < 256, "the next step reuses them: {again} faults (the first had {first})");
+        });
     }
 
     #[test]
     fn heap_use_counts_a_block_held_and_then_freed() {
-        let _alone = ONE_AT_A_TIME.lock().unwrap();
-        // 64 MB, so that what other tests' threads allocate meanwhile (the counts are the
-        // process's) stays inside the 16 MB of slack.
-        let before = heap_mb();
-        let block = vec![7u8; 64 << 20];
-        let held = heap_mb();
-        std::hint::black_box(&block);
-        assert!(held.in_use_mb - before.in_use_mb >= 48.0, "64 MB held: {before:?} then {held:?}");
-        drop(block);
-        let after = heap_mb();
-        assert!(held.in_use_mb - after.in_use_mb >= 48.0, "64 MB freed: {held:?} then {after:?}");
+        alone_in_a_process("heap_use_counts_a_block_held_and_then_freed", || {
+            let before = heap_mb();
+            let block = vec![7u8; 64 << 20];
+            let held = heap_mb();
+            std::hint::black_box(&block);
+            assert!(held.in_use_mb - before.in_use_mb >= 63.0, "64 MB held: {before:?} then {held:?}");
+            drop(block);
+            let after = heap_mb();
+            assert!(held.in_use_mb - after.in_use_mb >= 63.0, "64 MB freed: {held:?} then {after:?}");
+        });
     }
 }

@@ -19,7 +19,7 @@ pub mod learner;
 mod malloc;
 pub mod nstep;
 pub mod options;
-mod procstat;
+pub(crate) mod procstat;
 pub mod report;
 pub mod run;
 pub mod scalars;
@@ -30,7 +30,8 @@ pub use run::{train, TrainPlan, TrainSummary};
 use crate::agent::replay::PackedInput;
 use actor::{ActorState, EpisodeRecord};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
 
 /// Why training stopped early. Every message is one line naming the problem and the fix.
 #[derive(Debug, thiserror::Error)]
@@ -117,7 +118,8 @@ pub enum ToLearner {
 
 /// State the threads share: counters, the stop flag, the update-ratio gate, actor states.
 pub struct Shared {
-    /// Set to stop every thread (Ctrl-C, SIGTERM, a limit reached, an error).
+    /// Set to stop every thread (Ctrl-C, SIGTERM, a limit reached, an error): through
+    /// [`Shared::request_stop`], which wakes the waiting actors.
     pub stop: AtomicBool,
     /// Env steps (0.1 s SUMO steps) taken, this run and the runs it resumes.
     pub env_steps: AtomicU64,
@@ -143,9 +145,41 @@ pub struct Shared {
     pub dropped_episodes: AtomicU64,
     /// Microseconds this process's actors waited at the update-ratio gate, summed over actors.
     pub actor_gate_us: AtomicU64,
+    /// Wakes actors waiting at the gate or for the pre-training when a counter moves.
+    pub wake: Wake,
     actor_states: Mutex<Vec<ActorState>>,
     schedule: config::ScheduleConfig,
     explore: config::ExploreConfig,
+}
+
+/// How long a waiter sleeps at most without a notification: only a backstop for a flag stored
+/// without [`Wake::notify`] (every store in this crate notifies).
+const WAKE_BACKSTOP: Duration = Duration::from_millis(100);
+
+/// Wakes the threads that wait for [`Shared`]'s counters to change: the actors at the update-ratio
+/// gate and before the pre-training ends. A waiter checks its condition under the lock and a
+/// notifier changes the counters before it takes the lock, so no change is missed.
+#[derive(Debug, Default)]
+pub struct Wake {
+    notifications: Mutex<u64>,
+    changed: Condvar,
+}
+
+impl Wake {
+    /// Tells every waiter that the counters changed: each checks its condition again.
+    pub fn notify(&self) {
+        let mut n = self.notifications.lock().unwrap_or_else(|e| e.into_inner());
+        *n += 1;
+        self.changed.notify_all();
+    }
+
+    /// Blocks until `ready()` holds.
+    pub fn wait_until(&self, mut ready: impl FnMut() -> bool) {
+        let mut guard = self.notifications.lock().unwrap_or_else(|e| e.into_inner());
+        while !ready() {
+            guard = self.changed.wait_timeout(guard, WAKE_BACKSTOP).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
 }
 
 /// The pre-training steps `cfg` asks for (0 without demonstrations): what a training state from
@@ -174,10 +208,23 @@ impl Shared {
             sumo_restarts: AtomicU64::new(0),
             dropped_episodes: AtomicU64::new(0),
             actor_gate_us: AtomicU64::new(0),
+            wake: Wake::default(),
             actor_states: Mutex::new(actor_states),
             schedule: cfg.schedule.clone(),
             explore: cfg.explore.clone(),
         }
+    }
+
+    /// Stops every thread: sets [`Shared::stop`] and wakes the waiting actors.
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        self.wake.notify();
+    }
+
+    /// Wakes the waiting actors after the learner's counters moved (a gradient step, the end of
+    /// the pre-training, rank 0's reply).
+    pub fn counters_changed(&self) {
+        self.wake.notify();
     }
 
     /// Whether actors may take another decision: they keep at most `max_lead` transitions ahead
@@ -258,5 +305,37 @@ mod tests {
         // Not yet pre-trained: nothing to leave out (and the actors wait for the pre-training anyway).
         state.pretrained = false;
         assert_eq!(state.pretrain_steps_taken(2000), 0);
+    }
+
+    #[test]
+    fn an_actor_waiting_at_the_gate_goes_on_after_the_gradient_step_that_opens_it() {
+        let mut state = checkpoint::TrainState::new(1);
+        (state.pretrained, state.pretrain_steps, state.grad_steps) = (true, Some(0), 150);
+        let shared = Arc::new(shared_at(&state, 2_202));
+        assert!(!shared.gate_open());
+        let waiter = {
+            let shared = shared.clone();
+            std::thread::spawn(move || shared.wake.wait_until(|| shared.gate_open()))
+        };
+        // 15 more steps allow 200 more transitions.
+        shared.grad_steps.store(165, Ordering::Relaxed);
+        shared.counters_changed();
+        waiter.join().expect("the waiter returns once the gate is open");
+        assert!(shared.gate_open());
+    }
+
+    #[test]
+    fn a_stop_wakes_an_actor_at_a_gate_that_stays_shut() {
+        let state = checkpoint::TrainState::new(1);
+        let shared = Arc::new(shared_at(&state, 1_000_000));
+        let waiter = {
+            let shared = shared.clone();
+            std::thread::spawn(move || {
+                shared.wake.wait_until(|| shared.gate_open() || shared.stop.load(Ordering::Relaxed));
+                shared.gate_open()
+            })
+        };
+        shared.request_stop();
+        assert!(!waiter.join().unwrap(), "it woke for the stop, the gate still shut");
     }
 }

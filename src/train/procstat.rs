@@ -231,7 +231,19 @@ pub(crate) fn ticks_per_s() -> f64 {
 pub(crate) fn resident_mb() -> Option<f64> {
     let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
     let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096.0 / 1e6)
+    Some(pages * page_bytes() / 1e6)
+}
+
+/// The kernel's page size, bytes (`statm` counts pages): 4 KiB on x86-64, 16 or 64 KiB on some
+/// ARM kernels.
+fn page_bytes() -> f64 {
+    // SAFETY: sysconf only reads a system constant.
+    let size = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    if size > 0 {
+        size as f64
+    } else {
+        4096.0
+    }
 }
 
 #[cfg(test)]

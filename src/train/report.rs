@@ -409,9 +409,10 @@ impl Reporter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::OutcomeKind;
     use crate::scenario::Density;
 
-    fn record(scenario: &str, outcome: &'static str, reward: f64, demo: bool) -> EpisodeRecord {
+    fn record(scenario: &str, outcome: OutcomeKind, reward: f64, demo: bool) -> EpisodeRecord {
         EpisodeRecord {
             actor: 1,
             scenario: scenario.into(),
@@ -479,9 +480,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut state = TrainState::new(2);
         let mut report = Reporter::open(dir.path(), &state, true, indicatif::ProgressBar::hidden()).unwrap();
-        report.episode(10, &record("int-cross", "success", 4.0, false)).unwrap();
-        report.episode(20, &record("t-left", "collision", -2.0, false)).unwrap();
-        report.episode(30, &record("t-left", "success", 9.0, true)).unwrap();
+        report.episode(10, &record("int-cross", OutcomeKind::Success, 4.0, false)).unwrap();
+        report.episode(20, &record("t-left", OutcomeKind::Collision, -2.0, false)).unwrap();
+        report.episode(30, &record("t-left", OutcomeKind::Success, 9.0, true)).unwrap();
         report.add_step(&stats(0.5, 0.25));
         let learner = LearnerTimes { learn_s: 0.25, sample_s: 0.05, ..LearnerTimes::default() };
         let counts = Counts {

@@ -477,7 +477,7 @@ pub fn train(plan: &TrainPlan) -> Result<TrainSummary, TrainError> {
         final_checkpoint: plan.final_checkpoint,
     })?;
     let result = learner.run(&rx);
-    shared.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    shared.request_stop();
     drop(rx);
     let actors: Vec<ActorTimes> = handles.into_iter().map(|h| h.join().unwrap_or_default()).collect();
     let end = learner.end();

@@ -413,6 +413,19 @@ mod tests {
     }
 
     #[test]
+    fn the_long_box_config_changes_only_the_mix_and_the_movements() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/generator-long-box.toml");
+        let long = GeneratorConfig::load(&path).unwrap();
+        long.validate().unwrap();
+        let (mix, task) = (long.mix.clone(), long.task.clone());
+        assert_ne!(mix, GeneratorConfig::default().mix);
+        assert!(task.left > task.straight && task.straight > task.right, "{task:?}");
+        let defaults_elsewhere =
+            GeneratorConfig { mix: GeneratorConfig::default().mix, task: GeneratorConfig::default().task, ..long };
+        assert_eq!(defaults_elsewhere, GeneratorConfig::default());
+    }
+
+    #[test]
     fn bad_configs_are_refused_naming_the_key() {
         assert!(refused("[arms]\nbogus = 1\n").contains("unknown field `bogus`"));
         assert!(refused("[roads]\nspeed_kmh = [70, 30]\n").contains("roads.speed_kmh"));

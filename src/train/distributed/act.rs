@@ -221,7 +221,9 @@ impl Rank {
         s.pretrain_steps.store(reply.pretrain_steps, Ordering::SeqCst);
         s.pretrained.store(reply.pretrained, Ordering::SeqCst);
         if reply.stop {
-            s.stop.store(true, Ordering::SeqCst);
+            s.request_stop();
+        } else {
+            s.counters_changed();
         }
     }
 }

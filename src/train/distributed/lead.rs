@@ -132,12 +132,12 @@ fn learn(parts: LearnerParts, rx: mpsc::Receiver<ToLearner>) -> LearnResult {
     let mut learner = match Learner::new(parts) {
         Ok(l) => l,
         Err(e) => {
-            shared.stop.store(true, Ordering::SeqCst);
+            shared.request_stop();
             return (Err(e), None);
         }
     };
     let result = learner.run(&rx);
-    shared.stop.store(true, Ordering::SeqCst);
+    shared.request_stop();
     (result, Some(learner.end()))
 }
 
@@ -160,7 +160,7 @@ impl Desk {
     ) -> Result<(), TrainError> {
         while self.tallies.iter().any(|t| !t.done) {
             if learner.is_finished() {
-                self.shared.stop.store(true, Ordering::SeqCst);
+                self.shared.request_stop();
             }
             let Some((rank, bytes)) = mpi.try_receive() else {
                 std::thread::sleep(Duration::from_micros(300));

@@ -9,6 +9,7 @@
 //! the wire what it costs in the replay.
 
 use crate::agent::replay::{BitplaneCodec, ObservationCodec, PackedInput};
+use crate::env::OutcomeKind;
 use crate::scenario::Density;
 use crate::train::actor::{ActorState, EpisodeRecord};
 use crate::train::ToLearner;
@@ -74,7 +75,7 @@ pub struct WireEpisode {
     pub density: Density,
     /// Traffic seed.
     pub seed: u64,
-    /// success, collision, timeout, jam or error.
+    /// Its [`OutcomeKind`] by name.
     pub outcome: String,
     /// Env steps the ego drove.
     pub steps: u32,
@@ -199,9 +200,7 @@ impl WireEpisode {
 
     /// The record it carries.
     pub fn into_record(self) -> Result<EpisodeRecord, WireError> {
-        let outcome = crate::train::actor::OUTCOME_NAMES
-            .into_iter()
-            .find(|o| *o == self.outcome)
+        let outcome = OutcomeKind::parse(&self.outcome)
             .ok_or_else(|| WireError(format!("unknown episode outcome {:?}", self.outcome)))?;
         Ok(EpisodeRecord {
             actor: self.actor,
@@ -303,7 +302,7 @@ mod tests {
             scenario: "t-left".into(),
             density: Density::Dense,
             seed: 20_000_003,
-            outcome: "jam",
+            outcome: OutcomeKind::Jam,
             steps: 812,
             reward: 3.5,
             time_s: 81.2,

@@ -7,7 +7,7 @@
 use super::super::config::SEED_STRIDE;
 use super::{ImitationError, ImitationPlan};
 use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec, PackedInput};
-use crate::env::{AnyEnv, EnvError, FsmTtc, Outcome, Policy};
+use crate::env::{AnyEnv, EnvError, FsmTtc, OutcomeKind, Policy};
 use crate::scenario::{Density, Scenario};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,8 +25,8 @@ pub struct DemoEpisode {
     pub density: Density,
     /// Its traffic seed.
     pub seed: u64,
-    /// `success`, `collision`, `timeout` (or `unstarted`: the ego found no room, no samples).
-    pub outcome: String,
+    /// How it ended ([`OutcomeKind::Unstarted`]: the ego found no room, no samples).
+    pub outcome: OutcomeKind,
     /// (observation, the demonstrator's action) at every decision.
     pub samples: Vec<(PackedInput, i64)>,
 }
@@ -40,8 +40,11 @@ pub struct DemoStats {
     pub successes: u64,
     /// Collided.
     pub collisions: u64,
-    /// Hit the time limit.
+    /// Hit the time limit (jams included).
     pub timeouts: u64,
+    /// The ego left the simulation otherwise (teleported or removed); absent from the file when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub errors: u64,
     /// The ego could not be inserted: no samples.
     pub unstarted: u64,
     /// Decisions kept.
@@ -56,11 +59,12 @@ impl DemoStats {
         let mut s = DemoStats { action_counts: vec![0; actions], ..DemoStats::default() };
         for e in set {
             s.episodes += 1;
-            match e.outcome.as_str() {
-                "success" => s.successes += 1,
-                "collision" => s.collisions += 1,
-                "unstarted" => s.unstarted += 1,
-                _ => s.timeouts += 1,
+            match e.outcome {
+                OutcomeKind::Success => s.successes += 1,
+                OutcomeKind::Collision => s.collisions += 1,
+                OutcomeKind::Unstarted => s.unstarted += 1,
+                OutcomeKind::Error => s.errors += 1,
+                OutcomeKind::Timeout | OutcomeKind::Jam | OutcomeKind::Gridlock => s.timeouts += 1,
             }
             for (_, a) in &e.samples {
                 s.samples += 1;
@@ -161,7 +165,11 @@ fn drive_actor(
     Ok(out)
 }
 
-type Driven = (String, Vec<(PackedInput, i64)>);
+type Driven = (OutcomeKind, Vec<(PackedInput, i64)>);
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
 
 /// One episode with the demonstrator deciding every `decision_steps` steps.
 async fn drive(
@@ -176,7 +184,7 @@ async fn drive(
     let net = plan.cfg.net();
     let every = plan.cfg.mdp.decision_steps.max(1) as usize;
     let mut obs = match env.reset(scenario, Some(density), seed).await {
-        Err(EnvError::EgoNotInserted { .. }) => return Ok(("unstarted".into(), Vec::new())),
+        Err(EnvError::EgoNotInserted { .. }) => return Ok((OutcomeKind::Unstarted, Vec::new())),
         other => other.map_err(ImitationError::from_env)?,
     };
     let mut demonstrator = FsmTtc::new(plan.cfg.imitation().demonstrator.clone(), actions_kmh);
@@ -190,12 +198,7 @@ async fn drive(
         let r = env.step(action).await.map_err(ImitationError::from_env)?;
         obs = r.observation;
         if let Some(o) = r.outcome {
-            let outcome = match o {
-                Outcome::Success => "success",
-                Outcome::Collision { .. } => "collision",
-                _ => "timeout",
-            };
-            return Ok((outcome.into(), samples));
+            return Ok((o.kind(), samples));
         }
         step += 1;
     }
@@ -218,18 +221,26 @@ mod tests {
         .unwrap();
         let host = HostInput { bev: vec![0; 64], nodes: vec![0.0; 20], mask: vec![true, false] };
         let p = codec.encode(&host).unwrap();
-        let ep = |outcome: &str, actions: &[i64]| DemoEpisode {
+        let ep = |outcome: OutcomeKind, actions: &[i64]| DemoEpisode {
             actor: 0,
             index: 0,
             scenario: "int-cross".into(),
             density: Density::Regular,
             seed: 1,
-            outcome: outcome.into(),
+            outcome,
             samples: actions.iter().map(|&a| (p.clone(), a)).collect(),
         };
-        let set = [ep("success", &[4, 4, 2]), ep("collision", &[4]), ep("unstarted", &[]), ep("timeout", &[0, 0])];
+        use OutcomeKind::*;
+        let set = [
+            ep(Success, &[4, 4, 2]),
+            ep(Collision, &[4]),
+            ep(Unstarted, &[]),
+            ep(Timeout, &[0, 0]),
+            ep(Jam, &[]),
+            ep(Error, &[]),
+        ];
         let s = DemoStats::of(&set, 5);
-        assert_eq!((s.episodes, s.successes, s.collisions, s.unstarted, s.timeouts), (4, 1, 1, 1, 1));
+        assert_eq!((s.episodes, s.successes, s.collisions, s.unstarted, s.timeouts, s.errors), (6, 1, 1, 1, 2, 1));
         assert_eq!(s.samples, 6);
         assert_eq!(s.action_counts, vec![2, 0, 1, 0, 3]);
     }
