@@ -338,12 +338,12 @@ impl Actor {
                 }
             }
             (obs, raw) = (next, last);
-            let name = match (&outcome, gridlocked) {
+            let ended = match (&outcome, gridlocked) {
                 (Some(outcome), _) => Some(outcome.kind()),
                 (None, true) => Some(OutcomeKind::Gridlock),
                 (None, false) => None,
             };
-            if let Some(outcome) = name {
+            if let Some(outcome) = ended {
                 let env = self.env.as_ref().expect("reset above");
                 let record = EpisodeRecord {
                     actor: self.plan.id,

@@ -293,6 +293,18 @@ mod tests {
         codec.encode(&host).unwrap()
     }
 
+    /// `obs`'s Q-values from `net` alone, one observation per forward pass.
+    fn single_q(net: &QNet, codec: &BitplaneCodec, obs: &PackedInput) -> Vec<f32> {
+        let q = tch::no_grad(|| net.q_values(&codec.decode_batch(&[obs]), Mode::EVAL)).unwrap();
+        Vec::<f32>::try_from(q.squeeze_dim(0)).unwrap()
+    }
+
+    /// Batched and single forward passes agree to rounding: `action` is `q`'s argmax (up to a
+    /// near tie).
+    fn is_argmax(q: &[f32], action: usize) -> bool {
+        q[action] >= q.iter().cloned().fold(f32::NEG_INFINITY, f32::max) - 1e-4
+    }
+
     #[test]
     fn each_actor_gets_the_action_for_its_own_observation_under_concurrency() {
         let cfg = small();
@@ -308,8 +320,8 @@ mod tests {
                 (0..20)
                     .map(|_| {
                         let obs = random_obs(&codec, &mut rng);
-                        let q = tch::no_grad(|| net.q_values(&codec.decode_batch(&[&obs]), Mode::EVAL)).unwrap();
-                        (obs, Vec::<f32>::try_from(q.squeeze_dim(0)).unwrap())
+                        let q = single_q(&net, &codec, &obs);
+                        (obs, q)
                     })
                     .collect()
             })
@@ -320,10 +332,8 @@ mod tests {
                 scope.spawn(move || {
                     for (obs, q) in items {
                         let action = client.act(Arc::new(obs)).unwrap() as usize;
-                        let best = q.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                        // Batched and single forward passes agree to rounding: the answer is this
-                        // observation's argmax (up to a near tie), not another actor's.
-                        assert!(q[action] >= best - 1e-4, "actor {actor}: got {action}, Q = {q:?}");
+                        // This observation's argmax, not another actor's.
+                        assert!(is_argmax(&q, action), "actor {actor}: got {action}, Q = {q:?}");
                     }
                 });
             }
@@ -350,8 +360,7 @@ mod tests {
         // Six actors' requests queued before the service looks: one batch, whatever the scheduler.
         for _ in 0..6 {
             let obs = random_obs(&codec, &mut rng);
-            let q = tch::no_grad(|| net.q_values(&codec.decode_batch(&[&obs]), Mode::EVAL)).unwrap();
-            expected.push(Vec::<f32>::try_from(q.squeeze_dim(0)).unwrap());
+            expected.push(single_q(&net, &codec, &obs));
             let (reply, answer) = mpsc::sync_channel(1);
             tx.send(Message::Act(Request { obs: Arc::new(obs), reply })).unwrap();
             answers.push(answer);
@@ -364,8 +373,7 @@ mod tests {
         assert_eq!((stats.batches, stats.requests), (1, 6), "{stats:?}");
         for (answer, q) in answers.iter().zip(&expected) {
             let action = answer.recv().unwrap().unwrap() as usize;
-            let best = q.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-            assert!(q[action] >= best - 1e-4, "got {action}, Q = {q:?}");
+            assert!(is_argmax(q, action), "got {action}, Q = {q:?}");
         }
     }
 
