@@ -1,4 +1,4 @@
-//! Two jobs:
+//! Three jobs:
 //! 1. Embeds libtorch's library directory as an rpath so `dqgat` and the tests load libtorch without
 //!    the user exporting LD_LIBRARY_PATH. torch-sys reports the directory it linked against through
 //!    its `links = "tch"` metadata, whether it came from LIBTORCH, LIBTORCH_USE_PYTORCH or LIBTORCH_LIB.
@@ -8,6 +8,8 @@
 //!    every other command and test should not pay for. One shim per SUMO found (`$SUMO_HOME`, a build
 //!    or PyPI's eclipse-sumo with `include/libsumo` and `lib`/`lib64`; Debian's in /usr; those .ci/setup
 //!    put in `.deps/`); at run time dqgat loads the one for the SUMO that SUMO_HOME selects.
+//! 3. Lists the data a binary outside its checkout still needs (the scenario catalog `sumo-nets/`
+//!    and `routes/`, the default model's inference files) for `include_bytes!` (src/data/embedded.rs).
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -21,6 +23,53 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=src/traci/libsumo_dir.rs");
     build_libsumo_shim();
+    list_embedded_data();
+}
+
+/// The default model's files that `--policy dqgat` reads (its manifest, weights and training config).
+const EMBEDDED_MODEL: [&str; 3] =
+    ["models/dqgat-cpu/checkpoint.json", "models/dqgat-cpu/online.safetensors", "models/dqgat-cpu/config.toml"];
+
+/// Writes `$OUT_DIR/embedded_files.rs`: `FILES`, every file of `sumo-nets/` and `routes/` (hidden
+/// ones left out) and [`EMBEDDED_MODEL`], as `(path relative to the checkout, bytes)`, sorted.
+fn list_embedded_data() {
+    let root = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it"));
+    let mut files: Vec<String> = Vec::new();
+    for dir in ["sumo-nets", "routes"] {
+        println!("cargo:rerun-if-changed={dir}");
+        walk(&root, Path::new(dir), &mut files);
+    }
+    for f in EMBEDDED_MODEL {
+        println!("cargo:rerun-if-changed={f}");
+        assert!(root.join(f).is_file(), "{f} is missing: the default model ships in the checkout");
+        files.push(f.to_string());
+    }
+    files.sort();
+    let mut text = String::from("/// Every embedded file: its path relative to the checkout, and its bytes.\n");
+    text.push_str("pub const FILES: &[(&str, &[u8])] = &[\n");
+    for f in &files {
+        text.push_str(&format!("    ({f:?}, include_bytes!({:?})),\n", root.join(f).display().to_string()));
+    }
+    text.push_str("];\n");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("embedded_files.rs");
+    std::fs::write(out, text).expect("OUT_DIR is writable");
+}
+
+/// Appends every non-hidden file under `root/rel` to `files` (paths relative to `root`, `/`-separated).
+fn walk(root: &Path, rel: &Path, files: &mut Vec<String>) {
+    let entries = std::fs::read_dir(root.join(rel)).unwrap_or_else(|e| panic!("cannot list {}: {e}", rel.display()));
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') {
+            continue;
+        }
+        let path = rel.join(&name);
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            walk(root, &path, files);
+        } else {
+            files.push(path.to_string_lossy().replace('\\', "/"));
+        }
+    }
 }
 
 /// Every SUMO with libsumo (headers and `libsumocpp.so`) to build a shim for, `$SUMO_HOME` first:

@@ -36,7 +36,7 @@ pub enum PlotError {
     },
 }
 
-/// The log readers (`train::scalars::read_csv`) name the file and line in their messages.
+/// The log readers (`telemetry::scalars::read_csv`) name the file and line in their messages.
 impl From<String> for PlotError {
     fn from(message: String) -> PlotError {
         PlotError::Input(message)

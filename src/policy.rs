@@ -2,7 +2,7 @@
 //! `random`, `dqgat`) resolved into a [`PolicySpec`], and one [`Policy`] built from it per worker.
 //! `dqgat eval` and `dqgat render` both take their `--policy` from here.
 
-use crate::agent::policy::Precision;
+use crate::agent::precision::Precision;
 use crate::env::{Constant, EnvConfig, FsmTtc, FsmTtcConfig, Policy, Random, SumoDriver};
 use std::path::{Path, PathBuf};
 
@@ -122,18 +122,27 @@ impl PolicySpec {
 pub const DEFAULT_MODEL: &str = "models/dqgat-cpu";
 
 /// The model `--policy dqgat` uses without `--model`: the first of [`default_model_candidates`]
-/// that exists, as an absolute path (so results say which one ran); else an input error naming
-/// every path tried and the fix.
+/// that exists, else the copy embedded in the binary (its inference files, unpacked to the cache),
+/// as an absolute path (so results say which one ran); else an input error naming every path
+/// tried and the fix.
 pub fn default_model() -> Result<PathBuf, PolicyError> {
-    let tried = crate::data::candidates_here(DEFAULT_MODEL);
-    match tried.iter().find(|p| p.is_dir()) {
-        Some(found) => Ok(std::fs::canonicalize(found).unwrap_or_else(|_| found.clone())),
-        None => {
-            let cwd = std::env::current_dir().unwrap_or_default();
-            let list: Vec<String> = tried.iter().map(|p| cwd.join(p).display().to_string()).collect();
+    default_model_found().map(|found| found.path)
+}
+
+/// [`default_model`] and how it was found.
+pub fn default_model_found() -> Result<crate::data::Found, PolicyError> {
+    match crate::data::locate(DEFAULT_MODEL) {
+        Ok(found) => Ok(crate::data::Found {
+            path: std::fs::canonicalize(&found.path).unwrap_or_else(|_| found.path.clone()),
+            origin: found.origin,
+        }),
+        Err(e) => {
+            let list: Vec<String> = e.tried.iter().map(|p| p.display().to_string()).collect();
             Err(PolicyError::Input(format!(
-                "no default model: none of {} exists; pass --model DIR (a checkpoint folder or a training run's --out)",
-                list.join(", ")
+                "no default model: none of {} exists, and {}; pass --model DIR (a checkpoint folder or a training \
+                 run's --out)",
+                list.join(", "),
+                e.embedded
             )))
         }
     }

@@ -286,10 +286,10 @@ mod policy {
 
         for shift in [0.0, 5.0, -3.0] {
             let obs = env_observation(SIDE, shift);
-            let action = policy.act(&obs);
+            let action = policy.act(&obs).unwrap();
             assert!(action < 5);
-            assert_eq!(policy.act(&obs), action, "deterministic");
-            assert_eq!(QPolicy::load(&dir).unwrap().act(&obs), action, "the same from a fresh load");
+            assert_eq!(policy.act(&obs).unwrap(), action, "deterministic");
+            assert_eq!(QPolicy::load(&dir).unwrap().act(&obs).unwrap(), action, "the same from a fresh load");
             // The fused inference network gives the learner's own evaluation-mode Q-values.
             let q = policy.q_values(&obs).unwrap();
             let input = NetInput::from_env(&[&obs], learner.net_config()).unwrap();
@@ -301,7 +301,6 @@ mod policy {
             let greedy = want.iter().enumerate().fold(0, |best, (i, v)| if *v > want[best] { i } else { best });
             assert_eq!(action, greedy, "argmax of Q");
         }
-        assert!(policy.take_error().is_none());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -313,8 +312,8 @@ mod policy {
         let obs = env_observation(2 * SIDE, 0.0);
         let err = policy.try_act(&obs).unwrap_err().to_string();
         assert!(err.contains("3×32×32") && err.contains("3×16×16") && err.contains("observation spec"), "{err}");
-        assert_eq!(policy.act(&obs), 0, "the trait has no error path: stop");
-        assert_eq!(policy.take_error().unwrap().to_string(), err);
+        let refused = policy.act(&obs).unwrap_err();
+        assert!(refused.policy.starts_with("dqgat (") && refused.reason == err, "{refused}");
         let mut coarse = small_observation();
         coarse.bev.resolution_m *= 2.0;
         let err = policy.check_env(&coarse, 5).unwrap_err().to_string();

@@ -6,7 +6,7 @@
 #[path = "common/eval_plan.rs"] // a path, so that tests/sumo_1_28.rs can include this file as a module
 mod eval_plan;
 
-use dqgat::agent::policy::Precision;
+use dqgat::agent::precision::Precision;
 use dqgat::env::{FsmTtcConfig, OutcomeKind};
 use dqgat::eval::{self, EvalResults, RECOUNT_STRIDE};
 use dqgat::policy::PolicySpec;

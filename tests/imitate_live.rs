@@ -65,7 +65,7 @@ fn imitate_writes_a_model_that_eval_drives_and_its_demonstrations_are_the_config
     assert!(samples > 64 && labels == samples, "{s}");
     let fit = &s["validation_fit"];
     assert!(fit["loss"].as_f64().unwrap().is_finite() && (0.0..=1.0).contains(&fit["accuracy"].as_f64().unwrap()));
-    let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
+    let rows = dqgat::telemetry::scalars::read_csv(&out.join("scalars.csv")).unwrap();
     assert_eq!(rows.iter().filter(|r| r.tag == "imitate/loss").count(), 3, "logged every 10 of 30 steps");
 
     let results = tmp.path().join("eval");

@@ -360,26 +360,84 @@ fn cli_input_errors_are_one_line_with_exit_code_2() {
     let _ = std::fs::remove_dir_all(root);
 }
 
+/// A copy of the release binary alone in a folder of its own, run from another folder with no
+/// checkout in sight (no CARGO_MANIFEST_DIR, no DQGAT_CATALOG) and a cache of the test's own.
+struct Elsewhere {
+    _root: tempfile::TempDir,
+    exe: PathBuf,
+    cwd: PathBuf,
+    cache: PathBuf,
+}
+
+impl Elsewhere {
+    fn new() -> Self {
+        let root = tempfile::tempdir().unwrap();
+        let (bin, cwd, cache) = (root.path().join("bin"), root.path().join("work"), root.path().join("cache"));
+        for d in [&bin, &cwd] {
+            std::fs::create_dir_all(d).unwrap();
+        }
+        let exe = bin.join("dqgat");
+        std::fs::copy(env!("CARGO_BIN_EXE_dqgat"), &exe).unwrap();
+        Elsewhere { _root: root, exe, cwd, cache }
+    }
+
+    fn run(&self, args: &[&str], cache: &Path) -> std::process::Output {
+        Command::new(&self.exe)
+            .args(args)
+            .current_dir(&self.cwd)
+            .env_remove("CARGO_MANIFEST_DIR")
+            .env_remove("DQGAT_CATALOG")
+            .env("XDG_CACHE_HOME", cache)
+            .output()
+            .unwrap()
+    }
+}
+
 /// Regression: run from outside the checkout, `dqgat eval --policy fsm-ttc` said only "cannot
-/// read sumo-nets: No such file or directory", naming neither the places tried nor the fix.
+/// read sumo-nets: No such file or directory", and an installed or copied dqgat could not run its
+/// main job at all. Now the catalog and the default model built into the binary are used.
 #[test]
-fn outside_the_checkout_a_missing_catalog_names_the_places_tried_and_the_fix() {
-    let elsewhere = std::env::temp_dir().join(format!("dqgat-no-catalog-{}", std::process::id()));
-    std::fs::create_dir_all(&elsewhere).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_dqgat"))
-        .args(["eval", "--policy", "fsm-ttc", "--trials", "1"])
-        .current_dir(&elsewhere)
-        .env_remove("CARGO_MANIFEST_DIR")
-        .env_remove("DQGAT_CATALOG")
+fn outside_the_checkout_the_main_job_runs_on_the_embedded_catalog_and_model() {
+    let e = Elsewhere::new();
+    let args = ["eval", "--policy", "dqgat", "--scenarios", "t-left", "--traffic", "regular", "--trials", "1"];
+    let out = e.run(&[&args[..], &["--jobs", "1", "--quiet"]].concat(), &e.cache);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("catalog: ") && err.contains("sumo-nets (embedded in the binary"), "{err}");
+    assert!(err.contains("(the default, embedded in the binary"), "the model's origin: {err}");
+    assert!(err.contains(&e.cache.join("dqgat").display().to_string()), "unpacked to the cache: {err}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(e.cwd.join("results/dqgat/results.json")).unwrap()).unwrap();
+    assert_eq!(results["records"].as_array().unwrap().len(), 1);
+    let version = String::from_utf8_lossy(&e.run(&["--version"], &e.cache).stdout).into_owned();
+    assert!(version.contains("catalog: ") && version.contains("embedded in the binary"), "{version}");
+}
+
+/// When even the embedded copy cannot be unpacked, the error names every place tried, why the
+/// copy failed, and the fix, in one line; a DQGAT_CATALOG that names nothing says so.
+#[test]
+fn with_no_catalog_anywhere_the_error_names_the_places_tried_and_the_fix() {
+    let e = Elsewhere::new();
+    let not_a_folder = e.cwd.join("cache-is-a-file");
+    std::fs::write(&not_a_folder, "").unwrap();
+    let out = e.run(&["eval", "--policy", "fsm-ttc", "--trials", "1"], &not_a_folder);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error: no scenario catalog: none of ") && err.trim().lines().count() == 1, "{err}");
+    assert!(err.contains(&e.cwd.join("sumo-nets").display().to_string()), "the working directory's: {err}");
+    assert!(err.contains("share/dqgat/sumo-nets"), "the installed data's: {err}");
+    assert!(err.contains("cannot unpack the embedded copy"), "why the embedded one failed: {err}");
+    assert!(err.contains("--catalog DIR") && err.contains("DQGAT_CATALOG"), "the fix: {err}");
+
+    let out = Command::new(&e.exe)
+        .args(["scenarios"])
+        .current_dir(&e.cwd)
+        .env("DQGAT_CATALOG", "/no/such/catalog")
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.starts_with("error: no scenario catalog: none of ") && err.trim().lines().count() == 1, "{err}");
-    assert!(err.contains(&elsewhere.join("sumo-nets").display().to_string()), "the working directory's: {err}");
-    assert!(err.contains("share/dqgat/sumo-nets"), "the installed data's: {err}");
-    assert!(err.contains("--catalog DIR") && err.contains("DQGAT_CATALOG"), "the fix: {err}");
-    let _ = std::fs::remove_dir_all(elsewhere);
+    assert!(err.contains("DQGAT_CATALOG=/no/such/catalog: no such folder") && err.trim().lines().count() == 1, "{err}");
 }
 
 /// Regression: `dqgat scenarios | head` panicked ("failed printing to stdout: Broken pipe") when

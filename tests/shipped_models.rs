@@ -94,13 +94,33 @@ fn the_default_model_is_found_from_the_checkout_and_named_and_missing_one_says_w
     assert_eq!(EvalResults::read(&out).unwrap().policy_config["model"], default.display().to_string());
 
     // A binary run from elsewhere and not by cargo: no checkout to fall back to (the old default
-    // was the builder's checkout, compiled in). Nothing starts; one line naming the paths tried.
-    let o = Command::new(env!("CARGO_BIN_EXE_dqgat"))
-        .args(args)
-        .current_dir(tmp.path())
-        .env_remove("CARGO_MANIFEST_DIR")
-        .output()
-        .unwrap();
+    // was the builder's checkout, compiled in), so the copy built into the binary drives.
+    let cache = tmp.path().join("cache");
+    let elsewhere = |cache: &Path, extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_dqgat"))
+            .args(args)
+            .args(extra)
+            .arg("--quiet")
+            .current_dir(tmp.path())
+            .env_remove("CARGO_MANIFEST_DIR")
+            .env_remove("DQGAT_CATALOG")
+            .env("XDG_CACHE_HOME", cache)
+            .output()
+            .unwrap()
+    };
+    let o = elsewhere(&cache, &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("(the default, embedded in the binary"), "{err}");
+    assert!(!err.contains(&repo().join("models").display().to_string()), "never the builder's checkout: {err}");
+    let model = EvalResults::read(&tmp.path().join("results/dqgat")).unwrap().policy_config["model"].clone();
+    assert!(model.as_str().unwrap().starts_with(&cache.display().to_string()), "{model}");
+
+    // Nowhere to unpack it either: nothing starts; one line naming the paths tried and the fix.
+    let not_a_folder = tmp.path().join("cache-is-a-file");
+    std::fs::write(&not_a_folder, "").unwrap();
+    let catalog = repo().join("sumo-nets");
+    let o = elsewhere(&not_a_folder, &["--catalog", catalog.to_str().unwrap()]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
@@ -108,7 +128,7 @@ fn the_default_model_is_found_from_the_checkout_and_named_and_missing_one_says_w
     for tried in ["models/dqgat-cpu".into(), exe_dir.join("../share/dqgat/models/dqgat-cpu")] {
         assert!(err.contains(&tried.display().to_string()), "names {}: {err}", tried.display());
     }
-    assert!(err.contains("--model DIR") && !err.contains(&repo().join("models").display().to_string()), "{err}");
+    assert!(err.contains("cannot unpack the embedded copy") && err.contains("--model DIR"), "{err}");
 }
 
 #[test]

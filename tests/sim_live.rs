@@ -108,7 +108,7 @@ async fn episode(env: &mut Env, s: &Scenario, seed: u64) -> (Vec<f64>, Outcome, 
     let (mut rewards, mut scenes) = (Vec::new(), Vec::new());
     let mut met = std::collections::BTreeMap::<&str, f64>::new();
     loop {
-        let step = env.step(policy.act(&obs)).await.unwrap();
+        let step = env.step(policy.act(&obs).unwrap()).await.unwrap();
         rewards.push(step.reward);
         let graph = &step.observation.graph;
         assert_eq!(graph.raw[0].len(), 23, "the paper's 10 features and the map's 13");

@@ -3,7 +3,7 @@
 //! Needs `/usr/bin/python3` with `tensorboard`, which `.ci/setup` installs; fails, never skips,
 //! without it.
 
-use dqgat::train::scalars::{scenario_success_tag, ScalarLog, REWARD_MEAN100, SUCCESS_RATE100, TRAIN_LOSS};
+use dqgat::telemetry::scalars::{scenario_success_tag, ScalarLog, REWARD_MEAN100, SUCCESS_RATE100, TRAIN_LOSS};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;

@@ -31,7 +31,7 @@ fn smoke_run_with_decisions_n_step_returns_demonstrations_and_bf16() {
     // One transition per decision of 5 steps (the demonstrations' steps count as env steps only).
     assert!(state.transitions > 0 && state.transitions * 5 <= state.env_steps + 5, "{state:?}");
     assert!(dir.join(dqgat::train::checkpoint::DEMOS).is_file(), "the demonstrations are checkpointed");
-    let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
+    let rows = dqgat::telemetry::scalars::read_csv(&out.join("scalars.csv")).unwrap();
     for tag in ["demos/success", "train/margin_loss", "perf/rss_mb", "perf/heap_in_use_mb", "perf/heap_free_mb"] {
         assert!(rows.iter().any(|r| r.tag == tag && r.value.is_finite()), "{tag} logged");
     }

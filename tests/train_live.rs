@@ -30,7 +30,7 @@ fn smoke_run_trains_checkpoints_resumes_and_evaluates() {
     for f in ["scalars.csv", "episodes.csv", "config.toml"] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let rows = dqgat::train::scalars::read_csv(&out.join("scalars.csv")).unwrap();
+    let rows = dqgat::telemetry::scalars::read_csv(&out.join("scalars.csv")).unwrap();
     assert!(rows.iter().any(|r| r.tag == "train/loss" && r.value.is_finite()));
     assert!(rows.iter().any(|r| r.tag == "episode/success_rate100"));
 

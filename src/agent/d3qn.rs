@@ -48,7 +48,7 @@ pub struct D3qnConfig {
     /// where bf16 runs slower than fp32. What a run resolved it to is what its config.toml records.
     /// On a CUDA learner the same switch is CUDA autocast.
     ///
-    /// [`Precision::bf16_is_native`]: crate::agent::policy::Precision::bf16_is_native
+    /// [`Precision::bf16_is_native`]: crate::agent::precision::Precision::bf16_is_native
     #[serde(deserialize_with = "bf16_setting")]
     pub bf16: bool,
     /// Where training puts the networks, Adam's state and each sampled batch: `"cpu"` (the
@@ -110,7 +110,7 @@ fn bf16_setting<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error
     }
     match Setting::deserialize(d)? {
         Setting::Bool(b) => Ok(b),
-        Setting::Word(w) if w == "auto" => Ok(crate::agent::policy::Precision::bf16_is_native()),
+        Setting::Word(w) if w == "auto" => Ok(crate::agent::precision::Precision::bf16_is_native()),
         Setting::Word(w) => Err(serde::de::Error::custom(format!("bf16 is true, false or \"auto\", not {w:?}"))),
     }
 }

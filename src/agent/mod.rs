@@ -1,14 +1,15 @@
 //! The learning core (paper Sec. III, IV-C/D, Fig. 2): the DQ-GAT Q-network and its baselines
 //! ([`nets`]), the D3QN learner ([`d3qn`]), prioritized replay ([`replay`]), checkpoints
 //! ([`checkpoint`]) and their averages ([`average`]), its optimizer ([`adam`]), where the learner
-//! runs ([`device`]) and a policy that drives with a trained network ([`policy`]). Nothing here
-//! needs SUMO: observations arrive as tensors in the observation issue's format (BEV `[B,C,H,W]`,
-//! node features `[B,N,10]`, mask `[B,N]`), converted from the environment's by
-//! [`nets::NetInput::from_env`].
+//! runs ([`device`]), the arithmetic a network runs in ([`precision`]) and a policy that drives with
+//! a trained network ([`policy`]). Nothing here needs SUMO: observations arrive as tensors in the
+//! observation issue's format (BEV `[B,C,H,W]`, node features `[B,N,10]`, mask `[B,N]`), converted
+//! from the environment's by [`nets::NetInput::from_env`].
 
 pub mod adam;
 pub mod autocast;
 pub mod average;
+pub mod batch;
 pub mod checkpoint;
 pub mod d3qn;
 pub mod device;
@@ -16,6 +17,7 @@ pub mod explain;
 pub mod nets;
 pub mod options;
 pub mod policy;
+pub mod precision;
 pub mod replay;
 
 pub use nets::{Mode, NetInput};

@@ -4,7 +4,8 @@
 //! Both levels act greedily, as [`QPolicy`] does.
 
 use super::checkpoint;
-use super::policy::{Precision, QPolicy};
+use super::policy::QPolicy;
+use super::precision::Precision;
 use super::AgentError;
 use crate::obs::ObservationSpec;
 use std::path::{Path, PathBuf};
@@ -31,8 +32,6 @@ pub struct OptionsPolicy {
     options: Vec<QPolicy>,
     /// The option of the last decision (for traces).
     last: Option<usize>,
-    /// The first observation that could not be turned into an action.
-    error: Option<AgentError>,
 }
 
 impl OptionsPolicy {
@@ -54,7 +53,7 @@ impl OptionsPolicy {
             let what = format!("option {i} ({})", option.model_dir().display());
             option.observation_spec().check_env(high.observation_spec(), &what).map_err(AgentError::Shape)?;
         }
-        Ok(OptionsPolicy { high, options, last: None, error: None })
+        Ok(OptionsPolicy { high, options, last: None })
     }
 
     /// Checks an env's observation and target speeds against both levels.
@@ -80,27 +79,13 @@ impl crate::env::Policy for OptionsPolicy {
         "dqgat".into()
     }
 
-    fn failure(&mut self) -> Option<String> {
-        let dir = self.high.model_dir().display().to_string();
-        self.error.take().map(|e| format!("policy dqgat ({dir}): {e}"))
-    }
-
-    /// As [`QPolicy`]'s `act`: an observation that does not fit gives action 0 (stop), logged
-    /// once and kept for `failure`.
-    fn act(&mut self, observation: &crate::obs::Observation) -> usize {
-        match self.decide(observation) {
-            Ok((option, action)) => {
-                self.last = Some(option);
-                action
-            }
-            Err(e) => {
-                if self.error.is_none() {
-                    tracing::error!("policy dqgat ({}): {e}; acting 0 (stop)", self.high.model_dir().display());
-                    self.error = Some(e);
-                }
-                0
-            }
-        }
+    /// As [`QPolicy`]'s `act`: an observation that does not fit is an error naming the model folder.
+    fn act(&mut self, observation: &crate::obs::Observation) -> Result<usize, crate::env::ActError> {
+        let (option, action) = self
+            .decide(observation)
+            .map_err(|e| crate::env::ActError::new(format!("dqgat ({})", self.high.model_dir().display()), e))?;
+        self.last = Some(option);
+        Ok(action)
     }
 
     /// `option i (folder)` of the last decision.

@@ -6,6 +6,7 @@
 
 use crate::agent::checkpoint;
 use crate::agent::nets::{InferenceNet, InferenceOptions, NetInput, QNet, QNetConfig};
+use crate::agent::precision::Precision;
 use crate::agent::AgentError;
 use crate::obs::ObservationSpec;
 use std::path::{Path, PathBuf};
@@ -17,32 +18,6 @@ pub fn model_observation_spec(dir: &Path) -> Result<ObservationSpec, AgentError>
     Ok(checkpoint::read_manifest(dir)?.observation)
 }
 
-/// The arithmetic a [`QPolicy`] acts in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    /// Exact (the network as trained, up to float rounding).
-    #[default]
-    Fp32,
-    /// bf16 in oneDNN's blocked layout: 3–4× faster for the paper-sized net on CPUs with
-    /// AVX-512-BF16 or AMX (slower elsewhere), |ΔQ| ≈ 1e-2, which can flip near ties.
-    Bf16,
-}
-
-impl Precision {
-    /// Whether this CPU runs bf16 convolutions natively (AVX-512-BF16; AMX implies it).
-    pub fn bf16_is_native() -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx512bf16")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    }
-}
-
 /// Greedy actions from a trained Q-network.
 #[derive(Debug)]
 pub struct QPolicy {
@@ -50,8 +25,6 @@ pub struct QPolicy {
     /// What the network was trained to observe (its manifest's record).
     observation: ObservationSpec,
     dir: PathBuf,
-    /// The first observation that could not be turned into an action (see [`QPolicy::take_error`]).
-    error: Option<AgentError>,
 }
 
 impl QPolicy {
@@ -87,7 +60,7 @@ impl QPolicy {
     ) -> Result<QPolicy, AgentError> {
         let observation = model_observation_spec(dir)?;
         let net = InferenceNet::new(vars, net, options)?;
-        Ok(QPolicy { net, observation, dir: dir.to_path_buf(), error: None })
+        Ok(QPolicy { net, observation, dir: dir.to_path_buf() })
     }
 
     /// The checkpoint folder the network was loaded from.
@@ -144,11 +117,6 @@ impl QPolicy {
         }
         Ok((best.0, q))
     }
-
-    /// The first error [`crate::env::Policy::act`] met since the last call, if any.
-    pub fn take_error(&mut self) -> Option<AgentError> {
-        self.error.take()
-    }
 }
 
 /// `reset` keeps the trait's default: the policy is deterministic, there is nothing to reseed.
@@ -157,24 +125,9 @@ impl crate::env::Policy for QPolicy {
         "dqgat".into()
     }
 
-    /// The error [`crate::env::Policy::act`] met since the last call, with the model folder.
-    fn failure(&mut self) -> Option<String> {
-        self.take_error().map(|e| format!("policy dqgat ({}): {e}", self.dir.display()))
-    }
-
-    /// The greedy action. `act` has no error path: an observation that does not fit the network
-    /// (check the env first with [`QPolicy::check_env`]) gives action 0, the lowest target speed,
-    /// logs the error once and keeps it for [`QPolicy::take_error`] / `failure`.
-    fn act(&mut self, observation: &crate::obs::Observation) -> usize {
-        match self.try_act(observation) {
-            Ok(action) => action,
-            Err(e) => {
-                if self.error.is_none() {
-                    tracing::error!("policy dqgat ({}): {e}; acting 0 (stop)", self.dir.display());
-                    self.error = Some(e);
-                }
-                0
-            }
-        }
+    /// The greedy action; an observation that does not fit the network (check the env first with
+    /// [`QPolicy::check_env`]) is an error naming the model folder.
+    fn act(&mut self, observation: &crate::obs::Observation) -> Result<usize, crate::env::ActError> {
+        self.try_act(observation).map_err(|e| crate::env::ActError::new(format!("dqgat ({})", self.dir.display()), e))
     }
 }

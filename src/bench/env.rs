@@ -105,7 +105,7 @@ impl EnvBench {
         policy.reset(s, seed);
         loop {
             let t0 = Instant::now();
-            let action = policy.act(&obs);
+            let action = policy.act(&obs)?;
             policy_s += t0.elapsed().as_secs_f64();
             let step = env.step(action).await?;
             obs = step.observation;

@@ -142,7 +142,7 @@ pub fn filled_replay(
 }
 
 fn resident_bytes() -> f64 {
-    crate::train::procstat::resident_mb().unwrap_or(0.0) * 1e6
+    crate::telemetry::procstat::resident_mb().unwrap_or(0.0) * 1e6
 }
 
 /// Warm-up steps of the CPU-sized net: the first steps pay for oneDNN kernel generation and for

@@ -4,7 +4,7 @@
 //! rotated vehicle boxes) and 32 node slots of 10 features. Consecutive steps of an episode move
 //! the vehicles a little, as real frames do.
 
-use crate::agent::replay::HostInput;
+use crate::agent::batch::HostInput;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

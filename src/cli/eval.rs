@@ -1,20 +1,41 @@
 //! `dqgat eval`: arguments → a validated [`EvalPlan`] → trials → result files and the table.
 
 use anyhow::{bail, Context, Result};
-use dqgat::agent::policy::Precision;
+use dqgat::agent::precision::Precision;
 use dqgat::env::FsmTtcConfig;
-use dqgat::eval::{self, EvalError, EvalPlan, EvalResults};
+use dqgat::eval::{self, EvalError, EvalPlan, EvalResults, Journal};
 use dqgat::policy::{PolicySpec, POLICY_NAMES};
 use dqgat::scenario::Density;
 use dqgat::sim::Backend;
 use std::path::{Path, PathBuf};
 
-#[derive(clap::Args)]
+/// The arguments of a run that `--resume` may not change (they fix the trials).
+const FIXED_BY_RESUME: [&str; 16] = [
+    "policy",
+    "model",
+    "precision",
+    "name",
+    "policy_config",
+    "scenarios",
+    "densities",
+    "trials",
+    "seed_base",
+    "max_recounts",
+    "out",
+    "compare",
+    "catalog",
+    "backend",
+    "objective",
+    "tuning",
+];
+
+#[derive(clap::Args, Clone, serde::Serialize, serde::Deserialize)]
 pub struct EvalArgs {
     /// fsm-ttc, sumo, constant:V (km/h), random or dqgat.
     #[arg(long)]
     pub policy: Option<String>,
-    /// Checkpoint folder for --policy dqgat (default: the model shipped in models/).
+    /// Checkpoint folder for --policy dqgat (default: models/dqgat-cpu, the checkout's or the installed
+    /// one, else the copy built into the binary).
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Arithmetic of --policy dqgat's network: fp32 (exact) or bf16 (3–4× faster for the paper-sized
@@ -69,6 +90,12 @@ pub struct EvalArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Continue the evaluation that was interrupted in this result folder, from the trials it
+    /// wrote (its own arguments; only --jobs and --quiet may change). The results are those of an
+    /// uninterrupted run.
+    #[arg(long, value_name = "DIR", conflicts_with_all = FIXED_BY_RESUME)]
+    #[serde(skip)]
+    pub resume: Option<PathBuf>,
 }
 
 /// The first seed: evaluation seeds unless `--tuning`, which defaults to training seeds and
@@ -91,9 +118,54 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     if !a.compare.is_empty() {
         return compare(&a);
     }
-    let plan = plan(&a)?;
+    if let Some(dir) = &a.resume {
+        return resume(dir, &a);
+    }
+    let (plan, notes) = plan(&a)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(plan.policy_name().replace(':', "-")));
     prepare_out(&out)?;
+    let journal = Journal::create(&out, &plan, stored(&a, &out)?)?;
+    run_and_write(&plan, &notes, &out, journal)
+}
+
+/// `--resume DIR`: the interrupted run's own arguments (with this command's --jobs and --quiet),
+/// resolved again into the same plan, and the trials it did not write.
+fn resume(dir: &Path, now: &EvalArgs) -> Result<()> {
+    let (header, _) = Journal::read(dir)?;
+    let progress = dir.join(eval::journal::PROGRESS);
+    let mut a: EvalArgs = serde_json::from_value(header.args).map_err(|e| EvalError::BadResults {
+        path: progress.clone(),
+        reason: format!("its arguments: {e} (written by another dqgat version? delete it to start over)"),
+    })?;
+    a.jobs = now.jobs.or(a.jobs);
+    a.quiet = now.quiet;
+    let (plan, mut notes) = plan(&a)?;
+    let journal = Journal::resume(dir, &plan)?;
+    notes.push(format!("resuming {}: {} trials written before", dir.display(), journal.before.len()));
+    run_and_write(&plan, &notes, dir, journal)
+}
+
+/// The arguments as the progress file keeps them for `--resume`: paths absolute (a resume may run
+/// from another folder) and the result folder named.
+fn stored(a: &EvalArgs, out: &Path) -> Result<serde_json::Value> {
+    let absolute = |p: &Option<PathBuf>| p.as_deref().map(std::path::absolute).transpose();
+    let a = EvalArgs {
+        model: absolute(&a.model)?,
+        policy_config: absolute(&a.policy_config)?,
+        catalog: absolute(&a.catalog)?,
+        objective: absolute(&a.objective)?,
+        out: Some(std::path::absolute(out)?),
+        ..a.clone()
+    };
+    Ok(serde_json::to_value(a)?)
+}
+
+/// Prints the plan's `notes` (which catalog and model, ...), runs the trials not yet in `journal`,
+/// writes the result files, prints the table, and removes the progress file.
+fn run_and_write(plan: &EvalPlan, notes: &[String], out: &Path, mut journal: Journal) -> Result<()> {
+    for note in notes {
+        eprintln!("{note}");
+    }
     let n = plan.scenarios.len() * plan.densities.len() * plan.trials as usize;
     eprintln!(
         "dqgat eval: {} on {n} trials with {} jobs on {}, {} -> {}",
@@ -103,15 +175,19 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         dqgat::traci::describe_sumo()?,
         out.display()
     );
-    let results = eval::run(&plan)?;
-    results.write(&out)?;
-    eval::plot::draw(std::slice::from_ref(&results), &out)?;
+    let results = eval::run_journaled(plan, Some(&mut journal))?;
+    results.write(out)?;
+    journal.finish()?;
+    eval::plot::draw(std::slice::from_ref(&results), out)?;
     print!("{}", eval::results::summary(std::slice::from_ref(&results)));
     eprintln!("wrote {}/results.{{json,csv,md}}, trials.csv, sr_ct.{{svg,png}}", out.display());
     Ok(())
 }
 
-fn plan(a: &EvalArgs) -> Result<EvalPlan> {
+/// The validated plan, and the lines that say what it resolved (printed once the run starts, so
+/// that a refused command prints its one line only).
+fn plan(a: &EvalArgs) -> Result<(EvalPlan, Vec<String>)> {
+    let mut notes = Vec::new();
     let Some(name) = a.policy.as_deref() else {
         bail!(EvalError::Input(format!("--policy is required: one of {POLICY_NAMES}")));
     };
@@ -145,7 +221,18 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
             )));
         }
     }
-    let cat = super::scenarios::catalog(a.catalog.clone())?;
+    let cat = match &a.catalog {
+        Some(dir) => dqgat::scenario::Catalog::load(dir)?,
+        None => {
+            let found = dqgat::scenario::default_catalog()?;
+            notes.push(format!(
+                "catalog: {} ({}; --catalog DIR for another)",
+                found.path.display(),
+                found.origin.describe()
+            ));
+            dqgat::scenario::Catalog::load(&found.path)?
+        }
+    };
     let scenarios = if a.scenarios == "all" {
         cat.scenarios.clone()
     } else {
@@ -186,14 +273,18 @@ fn plan(a: &EvalArgs) -> Result<EvalPlan> {
         )));
     }
     if let PolicySpec::Dqgat { model, .. } = &plan.policy {
-        let how = if a.model.is_some() { "--model" } else { "the default; --model DIR for another" };
-        eprintln!("model: {} ({how})", model.display());
-        eprintln!("observation: {} (the model's, from its manifest)", plan.env.observation.describe());
+        let how = match (&a.model, dqgat::policy::default_model_found()) {
+            (Some(_), _) => "--model".to_string(),
+            (None, Ok(found)) => format!("the default, {}; --model DIR for another", found.origin.describe()),
+            (None, Err(_)) => "the default; --model DIR for another".to_string(),
+        };
+        notes.push(format!("model: {} ({how})", model.display()));
+        notes.push(format!("observation: {} (the model's, from its manifest)", plan.env.observation.describe()));
     }
     if let Some(note) = note {
-        eprintln!("note: {note}");
+        notes.push(format!("note: {note}"));
     }
-    Ok(plan)
+    Ok((plan, notes))
 }
 
 fn read_fsm_config(path: &Path) -> Result<FsmTtcConfig> {

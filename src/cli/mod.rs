@@ -27,7 +27,8 @@ pub fn count(n: usize, noun: &str) -> String {
 /// `--catalog`'s help, the same on every command that reads scenarios.
 pub const CATALOG_HELP: &str =
     "Scenario catalog directory: scenario folders with scenario.toml and nets, and their routes/ beside it \
-     (default: $DQGAT_CATALOG, else ./sumo-nets, else the source tree's)";
+     (default: $DQGAT_CATALOG, else ./sumo-nets, else the installed or source tree's, else the copy built into \
+     the binary)";
 
 /// The single-threaded async runtime every SUMO-driving command runs on.
 pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
@@ -62,5 +63,24 @@ pub fn version_text() -> String {
         (Ok(()), None) => "libsumo backend: DQGAT_LIBSUMO_SHIM".into(),
         (Err(e), _) => format!("libsumo backend unavailable: {e}"),
     };
-    format!("dqgat {}\n{sumo}, {home}\n{libsumo}", env!("CARGO_PKG_VERSION"))
+    format!(
+        "dqgat {}\n{sumo}, {home}\n{libsumo}\n{}\n{}",
+        env!("CARGO_PKG_VERSION"),
+        data_line("catalog", "sumo-nets"),
+        data_line("default model", dqgat::policy::DEFAULT_MODEL)
+    )
+}
+
+/// Which copy of a data folder a command would use, without unpacking anything: `catalog:
+/// /src/dqgat/sumo-nets (the working directory's)`, or the embedded copy and where it unpacks.
+fn data_line(what: &str, rel: &str) -> String {
+    let env = std::env::var_os("DQGAT_CATALOG").filter(|_| rel == "sumo-nets");
+    match (env, dqgat::data::on_disk(rel)) {
+        (Some(dir), _) => format!("{what}: {} (from $DQGAT_CATALOG)", std::path::Path::new(&dir).display()),
+        (None, Some(found)) => format!("{what}: {} ({})", found.path.display(), found.origin.describe()),
+        (None, None) => format!(
+            "{what}: embedded in the binary (unpacked to {} on first use)",
+            dqgat::data::cache_dir().join(rel).display()
+        ),
+    }
 }

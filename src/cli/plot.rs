@@ -6,7 +6,7 @@
 
 use super::UsageError;
 use anyhow::Result;
-use dqgat::train::compare::XAxis;
+use dqgat::telemetry::compare::XAxis;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -47,10 +47,10 @@ pub fn plot(a: PlotArgs) -> Result<()> {
         return sweep(&a);
     }
     for run in &a.runs {
-        if !run.join(dqgat::train::scalars::CSV_NAME).is_file() {
+        if !run.join(dqgat::telemetry::scalars::CSV_NAME).is_file() {
             usage!(
                 "no {} in {}: point `dqgat plot` at a training output folder (what `dqgat train --out` wrote)",
-                dqgat::train::scalars::CSV_NAME,
+                dqgat::telemetry::scalars::CSV_NAME,
                 run.display()
             );
         }
@@ -60,7 +60,7 @@ pub fn plot(a: PlotArgs) -> Result<()> {
             if a.runs.len() > 1 || !a.labels.is_empty() || a.x != XAxis::EnvSteps {
                 usage!("several runs, --labels and --x draw one figure of the runs: give it a folder with --out DIR");
             }
-            dqgat::train::curves::plot_dir(&a.runs[0]).map_err(anyhow::Error::msg)?
+            dqgat::telemetry::curves::plot_dir(&a.runs[0]).map_err(anyhow::Error::msg)?
         }
         Some(out) => {
             if !a.labels.is_empty() && a.labels.len() != a.runs.len() {
@@ -78,7 +78,7 @@ pub fn plot(a: PlotArgs) -> Result<()> {
                     (a.labels.get(i).cloned().or(folder).unwrap_or_else(|| run.display().to_string()), run.clone())
                 })
                 .collect();
-            dqgat::train::compare::plot_runs(&runs, a.x, out, &a.name).map_err(anyhow::Error::msg)?
+            dqgat::telemetry::compare::plot_runs(&runs, a.x, out, &a.name).map_err(anyhow::Error::msg)?
         }
     };
     for path in written {

@@ -10,7 +10,6 @@ use dqgat::policy::PolicySpec;
 use dqgat::scenario::Density;
 use image::{imageops, RgbImage};
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 pub struct RenderArgs {
@@ -61,12 +60,19 @@ pub fn render(a: RenderArgs) -> Result<()> {
         let mut outcome = None;
         for step in 0..a.steps {
             frames.push(write_frame(&a.out, step, &obs, &ego_only)?);
-            let action = policy.act(&obs);
+            let action = policy.act(&obs)?;
             let r = env.step(action).await?;
             let target = env.config().actions_kmh[action];
             let speed = r.observation.scene.ego.speed * 3.6;
-            let note = policy.explain().replace(',', ";");
-            let _ = writeln!(trace, "{step},{:.1},{action},{target},{speed:.2},{:.4},{note}", env.elapsed(), r.reward);
+            trace += &dqgat::csv_line::line([
+                step.to_string(),
+                format!("{:.1}", env.elapsed()),
+                action.to_string(),
+                target.to_string(),
+                format!("{speed:.2}"),
+                format!("{:.4}", r.reward),
+                policy.explain(),
+            ]);
             obs = r.observation;
             if let Some(o) = r.outcome {
                 outcome = Some(o);

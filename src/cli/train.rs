@@ -242,7 +242,7 @@ fn say(line: String) {
 }
 
 fn warn_bf16(plan: &TrainPlan) {
-    if plan.cfg.learner.bf16 && !dqgat::agent::policy::Precision::bf16_is_native() {
+    if plan.cfg.learner.bf16 && !dqgat::agent::precision::Precision::bf16_is_native() {
         // Measured on a Xeon without them: 1.43 s against 0.82 s per CPU-net step (docs/BENCHMARKS.md).
         tracing::warn!(
             "learner.bf16 = true: this CPU has no AVX-512-BF16/AMX, so the bf16 learner runs about 1.7x slower than \
@@ -343,7 +343,7 @@ fn report(plan: &TrainPlan, s: &train::TrainSummary) {
     if s.sumo_restarts > 0 {
         println!("SUMO restarts: {}", s.sumo_restarts);
     }
-    match train::curves::plot_dir(&plan.out) {
+    match dqgat::telemetry::curves::plot_dir(&plan.out) {
         Ok(paths) => println!(
             "learning curves: {}",
             paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")

@@ -350,10 +350,10 @@ impl Policy for FsmTtc {
         }
     }
 
-    fn act(&mut self, obs: &Observation) -> usize {
-        let Some(map) = self.map.clone() else { return self.action_below(0.0) };
+    fn act(&mut self, obs: &Observation) -> Result<usize, super::ActError> {
+        let Some(map) = self.map.clone() else { return Ok(self.action_below(0.0)) };
         let v = self.decide(&map, obs);
-        self.action_below(v)
+        Ok(self.action_below(v))
     }
 }
 
@@ -379,7 +379,7 @@ mod tests {
             Observer::new(s, BevConfig { resolution_m: 1.0, ..BevConfig::default() }, GraphConfig::default());
         let mut p = FsmTtc::new(FsmTtcConfig::default(), &[0.0, 10.0, 20.0, 30.0, 40.0]);
         p.reset(s, 1);
-        let action = p.act(&observer.observe(scene));
+        let action = p.act(&observer.observe(scene)).unwrap();
         (action, p.state())
     }
 

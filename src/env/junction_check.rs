@@ -116,7 +116,7 @@ async fn first_success(
         };
         policy.reset(scenario, episode_seed);
         let outcome = loop {
-            let step = env.step(policy.act(&obs)).await?;
+            let step = env.step(policy.act(&obs)?).await?;
             obs = step.observation;
             if let Some(o) = step.outcome {
                 break o;

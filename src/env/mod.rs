@@ -27,7 +27,7 @@ pub use fsm_ttc::{FsmTtc, FsmTtcConfig};
 pub use objective::Objective;
 pub use outcome::{Outcome, OutcomeKind};
 pub use pid::{Pid, PidConfig};
-pub use policy::{Constant, Driver, Hold, Policy, Random, SumoDriver};
+pub use policy::{ActError, Constant, Driver, Hold, Policy, Random, SumoDriver};
 pub use worker::{WorkerEnv, WorkerError, WorkerOptions};
 
 use serde::{Deserialize, Serialize};
@@ -185,8 +185,8 @@ pub enum EnvError {
     #[error("step before reset, or after the episode ended: call reset first")]
     NotRunning,
     /// The policy could not choose an action (a model that does not fit the observation).
-    #[error("{0}")]
-    Policy(String),
+    #[error(transparent)]
+    Policy(#[from] ActError),
     /// The env's worker process failed (see [`WorkerError`]).
     #[error(transparent)]
     Worker(#[from] WorkerError),

@@ -19,22 +19,35 @@ pub enum Driver {
     Sumo,
 }
 
+/// Why a policy could not choose an action (a model that does not fit the observation, a network
+/// that failed): the evaluator stops on it instead of counting a broken policy's trials.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error, Serialize, Deserialize)]
+#[error("policy {policy}: {reason}")]
+pub struct ActError {
+    /// The policy, with its model folder for a trained one: `dqgat (/…/models/dqgat-cpu)`.
+    pub policy: String,
+    /// What went wrong.
+    pub reason: String,
+}
+
+impl ActError {
+    /// `policy` could not act, for `reason`.
+    pub fn new(policy: impl Into<String>, reason: impl ToString) -> Self {
+        ActError { policy: policy.into(), reason: reason.to_string() }
+    }
+}
+
 /// Chooses the ego's action (an index into the env's target speeds) from each step's observation.
 pub trait Policy: Send {
     /// As on the command line (`constant:40`, `random`).
     fn name(&self) -> String;
     /// A new episode starts in `scenario`; `seed` is the episode's (for policies with randomness).
     fn reset(&mut self, _scenario: &Scenario, _seed: u64) {}
-    /// The action for this step's observation.
-    fn act(&mut self, observation: &Observation) -> usize;
+    /// The action for this step's observation, or why there is none.
+    fn act(&mut self, observation: &Observation) -> Result<usize, ActError>;
     /// Who drives: the policy, unless it hands the ego to SUMO.
     fn driver(&self) -> Driver {
         Driver::Policy
-    }
-    /// Why the policy could not choose since the last call (it then acted as best it could):
-    /// the evaluator stops on it instead of counting a broken policy's trials.
-    fn failure(&mut self) -> Option<String> {
-        None
     }
     /// A short note on the last choice, for traces (`dqgat render`'s trace.csv).
     fn explain(&self) -> String {
@@ -68,21 +81,17 @@ impl Policy for Hold {
         self.inner.reset(scenario, seed);
     }
 
-    fn act(&mut self, observation: &Observation) -> usize {
+    fn act(&mut self, observation: &Observation) -> Result<usize, ActError> {
         if self.left == 0 {
-            self.action = self.inner.act(observation);
+            self.action = self.inner.act(observation)?;
             self.left = self.steps;
         }
         self.left -= 1;
-        self.action
+        Ok(self.action)
     }
 
     fn driver(&self) -> Driver {
         self.inner.driver()
-    }
-
-    fn failure(&mut self) -> Option<String> {
-        self.inner.failure()
     }
 
     fn explain(&self) -> String {
@@ -100,8 +109,8 @@ impl Policy for SumoDriver {
         "sumo".into()
     }
 
-    fn act(&mut self, _: &Observation) -> usize {
-        0
+    fn act(&mut self, _: &Observation) -> Result<usize, ActError> {
+        Ok(0)
     }
 
     fn driver(&self) -> Driver {
@@ -134,8 +143,8 @@ impl Policy for Constant {
         format!("constant:{}", self.kmh)
     }
 
-    fn act(&mut self, _: &Observation) -> usize {
-        self.action
+    fn act(&mut self, _: &Observation) -> Result<usize, ActError> {
+        Ok(self.action)
     }
 }
 
@@ -162,8 +171,8 @@ impl Policy for Random {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
-    fn act(&mut self, _: &Observation) -> usize {
-        self.rng.gen_range(0..self.actions)
+    fn act(&mut self, _: &Observation) -> Result<usize, ActError> {
+        Ok(self.rng.gen_range(0..self.actions))
     }
 }
 

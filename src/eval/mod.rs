@@ -6,14 +6,16 @@
 //! scenarios (`dqgat nets generate`) are also reported per family × density ([`families`]).
 
 pub mod families;
+pub mod journal;
 pub mod plot;
 pub mod results;
 pub mod run;
 pub mod sweep;
 
 pub use families::FamilySummary;
+pub use journal::Journal;
 pub use results::{CellSummary, EvalResults, TrialRecord};
-pub use run::run;
+pub use run::{run, run_journaled};
 
 use crate::env::{EnvConfig, Objective};
 use crate::policy::PolicySpec;
@@ -108,6 +110,13 @@ impl EvalPlan {
         self.seed_base + attempt as u64 * RECOUNT_STRIDE + trial as u64
     }
 
+    /// Whether `record` is one of the plan's trials (its scenario, density and index).
+    pub fn has_trial(&self, record: &TrialRecord) -> bool {
+        record.trial < self.trials
+            && self.densities.contains(&record.density)
+            && self.scenarios.iter().any(|s| s.name == record.scenario)
+    }
+
     /// Whether every seed the plan can use lies in the evaluation range.
     pub fn uses_evaluation_seeds(&self) -> bool {
         let span = (self.max_recounts as u64 + 1) * RECOUNT_STRIDE;
@@ -173,7 +182,7 @@ fn load_objective(path: &Path, what: &str) -> Result<Objective, EvalError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::policy::Precision;
+    use crate::agent::precision::Precision;
     use crate::policy::default_model;
 
     fn config(name: &str) -> PathBuf {

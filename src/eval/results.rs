@@ -249,17 +249,10 @@ impl EvalResults {
             .map(|(s, density)| CellSummary::of(s, density, &records))
             .collect();
         let families = families::of(&cells);
-        let policy_config = match &plan.policy {
-            PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
-            PolicySpec::Dqgat { model, precision } => {
-                serde_json::json!({ "model": model.display().to_string(), "precision": precision })
-            }
-            _ => serde_json::Value::Null,
-        };
         EvalResults {
             format: 1,
             policy: plan.policy_name(),
-            policy_config,
+            policy_config: policy_config(&plan.policy),
             trials: plan.trials,
             seed_base: plan.seed_base,
             max_recounts: plan.max_recounts,
@@ -299,26 +292,36 @@ impl EvalResults {
         );
         for r in &self.records {
             let ct = r.completion_s.map_or(String::new(), |c| format!("{c:.1}"));
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{},{},{},{},{},{ct},{:.4},{},\"{}\",{:.4},{}",
-                self.policy,
-                r.scenario,
-                r.density.name(),
-                r.trial,
-                r.seed,
-                r.attempts,
-                r.recounted,
-                r.not_inserted,
-                r.outcome,
-                r.reward,
-                r.steps,
-                r.detail.replace('"', "'"),
-                r.discounted_return,
-                r.background_collisions
-            );
+            out += &crate::csv_line::line([
+                self.policy.clone(),
+                r.scenario.clone(),
+                r.density.name().to_string(),
+                r.trial.to_string(),
+                r.seed.to_string(),
+                r.attempts.to_string(),
+                r.recounted.to_string(),
+                r.not_inserted.to_string(),
+                r.outcome.to_string(),
+                ct,
+                format!("{:.4}", r.reward),
+                r.steps.to_string(),
+                r.detail.clone(),
+                format!("{:.4}", r.discounted_return),
+                r.background_collisions.to_string(),
+            ]);
         }
         out
+    }
+}
+
+/// A policy's settings as results record them (FSM-TTC's thresholds, a model's folder and precision).
+pub(crate) fn policy_config(policy: &PolicySpec) -> serde_json::Value {
+    match policy {
+        PolicySpec::FsmTtc(c) => serde_json::to_value(c).unwrap_or_default(),
+        PolicySpec::Dqgat { model, precision } => {
+            serde_json::json!({ "model": model.display().to_string(), "precision": precision })
+        }
+        _ => serde_json::Value::Null,
     }
 }
 
@@ -333,29 +336,27 @@ pub fn cells_csv(sets: &[EvalResults]) -> String {
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.3}"));
     for r in sets {
         for c in &r.cells {
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{},{},{},{:.2},{},{},{},{},{},{},{},{},{:.3},{},{}",
-                r.policy,
-                c.scenario,
-                c.set,
-                c.family.map_or("", Family::name),
+            out += &crate::csv_line::line([
+                r.policy.clone(),
+                c.scenario.clone(),
+                c.set.to_string(),
+                c.family.map_or("", Family::name).to_string(),
                 c.generation_seed.map_or(String::new(), |n| n.to_string()),
-                c.density.name(),
-                c.trials,
-                c.success_rate,
+                c.density.name().to_string(),
+                c.trials.to_string(),
+                format!("{:.2}", c.success_rate),
                 opt(c.completion_mean_s),
                 opt(c.completion_std_s),
-                c.successes,
-                c.collisions,
-                c.timeouts,
-                c.errors,
-                c.unstarted,
-                c.recounted,
-                c.reward_mean,
+                c.successes.to_string(),
+                c.collisions.to_string(),
+                c.timeouts.to_string(),
+                c.errors.to_string(),
+                c.unstarted.to_string(),
+                c.recounted.to_string(),
+                format!("{:.3}", c.reward_mean),
                 opt(c.return_mean),
-                c.background_collision_trials.map_or(String::new(), |n| n.to_string())
-            );
+                c.background_collision_trials.map_or(String::new(), |n| n.to_string()),
+            ]);
         }
     }
     out
@@ -484,13 +485,15 @@ fn describe(o: &Objective, from: &str) -> String {
     )
 }
 
+/// A small plan for unit tests of the results and the progress file.
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests_support {
     use super::*;
-    use crate::env::{EgoStep, EnvConfig, RewardConfig};
+    use crate::env::EnvConfig;
     use crate::scenario::Catalog;
 
-    fn plan(objective: Objective) -> EvalPlan {
+    /// Constant 40 km/h on T-Left, both densities, 3 trials from seed 1.
+    pub(crate) fn plan(objective: Objective) -> EvalPlan {
         let cat = Catalog::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sumo-nets")).unwrap();
         EvalPlan {
             policy: PolicySpec::Constant(40.0),
@@ -507,6 +510,13 @@ mod tests {
             name: None,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tests_support::plan;
+    use super::*;
+    use crate::env::{EgoStep, RewardConfig};
 
     /// A trial whose counted episode drove at `kmh` each step and ended with `outcome`, as
     /// `run::trial` scores it.
@@ -568,6 +578,21 @@ mod tests {
         assert!(md.contains("discounted return under a test: γ 0.5 per decision of 1 × 0.1 s"), "{md}");
         let trials = r.trials_csv();
         assert!(trials.lines().nth(1).unwrap().ends_with(",1.6250,0"), "{trials}");
+    }
+
+    #[test]
+    fn a_detail_with_quotes_and_commas_reads_back_whole_from_trials_csv() {
+        // trials.csv used to turn a detail's quotes into apostrophes to keep its hand-made quoting whole.
+        let mut r = results(&halving());
+        let detail = "v.1 (collision on \"in1_0\", lane 0, rear-end)";
+        r.records[1].detail = detail.into();
+        let text = r.trials_csv();
+        let rows = crate::csv_line::rows(&text);
+        assert_eq!(rows.len(), 1 + r.records.len(), "{text}");
+        let header = rows[0].1.as_ref().unwrap();
+        let column = header.iter().position(|h| h == "detail").unwrap();
+        let row = rows[2].1.as_ref().unwrap();
+        assert_eq!((row.len(), &row[column]), (header.len(), detail), "{text}");
     }
 
     #[test]

@@ -2,10 +2,12 @@
 //! every scenario and trial it takes) and its own policy instance. A trial's episodes depend only
 //! on its seeds, so the results are the same whatever the number of workers.
 
+use super::journal::{Finished, Journal};
 use super::results::{EvalResults, Timing, TrialRecord};
 use super::{EvalError, EvalPlan};
 use crate::env::{AnyEnv, EnvError, Outcome, OutcomeKind, Policy};
 use crate::scenario::{Density, Scenario};
+use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
@@ -30,13 +32,20 @@ struct Done {
 /// a SUMO that dies mid-trial is restarted and the trial rerun, up to 3 times, and a trial that
 /// kills it every time is counted as an `error` (the evaluation goes on).
 pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
+    run_journaled(plan, None)
+}
+
+/// [`run`], with every finished trial appended to `journal` as it arrives; the trials the journal
+/// holds from before (an interrupted run's) are not run again but counted as they were written.
+pub fn run_journaled(plan: &EvalPlan, mut journal: Option<&mut Journal>) -> Result<EvalResults, EvalError> {
     plan.validate()?;
     // Each worker runs its own network next to its own SUMO: one libtorch (OpenMP) thread each,
     // or their thread teams wait on cores the SUMOs hold (2× slower with 2 jobs on 2 cores,
     // docs/BENCHMARKS.md). Always one, whatever --jobs, so a network's Q-values (and so its
     // actions, near ties included) do not depend on the number of workers.
     tch::set_num_threads(1);
-    let jobs: Vec<Job> = plan
+    let before = journal.as_mut().map(|j| std::mem::take(&mut j.before)).unwrap_or_default();
+    let all: Vec<Job> = plan
         .scenarios
         .iter()
         .flat_map(|scenario| {
@@ -45,14 +54,24 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
                 .flat_map(move |&density| (0..plan.trials).map(move |trial| Job { scenario, density, trial }))
         })
         .collect();
-    let bar = progress_bar(plan, jobs.len() as u64);
+    let total = all.len();
+    let written: HashSet<(&str, Density, u32)> =
+        before.iter().map(|f| (f.record.scenario.as_str(), f.record.density, f.record.trial)).collect();
+    let jobs: Vec<Job> =
+        all.into_iter().filter(|j| !written.contains(&(j.scenario.name.as_str(), j.density, j.trial))).collect();
+    // The clock goes on from where the interrupted run stopped.
+    let wall_before = before.iter().map(|f| f.wall_s).fold(0.0, f64::max);
+    let mut env_steps: u64 = before.iter().map(|f| f.env_steps).sum();
+    let mut records: Vec<TrialRecord> = Vec::with_capacity(total);
+    records.extend(before.into_iter().filter(|f| plan.has_trial(&f.record)).map(|f| f.record));
+    let bar = progress_bar(plan, total as u64);
+    bar.set_position(records.len() as u64);
+    bar.reset_eta();
     let started = Instant::now();
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
-    let crashes = Crashes { count: AtomicUsize::new(0), budget: (jobs.len() / 100).max(3) };
+    let crashes = Crashes { count: AtomicUsize::new(0), budget: (total / 100).max(3) };
     let (tx, rx) = mpsc::channel::<Result<Done, EvalError>>();
-    let mut records = Vec::with_capacity(jobs.len());
-    let mut env_steps = 0;
     let mut failure = None;
     std::thread::scope(|scope| {
         for _ in 0..plan.jobs.min(jobs.len()) {
@@ -62,7 +81,14 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
         }
         drop(tx);
         for msg in rx {
-            match msg {
+            let written = msg.and_then(|done| {
+                if let Some(j) = journal.as_mut() {
+                    let wall_s = wall_before + started.elapsed().as_secs_f64();
+                    j.append(&Finished { record: done.record.clone(), env_steps: done.env_steps, wall_s })?;
+                }
+                Ok(done)
+            });
+            match written {
                 Ok(done) => {
                     env_steps += done.env_steps;
                     bar.inc(1);
@@ -79,7 +105,7 @@ pub fn run(plan: &EvalPlan) -> Result<EvalResults, EvalError> {
     if let Some(e) = failure {
         return Err(e);
     }
-    let wall_s = started.elapsed().as_secs_f64();
+    let wall_s = wall_before + started.elapsed().as_secs_f64();
     let timing = Timing {
         wall_s,
         jobs: plan.jobs,
@@ -207,10 +233,7 @@ async fn trial(plan: &EvalPlan, env: &mut AnyEnv, policy: &mut dyn Policy, job: 
         // The ego after each step: the objective audit scores the episode from these.
         let mut steps_seen = Vec::new();
         let outcome = loop {
-            let action = policy.act(&obs);
-            if let Some(why) = policy.failure() {
-                return Err(EnvError::Policy(why));
-            }
+            let action = policy.act(&obs)?;
             let step = env.step(action).await?;
             reward += step.reward;
             steps += 1;

@@ -79,15 +79,21 @@ pub enum ScenarioError {
     /// SUMO failed or refused a command while running a scenario (measuring its traffic, say).
     #[error(transparent)]
     Traci(#[from] crate::traci::TraciError),
-    /// No `--catalog` and no `sumo-nets` folder where a checkout or an installed dqgat keeps it.
+    /// No `--catalog`, no `sumo-nets` folder where a checkout or an installed dqgat keeps it, and
+    /// the copy embedded in the binary could not be unpacked.
     #[error(
-        "no scenario catalog: none of {} is a folder; run dqgat from its checkout, pass --catalog DIR, or set DQGAT_CATALOG=DIR",
+        "no scenario catalog: none of {} is a folder, and {embedded}; pass --catalog DIR or set DQGAT_CATALOG=DIR",
         tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     )]
     NoCatalog {
         /// Every place looked in, as absolute paths, in order.
         tried: Vec<PathBuf>,
+        /// Why the embedded copy could not be used.
+        embedded: String,
     },
+    /// `$DQGAT_CATALOG` names no folder.
+    #[error("DQGAT_CATALOG={}: no such folder; point it at a scenario catalog or unset it for the default", .0.display())]
+    BadCatalogEnv(PathBuf),
 }
 
 impl ScenarioError {
@@ -119,15 +125,20 @@ pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
 
 /// The catalog directory: `$DQGAT_CATALOG`, else the first `sumo-nets` of
 /// [`crate::data::candidates`] (the working directory, the data installed with the binary, the
-/// checkout of `cargo run`), else [`ScenarioError::NoCatalog`] naming every place tried and the fix.
+/// checkout of `cargo run`), else the copy embedded in the binary ([`crate::data::locate`]), else
+/// [`ScenarioError::NoCatalog`] naming every place tried and the fix.
 pub fn default_catalog_dir() -> Result<PathBuf, ScenarioError> {
+    default_catalog().map(|found| found.path)
+}
+
+/// [`default_catalog_dir`] and how it was found.
+pub fn default_catalog() -> Result<crate::data::Found, ScenarioError> {
     if let Some(dir) = std::env::var_os("DQGAT_CATALOG") {
-        return Ok(PathBuf::from(dir));
+        let dir = PathBuf::from(dir);
+        if !dir.is_dir() {
+            return Err(ScenarioError::BadCatalogEnv(dir));
+        }
+        return Ok(crate::data::Found { path: dir, origin: crate::data::Origin::Environment });
     }
-    let tried = crate::data::candidates_here("sumo-nets");
-    if let Some(found) = tried.iter().find(|d| d.is_dir()) {
-        return Ok(found.clone());
-    }
-    let cwd = std::env::current_dir().unwrap_or_default();
-    Err(ScenarioError::NoCatalog { tried: tried.iter().map(|p| cwd.join(p)).collect() })
+    crate::data::locate("sumo-nets").map_err(|e| ScenarioError::NoCatalog { tried: e.tried, embedded: e.embedded })
 }

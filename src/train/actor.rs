@@ -7,9 +7,10 @@
 use super::config::Demonstrator;
 use super::inference::InferenceClient;
 use super::{Shared, ToLearner};
+use crate::agent::batch::HostInput;
 use crate::agent::nets::QNetConfig;
-use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec};
-use crate::env::{AnyEnv, EgoStep, EnvConfig, EnvError, Outcome, OutcomeKind};
+use crate::agent::replay::{BitplaneCodec, ObservationCodec};
+use crate::env::{ActError, AnyEnv, EgoStep, EnvConfig, EnvError, Outcome, OutcomeKind};
 use crate::scenario::{Density, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -18,6 +19,9 @@ use std::sync::atomic::Ordering;
 use std::sync::mpsc::Sender;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// The policy an actor's failure to act names: the network being trained, through the inference service.
+const LEARNED: &str = "dqgat (the network being trained)";
 
 /// Consecutive SUMO failures an actor survives before training stops with an error.
 pub const MAX_SUMO_RESTARTS: u32 = 5;
@@ -244,8 +248,8 @@ impl Actor {
 
     fn encode(&mut self, obs: &crate::obs::Observation) -> Result<Arc<crate::agent::replay::PackedInput>, EnvError> {
         let t0 = Instant::now();
-        let host = HostInput::from_env(obs, &self.plan.net).map_err(|e| EnvError::Policy(e.to_string()))?;
-        let stored = self.plan.codec.encode(&host).map_err(|e| EnvError::Policy(e.to_string()))?;
+        let host = HostInput::from_env(obs, &self.plan.net).map_err(|e| ActError::new(LEARNED, e))?;
+        let stored = self.plan.codec.encode(&host).map_err(|e| ActError::new(LEARNED, e))?;
         self.times.encode_s += t0.elapsed().as_secs_f64();
         Ok(Arc::new(stored))
     }
@@ -293,13 +297,13 @@ impl Actor {
             }
             // The network's choice (what the replay stores) and the target speed it drives.
             let action = match expert.as_mut() {
-                Some(p) => crate::env::Policy::act(p, &raw) as i64,
+                Some(p) => crate::env::Policy::act(p, &raw)? as i64,
                 // SUMO drives; the action is labelled from where it took the ego, below.
                 None if sumo_drives => 0,
                 None => self.explore(obs.clone())?,
             };
             let speed = match self.options.get(action as usize) {
-                Some(option) => option.try_act(&raw).map_err(|e| EnvError::Policy(format!("option {action}: {e}")))?,
+                Some(option) => option.try_act(&raw).map_err(|e| ActError::new(format!("option {action}"), e))?,
                 None => action as usize,
             };
             let env = self.env.as_mut().expect("reset above");
@@ -377,7 +381,7 @@ impl Actor {
     /// (of the network's actions: target speeds, or options).
     fn explore(&mut self, obs: Arc<crate::agent::replay::PackedInput>) -> Result<i64, EnvError> {
         let t0 = Instant::now();
-        let mut action = self.infer.act(obs).map_err(EnvError::Policy)?;
+        let mut action = self.infer.act(obs).map_err(|e| ActError::new(LEARNED, e))?;
         self.times.infer_s += t0.elapsed().as_secs_f64();
         let epsilon = self.shared.epsilon();
         if epsilon > 0.0 && self.rng.gen::<f64>() < epsilon {

@@ -488,14 +488,14 @@ mod tests {
         let parse = |v: &str| TrainConfig::parse(&format!("[learner]\nbf16 = {v}\n")).map(|c| c.learner.bf16);
         assert!(parse("true").unwrap());
         assert!(!parse("false").unwrap());
-        assert_eq!(parse("\"auto\"").unwrap(), crate::agent::policy::Precision::bf16_is_native());
+        assert_eq!(parse("\"auto\"").unwrap(), crate::agent::precision::Precision::bf16_is_native());
         let err = parse("\"fast\"").unwrap_err().0;
         assert!(err.contains("bf16") && err.contains("auto") && err.contains("fast"), "{err}");
         // The resolved config records what "auto" became, so a resume runs the same arithmetic.
         let auto = TrainConfig::parse("[learner]\nbf16 = \"auto\"\n").unwrap();
         assert!(auto.to_toml().contains(&format!("bf16 = {}", auto.learner.bf16)));
         let cpu = shipped("cpu.toml");
-        assert_eq!(cpu.learner.bf16, crate::agent::policy::Precision::bf16_is_native(), "cpu.toml says auto");
+        assert_eq!(cpu.learner.bf16, crate::agent::precision::Precision::bf16_is_native(), "cpu.toml says auto");
     }
 
     #[test]

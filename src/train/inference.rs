@@ -267,8 +267,9 @@ fn forward(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::batch::HostInput;
     use crate::agent::nets::Variant;
-    use crate::agent::replay::{HostInput, InputShape};
+    use crate::agent::replay::InputShape;
     use rand::{Rng, SeedableRng};
 
     fn small() -> QNetConfig {

@@ -3,26 +3,20 @@
 //! [`learner`] thread, which owns the prioritized replay and the D3QN learner, keeps the update
 //! ratio, publishes weights and writes [`checkpoint`]s. What a run reports (scalars, episodes, the
 //! progress bar, the moving success rates) goes through [`report`]; scalars go to CSV and
-//! TensorBoard event files ([`scalars`], [`events`]); [`curves`] draws them. [`run`] wires it
+//! TensorBoard event files ([`crate::telemetry`]), which also draws them. [`run`] wires it
 //! together.
 
 pub mod actor;
 pub mod checkpoint;
-pub mod compare;
 pub mod config;
-pub mod curves;
 pub mod distributed;
-pub mod events;
 pub mod imitate;
 pub mod inference;
 pub mod learner;
-mod malloc;
 pub mod nstep;
 pub mod options;
-pub(crate) mod procstat;
 pub mod report;
 pub mod run;
-pub mod scalars;
 
 pub use config::TrainConfig;
 pub use run::{train, TrainPlan, TrainSummary};

@@ -5,10 +5,10 @@
 
 use super::actor::EpisodeRecord;
 use super::checkpoint::TrainState;
-use super::procstat;
-use super::scalars::{self, ScalarLog};
 use super::TrainError;
 use crate::agent::d3qn::StepStats;
+use crate::telemetry::procstat;
+use crate::telemetry::scalars::{self, ScalarLog};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
@@ -275,18 +275,18 @@ impl Reporter {
 
     /// A failed write of a row is not worth stopping training for; the scalars still have it.
     fn write_episode_row(&mut self, env_steps: u64, e: &EpisodeRecord) {
-        let _ = writeln!(
-            self.episodes_csv,
-            "{env_steps},{},{},{},{},{},{},{:.3},{:.1}",
-            e.actor,
-            e.scenario,
-            e.density.name(),
-            e.seed,
-            e.outcome,
-            e.steps,
-            e.reward,
-            e.time_s
-        );
+        let row = crate::csv_line::line([
+            env_steps.to_string(),
+            e.actor.to_string(),
+            e.scenario.clone(),
+            e.density.name().to_string(),
+            e.seed.to_string(),
+            e.outcome.to_string(),
+            e.steps.to_string(),
+            format!("{:.3}", e.reward),
+            format!("{:.1}", e.time_s),
+        ]);
+        let _ = self.episodes_csv.write_all(row.as_bytes());
     }
 
     /// Adds a gradient step's loss, mean Q, gradient norm and margin loss to the next log's means.
@@ -305,7 +305,7 @@ impl Reporter {
             (scalars::SUMO_RESTARTS, c.sumo_restarts as f64),
         ];
         rows.extend(procstat::resident_mb().map(|rss| (scalars::RSS_MB, rss)));
-        let heap = super::malloc::heap_mb();
+        let heap = crate::telemetry::heap::heap_mb();
         rows.extend([(scalars::HEAP_IN_USE_MB, heap.in_use_mb), (scalars::HEAP_FREE_MB, heap.free_mb)]);
         rows.extend(self.loss_rows());
         rows.extend(self.timing_rows(c, dt));

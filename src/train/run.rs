@@ -421,7 +421,7 @@ pub(crate) fn spawn_actors(
 
 /// `run.keep_freed_memory`: fixed glibc allocator thresholds, set before the first tensor.
 pub(crate) fn tune_allocator(cfg: &TrainConfig) {
-    if cfg.run.keep_freed_memory && !super::malloc::keep_freed_memory() {
+    if cfg.run.keep_freed_memory && !crate::telemetry::heap::keep_freed_memory() {
         tracing::warn!(
             "glibc refused the allocator thresholds of run.keep_freed_memory; training goes on without them"
         );

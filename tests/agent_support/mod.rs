@@ -2,12 +2,13 @@
 //! only visible through one node of a graph-shaped observation, with a known optimal Q.
 #![allow(dead_code)]
 
+use dqgat::agent::batch::HostInput;
 use dqgat::agent::d3qn::D3qnConfig;
 use dqgat::agent::nets::bev_encoder::BevEncoderConfig;
 use dqgat::agent::nets::gat::GatConfig;
 use dqgat::agent::nets::node_encoder::NodeEncoderConfig;
 use dqgat::agent::nets::{QNetConfig, Variant};
-use dqgat::agent::replay::{BitplaneCodec, HostInput, InputShape};
+use dqgat::agent::replay::{BitplaneCodec, InputShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -10,7 +10,7 @@
 
 use super::bev_spec::{BevChannel, BevSpec};
 use super::{NetInput, QNetConfig};
-use crate::agent::replay::HostInput;
+use crate::agent::batch::{plane_value, HostInput};
 use crate::agent::AgentError;
 use crate::obs::bev::SPEED_SCALE_MPS;
 use crate::obs::{Bev, BevConfig, GraphConfig, Layer, ObservationSpec, VehicleGraph};
@@ -175,17 +175,6 @@ fn graph_rows(graph: &VehicleGraph, cfg: &QNetConfig, nodes: &mut [f32], mask: &
         nodes[k * width..(k + 1) * width].copy_from_slice(row);
     }
     Ok(())
-}
-
-/// A rasterizer byte of a velocity plane (0 off vehicles, else 128 + 127·v/scale) → v/scale.
-/// A BEV byte as the network reads it: a signed plane's 128 ± 127 as ±1 (0 stays 0: no vehicle),
-/// a binary plane's 0/1 as 0/1.
-pub fn plane_value(byte: u8, signed: bool) -> f32 {
-    match (signed, byte) {
-        (_, 0) => 0.0,
-        (true, b) => ((b as f32 - 128.0) / 127.0).clamp(-1.0, 1.0),
-        (false, _) => 1.0,
-    }
 }
 
 impl NetInput {

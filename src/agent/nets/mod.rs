@@ -16,7 +16,7 @@ pub mod noisy_linear;
 pub mod onednn;
 pub mod qnet;
 
-pub use env_input::{legacy_observation, plane_for, plane_value};
+pub use env_input::{legacy_observation, plane_for};
 pub use inference::{bf16_kernels_available, InferenceLayout, InferenceNet, InferenceOptions, BF16_UNSUPPORTED};
 pub use qnet::{Attention, QNet, QNetConfig, QOutput, Variant};
 use tch::{Device, Kind, Tensor};
@@ -54,7 +54,7 @@ impl Mode {
 }
 
 /// A batch of the network's inputs (one name per meaning: [`crate::obs::Observation`] is what the env
-/// observes, `NetInput` the tensors the network takes, [`crate::agent::replay::HostInput`] one input on the host,
+/// observes, `NetInput` the tensors the network takes, [`crate::agent::batch::HostInput`] one input on the host,
 /// [`crate::agent::replay::PackedInput`] one input as the replay stores it).
 #[derive(Debug)]
 pub struct NetInput {

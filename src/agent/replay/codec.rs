@@ -4,6 +4,7 @@
 //! lz4-compressed; a codec that keeps a compact scene (ego pose, route id, vehicle boxes) and
 //! re-renders the BEV at sample time plugs in the same way (the observation issue's renderer).
 
+use crate::agent::batch::HostInput;
 use crate::agent::{AgentError, NetInput};
 use std::io::{self, Read, Write};
 use tch::{Device, Kind, Tensor};
@@ -25,17 +26,6 @@ pub trait ObservationCodec: Send + Sync {
     fn write(&self, item: &Self::Stored, out: &mut dyn Write) -> io::Result<()>;
     /// Reads one record written by [`ObservationCodec::write`], checking its framing.
     fn read(&self, input: &mut dyn Read) -> io::Result<Self::Stored>;
-}
-
-/// One network input on the host: an env observation's BEV bytes and graph rows in the network's slots.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HostInput {
-    /// `C·H·W` pixels, row-major per plane, each 0 or 1.
-    pub bev: Vec<u8>,
-    /// `N·F` node features.
-    pub nodes: Vec<f32>,
-    /// `N` flags, true for real nodes (node 0, the ego, must be real).
-    pub mask: Vec<bool>,
 }
 
 /// Shape of the observations a [`BitplaneCodec`] stores.
@@ -202,7 +192,7 @@ impl BitplaneCodec {
 
 impl BitplaneCodec {
     /// `[B, C, H, W]` f32 planes of a BEV stored byte-wise: binary planes 0/1, signed ones
-    /// (DenseBEV) decoded as the network's input does ([`crate::agent::nets::plane_value`]).
+    /// (DenseBEV) decoded as the network's input does ([`crate::agent::batch::plane_value`]).
     fn decode_bytewise_bev(&self, items: &[&PackedInput]) -> Tensor {
         let s = self.shape;
         let plane = s.height * s.width;
@@ -215,7 +205,7 @@ impl BitplaneCodec {
             }
             for (c, (src, dst)) in bytes.chunks_exact(plane).zip(out.chunks_exact_mut(plane)).enumerate() {
                 let signed = s.speed_planes >> c & 1 == 1;
-                dst.iter_mut().zip(src).for_each(|(d, &b)| *d = crate::agent::nets::plane_value(b, signed));
+                dst.iter_mut().zip(src).for_each(|(d, &b)| *d = crate::agent::batch::plane_value(b, signed));
             }
         }
         let dims = [items.len() as i64, s.channels as i64, s.height as i64, s.width as i64];
@@ -374,7 +364,7 @@ mod tests {
         assert_eq!((bev.size(), bev.kind()), (vec![1, 3, s.height as i64, s.width as i64], Kind::Float));
         let got = Vec::<f32>::try_from(bev.flatten(0, -1)).unwrap();
         for (i, (&g, &b)) in got.iter().zip(&host.bev).enumerate() {
-            let want = crate::agent::nets::plane_value(b, i >= 2 * plane);
+            let want = crate::agent::batch::plane_value(b, i >= 2 * plane);
             assert_eq!(g, want, "pixel {i} (byte {b})");
         }
         assert_eq!(got[2 * plane + 3], 1.0, "255 is +1");

@@ -9,7 +9,7 @@ mod persist;
 pub mod sum_tree;
 
 use crate::agent::{positive, require, unit, AgentError, NetInput, OutOfRange};
-pub use codec::{BevLayout, BitplaneCodec, HostInput, InputShape, ObservationCodec, PackedInput};
+pub use codec::{BevLayout, BitplaneCodec, InputShape, ObservationCodec, PackedInput};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

@@ -1,4 +1,5 @@
 use super::*;
+use crate::agent::batch::HostInput;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -111,7 +111,7 @@ pub enum WireError {
     /// [`EnvError::NotRunning`].
     NotRunning,
     /// [`EnvError::Policy`].
-    Policy(String),
+    Policy(crate::env::ActError),
     /// Anything else, by message and tier (a worker's own failure, a future variant).
     Other {
         /// The error's message.
@@ -235,7 +235,11 @@ pub enum WireScenario {
     NoCatalog {
         /// The places looked in.
         tried: Vec<PathBuf>,
+        /// Why the embedded copy could not be used.
+        embedded: String,
     },
+    /// [`ScenarioError::BadCatalogEnv`].
+    BadCatalogEnv(PathBuf),
 }
 
 impl From<&EnvError> for WireError {
@@ -354,7 +358,10 @@ impl From<&ScenarioError> for WireScenario {
             }
             ScenarioError::Stale(m) => WireScenario::Stale(m.clone()),
             ScenarioError::Traci(t) => WireScenario::Traci(t.into()),
-            ScenarioError::NoCatalog { tried } => WireScenario::NoCatalog { tried: tried.clone() },
+            ScenarioError::NoCatalog { tried, embedded } => {
+                WireScenario::NoCatalog { tried: tried.clone(), embedded: embedded.clone() }
+            }
+            ScenarioError::BadCatalogEnv(dir) => WireScenario::BadCatalogEnv(dir.clone()),
         }
     }
 }
@@ -370,7 +377,8 @@ impl From<WireScenario> for ScenarioError {
             WireScenario::Netconvert { path, message } => ScenarioError::Netconvert { path, message },
             WireScenario::Stale(m) => ScenarioError::Stale(m),
             WireScenario::Traci(t) => ScenarioError::Traci(t.into()),
-            WireScenario::NoCatalog { tried } => ScenarioError::NoCatalog { tried },
+            WireScenario::NoCatalog { tried, embedded } => ScenarioError::NoCatalog { tried, embedded },
+            WireScenario::BadCatalogEnv(dir) => ScenarioError::BadCatalogEnv(dir),
         }
     }
 }
@@ -433,7 +441,7 @@ mod tests {
             EnvError::EgoNotInserted { scenario: "t-left".into(), seed: 7, seconds: 0.0 },
             EnvError::BadAction { action: 9, n: 5 },
             EnvError::NotRunning,
-            EnvError::Policy("the model expects 4 channels".into()),
+            EnvError::Policy(crate::env::ActError::new("dqgat (m)", "the model expects 4 channels")),
         ];
         for e in cases {
             let (before, after) = round_trip(e);

@@ -180,7 +180,7 @@ pub struct RunConfig {
     /// libtorch threads of the inference service's forward passes.
     pub inference_threads: usize,
     /// Tell glibc's allocator to keep what a gradient step frees for the next one instead of
-    /// returning it to the OS and faulting it in again (`train::malloc`; docs/BENCHMARKS.md).
+    /// returning it to the OS and faulting it in again (`telemetry::heap`; docs/BENCHMARKS.md).
     pub keep_freed_memory: bool,
 }
 

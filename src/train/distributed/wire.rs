@@ -247,8 +247,9 @@ pub fn decode_weights(bytes: &[u8]) -> Result<Vec<(String, tch::Tensor)>, tch::T
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::batch::HostInput;
     use crate::agent::nets::{QNetConfig, Variant};
-    use crate::agent::replay::{HostInput, InputShape};
+    use crate::agent::replay::InputShape;
 
     fn codec() -> BitplaneCodec {
         let mut cfg = QNetConfig::cpu(Variant::DqGat);

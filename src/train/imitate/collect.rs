@@ -6,7 +6,8 @@
 
 use super::super::config::SEED_STRIDE;
 use super::{ImitationError, ImitationPlan};
-use crate::agent::replay::{BitplaneCodec, HostInput, ObservationCodec, PackedInput};
+use crate::agent::batch::HostInput;
+use crate::agent::replay::{BitplaneCodec, ObservationCodec, PackedInput};
 use crate::env::{AnyEnv, EnvError, FsmTtc, OutcomeKind, Policy};
 use crate::scenario::{Density, Scenario};
 use serde::Serialize;
@@ -192,7 +193,7 @@ async fn drive(
     let (mut samples, mut action, mut step) = (Vec::new(), 0, 0);
     loop {
         if step % every == 0 {
-            action = demonstrator.act(&obs);
+            action = demonstrator.act(&obs).map_err(|e| ImitationError::from_env(e.into()))?;
             samples.push((codec.encode(&HostInput::from_env(&obs, &net)?)?, action as i64));
         }
         let r = env.step(action).await.map_err(ImitationError::from_env)?;

@@ -3,8 +3,8 @@
 //! demonstrator's action, both against gradient steps (the `env_steps` column of its
 //! `scalars.csv` counts gradient steps here).
 
-use crate::train::curves::{line, push, write_figure, DrawResult, Figure, PlotError};
-use crate::train::scalars::{self, read_csv, CSV_NAME};
+use crate::telemetry::curves::{line, push, write_figure, DrawResult, Figure, PlotError};
+use crate::telemetry::scalars::{self, read_csv, CSV_NAME};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -90,7 +90,7 @@ fn panel<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::train::scalars::ScalarLog;
+    use crate::telemetry::scalars::ScalarLog;
 
     #[test]
     fn plots_a_synthetic_imitation_run_and_refuses_an_empty_one() {

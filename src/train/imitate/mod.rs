@@ -11,13 +11,13 @@ pub mod collect;
 pub mod curves;
 
 use super::config::{ConfigError, TrainConfig};
-use super::scalars;
 use super::TrainError;
 use crate::agent::d3qn::D3qn;
 use crate::agent::replay::{BitplaneCodec, InputShape, ObservationCodec, PackedInput};
 use crate::agent::{positive, require, AgentError, OutOfRange};
 use crate::env::FsmTtcConfig;
 use crate::scenario::Scenario;
+use crate::telemetry::scalars;
 use collect::{DemoEpisode, DemoStats};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -95,7 +95,7 @@ pub enum ImitationError {
     },
     /// The curves could not be drawn.
     #[error("{0}")]
-    Plot(crate::train::curves::PlotError),
+    Plot(crate::telemetry::curves::PlotError),
     /// A demonstration thread panicked (a bug).
     #[error("a demonstration thread panicked")]
     Panicked,

@@ -144,20 +144,17 @@ impl ScalarLog {
     }
 
     /// Buffers one value at `env_steps`, stamped with the current time; it reaches the files at
-    /// the next [`ScalarLog::flush`] (or when the buffer fills). Tags with a comma or a line break
-    /// are refused: they would break the CSV.
+    /// the next [`ScalarLog::flush`] (or when the buffer fills). An empty tag is refused; one with a
+    /// comma or a quote is quoted in the CSV.
     pub fn log(&mut self, env_steps: u64, tag: &str, value: f64) -> io::Result<()> {
-        if tag.is_empty() || tag.contains([',', '\n', '\r']) {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                format!("scalar tag {tag:?} is empty or has a comma or line break"),
-            ));
+        if tag.is_empty() {
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, "a scalar tag must not be empty"));
         }
         let wall_s =
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
         // Formatted first and written with one write_all, so BufWriter only hands whole rows to the
         // file and a reader never sees half a row.
-        let row = format!("{env_steps},{wall_s:.3},{tag},{value}\n");
+        let row = crate::csv_line::line([env_steps.to_string(), format!("{wall_s:.3}"), tag.into(), value.to_string()]);
         self.csv.write_all(row.as_bytes())?;
         self.events.scalar(tag, env_steps as i64, value as f32, wall_s)
     }
@@ -208,35 +205,33 @@ fn end_of_last_line(file: &mut File, len: u64) -> io::Result<u64> {
     Ok(0)
 }
 
-/// Reads a `scalars.csv`. A last line without a newline is a row cut short by a crash; if it does
-/// not parse it is skipped, any other bad line is an error naming the file and line.
+/// Reads a `scalars.csv`. A last row without a newline is a row cut short by a crash; if it does
+/// not parse it is skipped, any other bad row is an error naming the file and line.
 pub fn read_csv(path: &Path) -> Result<Vec<ScalarRow>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let complete = text.ends_with('\n');
-    let lines: Vec<&str> = text.lines().collect();
-    let mut rows = Vec::with_capacity(lines.len().saturating_sub(1));
-    for (i, line) in lines.iter().enumerate() {
-        let at = |what: String| format!("{}:{}: {what}", path.display(), i + 1);
+    let records = crate::csv_line::rows(&text);
+    let mut rows = Vec::with_capacity(records.len().saturating_sub(1));
+    for (i, (line, record)) in records.iter().enumerate() {
+        let at = |what: String| format!("{}:{line}: {what}", path.display());
         if i == 0 {
-            if line.trim_end() != HEADER {
-                return Err(at(format!("expected the header `{HEADER}`, found `{line}`")));
+            let header = record.as_ref().map(|r| r.iter().collect::<Vec<_>>().join(",")).unwrap_or_default();
+            if header != HEADER {
+                return Err(at(format!("expected the header `{HEADER}`, found `{header}`")));
             }
             continue;
         }
-        if line.trim().is_empty() {
-            continue;
-        }
-        match parse_row(line) {
+        match record.as_ref().map_err(Clone::clone).and_then(parse_row) {
             Ok(row) => rows.push(row),
-            Err(_) if i + 1 == lines.len() && !complete => {}
+            Err(_) if i + 1 == records.len() && !complete => {}
             Err(what) => return Err(at(what)),
         }
     }
     Ok(rows)
 }
 
-fn parse_row(line: &str) -> Result<ScalarRow, String> {
-    let fields: Vec<&str> = line.trim_end_matches('\r').split(',').collect();
+fn parse_row(fields: &csv::StringRecord) -> Result<ScalarRow, String> {
+    let fields: Vec<&str> = fields.iter().collect();
     let [steps, wall, tag, value] = fields[..] else {
         return Err(format!("expected 4 comma-separated fields (env_steps,wall_s,tag,value), found {}", fields.len()));
     };
@@ -309,6 +304,19 @@ mod tests {
         std::fs::write(&path, "steps,value\n").unwrap();
         assert!(read_csv(&path).unwrap_err().contains(":1: expected the header"));
         let mut log = ScalarLog::open(dir.path()).unwrap();
-        assert!(log.log(1, "a,b", 1.0).is_err());
+        assert!(log.log(1, "", 1.0).is_err());
+    }
+
+    #[test]
+    fn a_tag_with_a_comma_or_quote_reads_back_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut log = ScalarLog::open(dir.path()).unwrap();
+        log.log(3, "success_rate100/t \"left\", dense", 0.25).unwrap();
+        log.flush().unwrap();
+        let rows = read_csv(log.csv_path()).unwrap();
+        assert_eq!(
+            (rows[0].env_steps, rows[0].tag.as_str(), rows[0].value),
+            (3, "success_rate100/t \"left\", dense", 0.25)
+        );
     }
 }

@@ -250,7 +250,7 @@ mod tests {
             let run = dir.path().join(name);
             std::fs::create_dir_all(&run).unwrap();
             let mut csv = String::from("env_steps,actor,scenario,density,seed,outcome,steps,reward,time_s\n");
-            let mut log = crate::train::scalars::ScalarLog::open(&run).unwrap();
+            let mut log = crate::telemetry::scalars::ScalarLog::open(&run).unwrap();
             for k in 1..=40u64 {
                 let outcome = if k % 3 == 0 { "collision" } else { "success" };
                 csv += &format!("{},0,t-merge,regular,{k},{outcome},100,{},10.0\n", k * 100, scale * k as f64);

@@ -229,7 +229,7 @@ fn success_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Curves, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::train::scalars::{scenario_success_tag, ScalarLog, EPISODE_REWARD, TRAIN_LOSS};
+    use crate::telemetry::scalars::{scenario_success_tag, ScalarLog, EPISODE_REWARD, TRAIN_LOSS};
 
     #[test]
     fn plots_a_synthetic_run() {
