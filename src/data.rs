@@ -131,15 +131,18 @@ fn cache_dir_in(base: &Path) -> PathBuf {
     base.join(format!("data-{}-{:016x}", env!("CARGO_PKG_VERSION"), content_hash()))
 }
 
-/// FNV-1a over every embedded file's name and bytes.
+/// FNV-1a over every embedded file's name and bytes (1.7 MB), computed once per process.
 fn content_hash() -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for (name, bytes) in FILES {
-        for b in name.bytes().chain([0]).chain(bytes.iter().copied()) {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+    static HASH: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *HASH.get_or_init(|| {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for (name, bytes) in FILES {
+            for b in name.bytes().chain([0]).chain(bytes.iter().copied()) {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
         }
-    }
-    h
+        h
+    })
 }
 
 /// The marker that an unpacked folder is whole (written last, before the folder is renamed into place).

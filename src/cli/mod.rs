@@ -66,21 +66,25 @@ pub fn version_text() -> String {
     format!(
         "dqgat {}\n{sumo}, {home}\n{libsumo}\n{}\n{}",
         env!("CARGO_PKG_VERSION"),
-        data_line("catalog", "sumo-nets"),
-        data_line("default model", dqgat::policy::DEFAULT_MODEL)
+        data_line("catalog", "sumo-nets", dqgat::scenario::default_catalog_on_disk().map_err(|e| e.to_string())),
+        data_line(
+            "default model",
+            dqgat::policy::DEFAULT_MODEL,
+            Ok(dqgat::data::on_disk(dqgat::policy::DEFAULT_MODEL))
+        )
     )
 }
 
-/// Which copy of a data folder a command would use, without unpacking anything: `catalog:
-/// /src/dqgat/sumo-nets (the working directory's)`, or the embedded copy and where it unpacks.
-fn data_line(what: &str, rel: &str) -> String {
-    let env = std::env::var_os("DQGAT_CATALOG").filter(|_| rel == "sumo-nets");
-    match (env, dqgat::data::on_disk(rel)) {
-        (Some(dir), _) => format!("{what}: {} (from $DQGAT_CATALOG)", std::path::Path::new(&dir).display()),
-        (None, Some(found)) => format!("{what}: {} ({})", found.path.display(), found.origin.describe()),
-        (None, None) => format!(
+/// Which copy of data folder `rel` a command would use (`on_disk`: the copy found on disk, if
+/// any), without unpacking anything: `catalog: /src/dqgat/sumo-nets (the working directory's)`,
+/// or the embedded copy and where it unpacks.
+fn data_line(what: &str, rel: &str, on_disk: Result<Option<dqgat::data::Found>, String>) -> String {
+    match on_disk {
+        Ok(Some(found)) => format!("{what}: {} ({})", found.path.display(), found.origin.describe()),
+        Ok(None) => format!(
             "{what}: embedded in the binary (unpacked to {} on first use)",
             dqgat::data::cache_dir().join(rel).display()
         ),
+        Err(e) => format!("{what}: {e}"),
     }
 }

@@ -133,12 +133,23 @@ pub fn default_catalog_dir() -> Result<PathBuf, ScenarioError> {
 
 /// [`default_catalog_dir`] and how it was found.
 pub fn default_catalog() -> Result<crate::data::Found, ScenarioError> {
-    if let Some(dir) = std::env::var_os("DQGAT_CATALOG") {
-        let dir = PathBuf::from(dir);
-        if !dir.is_dir() {
-            return Err(ScenarioError::BadCatalogEnv(dir));
-        }
-        return Ok(crate::data::Found { path: dir, origin: crate::data::Origin::Environment });
+    if let Some(found) = catalog_from_env()? {
+        return Ok(found);
     }
     crate::data::locate("sumo-nets").map_err(|e| ScenarioError::NoCatalog { tried: e.tried, embedded: e.embedded })
+}
+
+/// The default catalog if one is on disk (`$DQGAT_CATALOG` first), without unpacking the embedded
+/// copy: `None` means the embedded one would be used (what `dqgat --version` reports).
+pub fn default_catalog_on_disk() -> Result<Option<crate::data::Found>, ScenarioError> {
+    Ok(catalog_from_env()?.or_else(|| crate::data::on_disk("sumo-nets")))
+}
+
+/// `$DQGAT_CATALOG`, when set: the folder it names, or an error if it names none.
+fn catalog_from_env() -> Result<Option<crate::data::Found>, ScenarioError> {
+    let Some(dir) = std::env::var_os("DQGAT_CATALOG").map(PathBuf::from) else { return Ok(None) };
+    if !dir.is_dir() {
+        return Err(ScenarioError::BadCatalogEnv(dir));
+    }
+    Ok(Some(crate::data::Found { path: dir, origin: crate::data::Origin::Environment }))
 }
